@@ -1,0 +1,186 @@
+"""Frames on the wire: `encode` builds one, `Decoder` finds them in a byte stream.
+
+Nothing here touches a port (bytes in, frames out), in the manner of h11. The
+receiving rules are SPEC.md's "Receiving" steps, to the letter:
+
+1. scan for SYNC1 SYNC2, counting the bytes before it as dropped;
+2. LEN > 48: discard only SYNC1, scan again;
+3. wait for the whole frame; bad CRC: count it, discard only SYNC1, scan again;
+4. a good CRC is delivered whatever its TYPE;
+5. a SEQ jump from s to t counts (t - s - 1) mod 256 frames lost.
+"""
+
+from __future__ import annotations
+
+import enum
+import struct
+from dataclasses import dataclass, field
+
+from .crc import crc16
+from .errors import FieldValueError
+
+SYNC1 = 0xA5
+SYNC2 = 0x5A
+SYNC = bytes((SYNC1, SYNC2))
+MAX_PAYLOAD = 48
+HEADER_SIZE = 5  # SYNC1 SYNC2 LEN SEQ TYPE
+CRC_SIZE = 2
+OVERHEAD = HEADER_SIZE + CRC_SIZE
+MAX_FRAME = OVERHEAD + MAX_PAYLOAD
+
+_CRC = struct.Struct(">H")
+
+
+class Direction(enum.Enum):
+    """Who sends a TYPE: the station (0x01..0x7F, 0xF0..0xFF) or the vehicle (0x80..0xEF)."""
+
+    STATION_TO_VEHICLE = "station->vehicle"
+    VEHICLE_TO_STATION = "vehicle->station"
+
+    @classmethod
+    def of_type(cls, type_: int) -> Direction:
+        if 0x80 <= type_ <= 0xEF:
+            return cls.VEHICLE_TO_STATION
+        return cls.STATION_TO_VEHICLE
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """One frame that arrived whole with a good CRC."""
+
+    seq: int
+    type: int
+    payload: bytes
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.seq <= 0xFF:
+            raise FieldValueError("Frame", "seq", self.seq, "0..255")
+        if not 0 <= self.type <= 0xFF:
+            raise FieldValueError("Frame", "type", self.type, "0..255")
+        if len(self.payload) > MAX_PAYLOAD:
+            raise FieldValueError("Frame", "payload", len(self.payload), f"0..{MAX_PAYLOAD} bytes")
+
+    @property
+    def direction(self) -> Direction:
+        return Direction.of_type(self.type)
+
+    def to_bytes(self) -> bytes:
+        return encode(self.seq, self.type, self.payload)
+
+
+def encode(seq: int, type: int, payload: bytes = b"") -> bytes:
+    """The wire bytes of one frame. Raises FieldValueError for a field the frame cannot carry."""
+    if not 0 <= seq <= 0xFF:
+        raise FieldValueError("Frame", "seq", seq, "0..255")
+    if not 0 <= type <= 0xFF:
+        raise FieldValueError("Frame", "type", type, "0..255")
+    length = len(payload)
+    if length > MAX_PAYLOAD:
+        raise FieldValueError("Frame", "payload", length, f"0..{MAX_PAYLOAD} bytes")
+    body = bytes((length, seq, type)) + payload
+    return SYNC + body + _CRC.pack(crc16(body))
+
+
+@dataclass(slots=True)
+class LinkCounters:
+    """What a receiver counts, per SPEC.md: dropped bytes, CRC errors, frames lost by SEQ."""
+
+    frames: int = 0
+    dropped: int = 0
+    crc_errors: int = 0
+    lost: int = 0
+    lost_by_direction: dict[Direction, int] = field(
+        default_factory=lambda: {d: 0 for d in Direction}
+    )
+
+
+class Decoder:
+    """A stream receiver: `feed(bytes)` returns the frames completed so far.
+
+    It never raises on input. Counters (`dropped`, `crc_errors`, `lost`, and
+    `lost_by_direction`, which keeps the SEQ of each direction apart so that one
+    decoder can also watch both halves of a link) only ever grow.
+    """
+
+    __slots__ = ("_buf", "_last_seq", "counters")
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+        self._last_seq: dict[Direction, int] = {}
+        self.counters = LinkCounters()
+
+    @property
+    def dropped(self) -> int:
+        return self.counters.dropped
+
+    @property
+    def crc_errors(self) -> int:
+        return self.counters.crc_errors
+
+    @property
+    def lost(self) -> int:
+        return self.counters.lost
+
+    @property
+    def lost_by_direction(self) -> dict[Direction, int]:
+        return dict(self.counters.lost_by_direction)
+
+    @property
+    def buffered(self) -> int:
+        """Bytes held while waiting for the rest of a frame."""
+        return len(self._buf)
+
+    def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
+        buf = self._buf
+        buf += data
+        frames: list[Frame] = []
+        counters = self.counters
+        end = len(buf)
+        pos = 0
+        dropped = 0
+        while True:
+            start = buf.find(SYNC, pos)
+            if start < 0:
+                # Nothing can start before the last byte, and that one only if it is SYNC1.
+                keep_from = end - 1 if end > pos and buf[end - 1] == SYNC1 else end
+                dropped += keep_from - pos
+                pos = keep_from
+                break
+            dropped += start - pos
+            pos = start
+            if end - pos < 3:
+                break
+            length = buf[pos + 2]
+            if length > MAX_PAYLOAD:
+                dropped += 1
+                pos += 1
+                continue
+            frame_end = pos + OVERHEAD + length
+            if frame_end > end:
+                break
+            crc_at = frame_end - CRC_SIZE
+            if crc16(buf[pos + 2 : crc_at]) != (buf[crc_at] << 8 | buf[crc_at + 1]):
+                counters.crc_errors += 1
+                dropped += 1
+                pos += 1
+                continue
+            seq = buf[pos + 3]
+            type_ = buf[pos + 4]
+            frames.append(Frame(seq, type_, bytes(buf[pos + HEADER_SIZE : crc_at])))
+            self._count_seq(seq, type_)
+            pos = frame_end
+        if pos:
+            del buf[:pos]
+        counters.dropped += dropped
+        counters.frames += len(frames)
+        return frames
+
+    def _count_seq(self, seq: int, type_: int) -> None:
+        direction = Direction.of_type(type_)
+        last = self._last_seq.get(direction)
+        if last is not None:
+            gap = (seq - last - 1) & 0xFF
+            if gap:
+                self.counters.lost += gap
+                self.counters.lost_by_direction[direction] += gap
+        self._last_seq[direction] = seq
