@@ -153,7 +153,7 @@ class MotorCmd(Message):
 
     TYPE = MsgType.MOTOR_CMD
     STRUCT = struct.Struct(">6b")
-    commands: tuple[int, int, int, int, int, int] = (0, 0, 0, 0, 0, 0)
+    commands: tuple[int, ...] = (0, 0, 0, 0, 0, 0)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "commands", tuple(self.commands))
@@ -278,7 +278,7 @@ class Status(Message):
     mode: Mode = Mode.DISARMED
     prop_ok: int = ALL_PROPS_OK
     last_cmd_seq: int = 0
-    prop_speeds: tuple[int, int, int, int, int, int] = (0, 0, 0, 0, 0, 0)
+    prop_speeds: tuple[int, ...] = (0, 0, 0, 0, 0, 0)
     rx_crc_errors: int = 0
     rx_bad_frames: int = 0
     flags: int = 0

@@ -1,0 +1,142 @@
+"""scamp-sim: an emulated SCAMP vehicle on a pseudo-terminal."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from contextlib import ExitStack
+
+from protocol.vehicle import DEFAULT_BAUD, DEFAULT_TICK_HZ, DEFAULT_WATCHDOG_MS
+
+from .emulator import Emulator, EmulatorConfig
+from .pty_server import PtyServer, announce
+
+
+def build_parser() -> argparse.ArgumentParser:
+    d = EmulatorConfig()
+    ap = argparse.ArgumentParser(
+        prog="scamp-sim",
+        description="Emulated SCAMP vehicle: opens a pty, prints 'pty: PATH' and serves the "
+        "SCAMP link protocol until SIGINT/SIGTERM.",
+    )
+    ap.add_argument(
+        "--time-scale",
+        type=int,
+        default=1,
+        metavar="K",
+        help="vehicle clock runs K times real time (1..255; in HELLO_ACK)",
+    )
+    ap.add_argument(
+        "--baud",
+        type=int,
+        default=DEFAULT_BAUD,
+        help="line rate; bytes are paced at baud/10 per second of vehicle time",
+    )
+    ap.add_argument("--tick-hz", type=int, default=DEFAULT_TICK_HZ, help="firmware tick rate")
+    ap.add_argument(
+        "--watchdog-ms", type=int, default=DEFAULT_WATCHDOG_MS, help="watchdog timeout while armed"
+    )
+    ap.add_argument(
+        "--lag",
+        type=float,
+        default=d.lag_s,
+        metavar="SECONDS",
+        help="prop first-order time constant (0: none)",
+    )
+    ap.add_argument(
+        "--delay",
+        type=float,
+        default=d.delay_s,
+        metavar="SECONDS",
+        help="prop transport delay, rounded to whole ticks (0: none)",
+    )
+    ap.add_argument(
+        "--pendulum-tau",
+        type=float,
+        default=d.pendulum_tau_s,
+        metavar="SECONDS",
+        help="time constant of the pendulum righting roll and pitch (0: off)",
+    )
+    ap.add_argument("--ber", type=float, default=0.0, help="bit error rate, both directions")
+    ap.add_argument(
+        "--drop", type=float, default=0.0, help="probability that a byte is lost, both directions"
+    )
+    ap.add_argument("--seed", type=int, default=0, help="seed of every random source")
+    ap.add_argument(
+        "--truth-log",
+        metavar="FILE",
+        help="write ground truth (pose, prop speeds, faults) every tick, JSON lines",
+    )
+    ap.add_argument(
+        "--summary-json",
+        metavar="FILE",
+        help="write the exit summary (counters, violations, jitter) as JSON",
+    )
+    ap.add_argument("--log", metavar="FILE", help="violation log (default: stderr)")
+    ap.add_argument("--link", metavar="PATH", help="also make PATH a symlink to the pty")
+    ap.add_argument(
+        "--no-sim-control",
+        action="store_true",
+        help="behave like the real firmware: HELLO_ACK simulator flag clear, SIM_* answered DENIED",
+    )
+    ap.add_argument(
+        "--strict", action="store_true", help="exit 1 if the station committed any spec violation"
+    )
+    return ap
+
+
+def config_from_args(args: argparse.Namespace) -> EmulatorConfig:
+    return EmulatorConfig(
+        tick_hz=args.tick_hz,
+        baud=args.baud,
+        time_scale=args.time_scale,
+        watchdog_ms=args.watchdog_ms,
+        lag_s=args.lag,
+        delay_s=args.delay,
+        pendulum_tau_s=args.pendulum_tau,
+        ber=args.ber,
+        drop=args.drop,
+        seed=args.seed,
+        simulator=not args.no_sim_control,
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        config = config_from_args(args)
+    except ValueError as err:
+        ap.error(str(err))
+    with ExitStack() as stack:
+        try:
+            truth = stack.enter_context(open(args.truth_log, "w")) if args.truth_log else None
+            log = stack.enter_context(open(args.log, "w")) if args.log else sys.stderr
+        except OSError as err:
+            print(f"scamp-sim: cannot open {err.filename}: {err.strerror}", file=sys.stderr)
+            return 2
+        emulator = Emulator(config, truth_log=truth)
+        emulator.referee.sink = log
+        server = PtyServer(emulator, link_path=args.link)
+        stack.callback(server.close)
+        server.install_signal_handlers()
+        print(f"scamp-sim: seed {config.seed}, time scale {config.time_scale}", file=log)
+        announce(server.path)
+        server.serve()
+        summary = emulator.summary()
+        summary["tick_jitter_ms"] = server.jitter.percentiles_ms()
+        summary["bytes_unread"] = server.bytes_unread
+        print(emulator.referee.summary(), file=log)
+        print("scamp-sim: " + json.dumps(summary), file=log)
+        log.flush()
+        if args.summary_json:
+            with open(args.summary_json, "w") as f:
+                json.dump(summary, f, indent=2)
+        if args.strict and emulator.referee.strict_failures:
+            return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,372 @@
+"""The emulated vehicle: SPEC.md's firmware loop on vehicle time, with no IO of its own.
+
+Feed it the bytes the station sends (`receive`), advance it (`run_until` / `tick`), and
+collect what it sends back (`take_output`). The pty server does exactly that in real time;
+tests do it on a virtual clock.
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import ClassVar, TextIO
+
+import protocol as p
+from protocol.vehicle import (
+    DEFAULT_BAUD,
+    DEFAULT_ROT_UNITS_PER_RAD_S,
+    DEFAULT_TICK_HZ,
+    DEFAULT_TRANS_UNITS_PER_M_S,
+    DEFAULT_WATCHDOG_MS,
+    N_PROPS,
+    Calibration,
+)
+
+from .kinematics import RigidBody, pendulum_rate
+from .line_noise import LineNoise
+from .props import PropBank
+from .referee import Referee
+from .truth_log import TruthLog
+from .uart import Uart
+
+FIRMWARE_ID = "SCAMPSIM"
+DEFAULT_STATUS_PERIOD_MS = 100
+
+
+@dataclass(frozen=True, slots=True)
+class EmulatorConfig:
+    """Everything that makes one emulated vehicle; defaults look like the tank vehicle."""
+
+    tick_hz: int = DEFAULT_TICK_HZ
+    baud: int = DEFAULT_BAUD
+    time_scale: int = 1
+    watchdog_ms: int = DEFAULT_WATCHDOG_MS
+    rot_units_per_rad_s: int = DEFAULT_ROT_UNITS_PER_RAD_S
+    trans_units_per_m_s: int = DEFAULT_TRANS_UNITS_PER_M_S
+    lag_s: float = 0.3
+    delay_s: float = 0.1
+    pendulum_tau_s: float = 4.0
+    ber: float = 0.0
+    drop: float = 0.0
+    seed: int = 0
+    simulator: bool = True  # False: answer SIM_* with DENIED, like the real firmware
+
+    def __post_init__(self) -> None:
+        checks = [
+            ("tick_hz", 1 <= self.tick_hz <= 1000, "1..1000"),
+            ("baud", self.baud > 0, "positive"),
+            ("time_scale", 1 <= self.time_scale <= 255, "1..255 (a u8 in HELLO_ACK)"),
+            ("watchdog_ms", 1 <= self.watchdog_ms <= 0xFFFF, "1..65535"),
+            ("lag_s", self.lag_s >= 0, "0 or more"),
+            ("delay_s", self.delay_s >= 0, "0 or more"),
+            ("pendulum_tau_s", self.pendulum_tau_s >= 0, "0 (off) or more"),
+            ("ber", 0 <= self.ber < 1, "0 <= ber < 1"),
+            ("drop", 0 <= self.drop < 1, "0 <= drop < 1"),
+        ]
+        for name, ok, allowed in checks:
+            if not ok:
+                raise ValueError(f"{name} = {getattr(self, name)!r}: must be {allowed}")
+
+    @property
+    def tick_s(self) -> float:
+        return 1.0 / self.tick_hz
+
+    def hello_ack(self) -> p.HelloAck:
+        return p.HelloAck(
+            tick_hz=self.tick_hz,
+            rot_units_per_rad_s=self.rot_units_per_rad_s,
+            trans_units_per_m_s=self.trans_units_per_m_s,
+            watchdog_ms=self.watchdog_ms,
+            time_scale=self.time_scale,
+            flags=p.HELLO_ACK_FLAG_SIMULATOR if self.simulator else 0,
+            firmware_id=FIRMWARE_ID,
+        )
+
+
+@dataclass(slots=True)
+class Stream:
+    period_ms: int
+    next_due_ms: float
+
+
+@dataclass(slots=True)
+class _Counters:
+    rx_bad_frames: int = 0
+    watchdog_trips: int = 0
+    ticks: int = 0
+    frames_sent: int = 0
+    frames_received: int = 0
+
+
+class Emulator:
+    """One vehicle: firmware state, UART, props, rigid body, referee and truth log."""
+
+    def __init__(self, config: EmulatorConfig | None = None, truth_log: TextIO | None = None):
+        self.config = cfg = config or EmulatorConfig()
+        self._hello_ack = cfg.hello_ack()
+        self.calibration = Calibration(cfg.rot_units_per_rad_s, cfg.trans_units_per_m_s)
+        seeder = random.Random(cfg.seed)
+        self.uplink_noise = LineNoise(cfg.ber, cfg.drop, random.Random(seeder.getrandbits(64)))
+        self.downlink_noise = LineNoise(cfg.ber, cfg.drop, random.Random(seeder.getrandbits(64)))
+        self.uart = Uart(cfg.baud)
+        self.decoder = p.Decoder()
+        self.seq = p.SeqCounter()
+        self.props = PropBank(cfg.tick_s, cfg.lag_s, cfg.delay_s)
+        self.body = RigidBody()
+        self.referee = Referee(line_noise=self.uplink_noise.active)
+        self.counters = _Counters()
+        self.truth = TruthLog(truth_log, cfg) if truth_log is not None else None
+        self.tick_index = 0
+        self._pending_output = bytearray()
+        self._reported_crc_errors = 0
+        self._reset_vehicle()
+        self.streams: dict[int, Stream] = {
+            p.MsgType.STATUS: Stream(DEFAULT_STATUS_PERIOD_MS, DEFAULT_STATUS_PERIOD_MS),
+            p.MsgType.POSE: Stream(0, 0.0),
+        }
+
+    # state -----------------------------------------------------------------
+    def _reset_vehicle(self) -> None:
+        self.mode = p.Mode.DISARMED
+        self.commands: tuple[int, ...] = (0,) * N_PROPS
+        self.last_cmd_seq = 0
+        self.watchdog_flag = False
+        self._last_feed_s = 0.0
+        self.current: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.props.reset()
+        self.body.reset()
+
+    @property
+    def time_s(self) -> float:
+        """Vehicle time: the start of the next tick."""
+        return self.tick_index * self.config.tick_s
+
+    # the line ----------------------------------------------------------------
+    def receive(self, data: bytes) -> None:
+        """Bytes from the station reach the vehicle's port (through the line's noise)."""
+        data = self.uplink_noise.apply(data)
+        lost = self.uart.arrive(data)
+        if lost:
+            self.referee.record(
+                self.time_s, "uart_overrun", f"{lost} bytes lost: the station outran the line"
+            )
+
+    def take_output(self) -> bytes:
+        """Bytes that left the vehicle's port since the last call (through the line's noise)."""
+        out = bytes(self._pending_output)
+        self._pending_output.clear()
+        return self.downlink_noise.apply(out)
+
+    def _send(self, message: p.Message) -> None:
+        _, wire = self.seq.frame(message)
+        if self.uart.queue_frame(wire):
+            self.counters.frames_sent += 1
+
+    def _ack(self, frame: p.Frame, result: p.Result) -> None:
+        self._send(p.Ack(frame.seq, frame.type, result))
+
+    # the firmware tick -------------------------------------------------------
+    def run_until(self, t: float) -> None:
+        """Run every tick that starts before vehicle time t."""
+        tick_s = self.config.tick_s
+        while self.tick_index * tick_s < t - 1e-12:
+            self.tick()
+
+    def tick(self) -> None:
+        """One firmware tick: read the port, handle frames, watchdog, props, motion, streams."""
+        cfg = self.config
+        dt = cfg.tick_s
+        now = self.time_s
+        data = self.uart.drain(dt)
+        if data:
+            for frame in self.decoder.feed(data):
+                self._handle(frame, now)
+            self._note_crc_errors(now)
+        if (
+            self.mode is p.Mode.ARMED
+            and (now - self._last_feed_s) * 1000.0 >= cfg.watchdog_ms - 1e-6
+        ):
+            self._trip_watchdog(now)
+        mean_speeds = self.props.advance(self.commands)
+        self._move(mean_speeds, dt)
+        self._streams(now)
+        self._pending_output += self.uart.transmit(dt)
+        if self.truth is not None:
+            self.truth.write(self, now)
+        self.tick_index += 1
+        self.counters.ticks += 1
+
+    def _move(self, speeds: list[float], dt: float) -> None:
+        twist = self.calibration.twist_from_speeds(speeds)
+        wx, wy, wz = twist[0], twist[1], twist[2]
+        tau = self.config.pendulum_tau_s
+        if tau > 0.0:
+            px, py, _ = pendulum_rate(self.body.world_up_in_body(), tau)
+            wx += px
+            wy += py
+        self.body.step((wx, wy, wz), (twist[3], twist[4], twist[5]), dt, self.current)
+
+    def _trip_watchdog(self, now: float) -> None:
+        self.mode = p.Mode.FAILSAFE
+        self.commands = (0,) * N_PROPS
+        self.watchdog_flag = True
+        self.counters.watchdog_trips += 1
+        self.referee.record(
+            now,
+            "watchdog_trip",
+            f"no MOTOR_CMD or HEARTBEAT for {self.config.watchdog_ms} ms while armed",
+        )
+
+    def _note_crc_errors(self, now: float) -> None:
+        new = self.decoder.crc_errors - self._reported_crc_errors
+        if new:
+            self._reported_crc_errors = self.decoder.crc_errors
+            self.referee.record(now, "bad_crc", f"{new} frame(s) with a bad CRC")
+
+    def _streams(self, now: float) -> None:
+        now_ms = now * 1000.0
+        for type_, stream in self.streams.items():
+            if stream.period_ms and now_ms >= stream.next_due_ms - 1e-6:
+                # keep the schedule on its own grid, so the mean period is exact
+                while stream.next_due_ms <= now_ms + 1e-6:
+                    stream.next_due_ms += stream.period_ms
+                self._send(self.status(now) if type_ == p.MsgType.STATUS else self.pose(now))
+
+    def status(self, now: float) -> p.Status:
+        speeds = tuple(max(-128, min(127, round(s))) for s in self.props.speeds)
+        return p.Status(
+            time_ms=round(now * 1000.0) & 0xFFFFFFFF,
+            mode=self.mode,
+            prop_ok=self.props.health_bits,
+            last_cmd_seq=self.last_cmd_seq,
+            prop_speeds=speeds,  # type: ignore[arg-type]
+            rx_crc_errors=self.decoder.crc_errors & 0xFFFF,
+            rx_bad_frames=self.counters.rx_bad_frames & 0xFFFF,
+            flags=p.STATUS_FLAG_WATCHDOG_TRIPPED if self.watchdog_flag else 0,
+        )
+
+    def pose(self, now: float) -> p.Pose:
+        return p.Pose.from_pose(
+            round(now * 1000.0) & 0xFFFFFFFF, self.body.position, self.body.attitude
+        )
+
+    # message handling ----------------------------------------------------------
+    def _handle(self, frame: p.Frame, now: float) -> None:
+        self.counters.frames_received += 1
+        type_ = frame.type
+        self.referee.frame_seq(now, frame.seq, type_ == p.MsgType.HELLO)
+        cls = p.MESSAGE_CLASSES.get(type_)
+        if cls is None or frame.direction is p.Direction.VEHICLE_TO_STATION:
+            self._bad_frame(
+                frame, now, p.Result.UNKNOWN_TYPE, f"TYPE 0x{type_:02X} is not for the vehicle"
+            )
+            return
+        if type_ >= 0xF0 and not self.config.simulator:
+            self._ack(frame, p.Result.DENIED)
+            return
+        try:
+            message = cls.unpack(frame.payload)
+        except p.PayloadLengthError as err:
+            self._bad_frame(frame, now, p.Result.BAD_LENGTH, str(err))
+            return
+        except p.FieldValueError as err:
+            self.referee.record(now, "bad_value", str(err))
+            self._ack(frame, p.Result.BAD_VALUE)
+            return
+        handler = self._HANDLERS[type_]
+        handler(self, frame, message, now)
+
+    def _bad_frame(self, frame: p.Frame, now: float, result: p.Result, why: str) -> None:
+        self.counters.rx_bad_frames += 1
+        self.referee.record(now, "bad_frame", why)
+        self._ack(frame, result)
+
+    def _on_hello(self, frame: p.Frame, message: p.Message, now: float) -> None:
+        self._send(self._hello_ack)
+
+    def _on_arm(self, frame: p.Frame, message: p.Message, now: float) -> None:
+        assert isinstance(message, p.Arm)
+        if message.arm:
+            self.mode = p.Mode.ARMED
+            self.watchdog_flag = False
+            self._last_feed_s = now
+        else:
+            self.mode = p.Mode.DISARMED
+            self.commands = (0,) * N_PROPS
+        self._ack(frame, p.Result.OK)
+
+    def _on_motor_cmd(self, frame: p.Frame, message: p.Message, now: float) -> None:
+        assert isinstance(message, p.MotorCmd)
+        if self.mode is not p.Mode.ARMED:
+            self.referee.record(now, "motor_cmd_not_armed", f"MOTOR_CMD in mode {self.mode.name}")
+            self._ack(frame, p.Result.NOT_ARMED)
+            return
+        self.commands = message.commands
+        self.last_cmd_seq = frame.seq
+        self._last_feed_s = now
+
+    def _on_heartbeat(self, frame: p.Frame, message: p.Message, now: float) -> None:
+        if self.mode is p.Mode.ARMED:
+            self._last_feed_s = now
+
+    def _on_set_rate(self, frame: p.Frame, message: p.Message, now: float) -> None:
+        assert isinstance(message, p.SetRate)
+        period = message.period_ms
+        if period and period < 1000.0 / self.config.tick_hz - 1e-9:
+            self._ack(frame, p.Result.BAD_VALUE)
+            return
+        self.streams[message.stream] = Stream(period, now * 1000.0 + period)
+        self._ack(frame, p.Result.OK)
+
+    def _on_sim_fault(self, frame: p.Frame, message: p.Message, now: float) -> None:
+        assert isinstance(message, p.SimFault)
+        self.props.set_fault(message.prop, message.kind, message.value)
+        self._ack(frame, p.Result.OK)
+
+    def _on_sim_reset(self, frame: p.Frame, message: p.Message, now: float) -> None:
+        self._reset_vehicle()
+        self._ack(frame, p.Result.OK)
+
+    def _on_sim_current(self, frame: p.Frame, message: p.Message, now: float) -> None:
+        assert isinstance(message, p.SimCurrent)
+        cx, cy, cz = message.current_mm_s
+        self.current = (cx / 1000.0, cy / 1000.0, cz / 1000.0)
+        self._ack(frame, p.Result.OK)
+
+    _HANDLERS: ClassVar[dict[int, Callable[[Emulator, p.Frame, p.Message, float], None]]] = {
+        p.MsgType.HELLO: _on_hello,
+        p.MsgType.ARM: _on_arm,
+        p.MsgType.MOTOR_CMD: _on_motor_cmd,
+        p.MsgType.HEARTBEAT: _on_heartbeat,
+        p.MsgType.SET_RATE: _on_set_rate,
+        p.MsgType.SIM_FAULT: _on_sim_fault,
+        p.MsgType.SIM_RESET: _on_sim_reset,
+        p.MsgType.SIM_CURRENT: _on_sim_current,
+    }
+
+    # reporting -----------------------------------------------------------------
+    def summary(self) -> dict[str, object]:
+        return {
+            "vehicle_time_s": round(self.time_s, 3),
+            "ticks": self.counters.ticks,
+            "frames_received": self.counters.frames_received,
+            "frames_sent": self.counters.frames_sent,
+            "rx_crc_errors": self.decoder.crc_errors,
+            "rx_dropped_bytes": self.decoder.dropped,
+            "rx_bad_frames": self.counters.rx_bad_frames,
+            "uart_overruns": self.uart.overruns,
+            "tx_frames_dropped": self.uart.tx_frames_dropped,
+            "watchdog_trips": self.counters.watchdog_trips,
+            "uplink_noise": {
+                "bits_flipped": self.uplink_noise.bits_flipped,
+                "bytes_dropped": self.uplink_noise.bytes_dropped,
+            },
+            "downlink_noise": {
+                "bits_flipped": self.downlink_noise.bits_flipped,
+                "bytes_dropped": self.downlink_noise.bytes_dropped,
+            },
+            "violations": dict(self.referee.counts),
+            "strict_failures": self.referee.strict_failures,
+            "seed": self.config.seed,
+        }

@@ -1,0 +1,127 @@
+"""Serves an Emulator on a pseudo-terminal, ticking on absolute deadlines of the scaled clock."""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import pty
+import select
+import signal
+import sys
+import time
+import tty
+from dataclasses import dataclass, field
+from typing import TextIO
+
+from .clock import ScaledClock
+from .emulator import Emulator
+
+
+@dataclass(slots=True)
+class TickJitter:
+    """How late each tick started against its deadline, in wall-clock seconds."""
+
+    lateness: list[float] = field(default_factory=list)
+    max_kept: int = 1_000_000
+
+    def add(self, late: float) -> None:
+        if len(self.lateness) < self.max_kept:
+            self.lateness.append(late)
+
+    def percentiles_ms(self) -> dict[str, float]:
+        if not self.lateness:
+            return {"p50": 0.0, "p99": 0.0, "max": 0.0, "n": 0}
+        xs = sorted(self.lateness)
+        n = len(xs)
+        return {
+            "p50": 1000 * xs[n // 2],
+            "p99": 1000 * xs[min(n - 1, int(0.99 * n))],
+            "max": 1000 * xs[-1],
+            "n": n,
+        }
+
+
+class PtyServer:
+    """Owns the pty pair and the real-time loop; `serve()` returns when stop() is called."""
+
+    def __init__(self, emulator: Emulator, link_path: str | None = None) -> None:
+        self.emulator = emulator
+        self.master, self._slave = pty.openpty()
+        tty.setraw(self._slave)
+        self.path = os.ttyname(self._slave)
+        os.chmod(self.path, 0o600)
+        os.set_blocking(self.master, False)
+        self.link_path = link_path
+        if link_path:
+            if os.path.islink(link_path):
+                os.unlink(link_path)
+            os.symlink(self.path, link_path)
+        self.clock = ScaledClock(emulator.config.time_scale)
+        self.jitter = TickJitter()
+        self.bytes_unread = 0  # output dropped because nobody read the pty
+        self._stop = False
+
+    def stop(self, *_: object) -> None:
+        self._stop = True
+
+    def install_signal_handlers(self) -> None:
+        signal.signal(signal.SIGINT, self.stop)
+        signal.signal(signal.SIGTERM, self.stop)
+
+    def serve(self) -> None:
+        emu = self.emulator
+        tick_s = emu.config.tick_s
+        clock = self.clock
+        while not self._stop:
+            deadline = clock.wall_time_of(emu.tick_index * tick_s)
+            self._read_until(deadline)
+            if self._stop:
+                break
+            self.jitter.add(time.monotonic() - deadline)
+            emu.tick()
+            out = emu.take_output()
+            if out:
+                self._write(out)
+
+    def _read_until(self, deadline: float) -> None:
+        while not self._stop:
+            timeout = deadline - time.monotonic()
+            if timeout <= 0:
+                return
+            try:
+                ready, _, _ = select.select([self.master], [], [], timeout)
+            except InterruptedError:
+                continue
+            if ready:
+                try:
+                    data = os.read(self.master, 4096)
+                except BlockingIOError:
+                    continue
+                except OSError as err:  # EIO: no process has the slave open right now
+                    if err.errno != errno.EIO:
+                        raise
+                    time.sleep(min(0.001, max(0.0, deadline - time.monotonic())))
+                    continue
+                if data:
+                    self.emulator.receive(data)
+
+    def _write(self, data: bytes) -> None:
+        try:
+            n = os.write(self.master, data)
+        except BlockingIOError:
+            n = 0
+        self.bytes_unread += len(data) - n
+
+    def close(self) -> None:
+        for fd in (self.master, self._slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        if self.link_path and os.path.islink(self.link_path):
+            os.unlink(self.link_path)
+
+
+def announce(path: str, out: TextIO = sys.stdout) -> None:
+    """The first line on stdout, as stations and scripts expect it."""
+    out.write(f"pty: {path}\n")
+    out.flush()

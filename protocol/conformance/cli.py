@@ -1,0 +1,43 @@
+"""scamp-conformance PORT: check a vehicle against SPEC.md; exit 0 only if every check passes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import LinkError
+from .checks import CheckResult, run_suite
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="scamp-conformance",
+        description="Run SPEC.md's vehicle-behaviour checks against a vehicle on a serial port.",
+    )
+    ap.add_argument(
+        "port",
+        help="serial port or pyserial URL (/dev/ttyUSB0, /dev/pts/3, "
+        "socket://host:port, spy:///dev/pts/3)",
+    )
+    ap.add_argument("--baud", type=int, default=9600, help="line rate (default 9600)")
+    args = ap.parse_args(argv)
+
+    def report(result: CheckResult) -> None:
+        print(result.line(), flush=True)
+
+    try:
+        results = run_suite(args.port, args.baud, report)
+    except LinkError as err:
+        print(f"scamp-conformance: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("scamp-conformance: interrupted", file=sys.stderr)
+        return 130
+    passed = sum(r.passed for r in results)
+    failed = len(results) - passed
+    print(f"{passed} passed, {failed} failed")
+    return 0 if failed == 0 and passed > 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

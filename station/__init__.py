@@ -1,0 +1,1 @@
+"""The SCAMP control station."""

@@ -1,0 +1,70 @@
+"""The station's embedded default vehicle: `scamp-sim` started as a process on a pty.
+
+The station never imports the emulator; it runs it like any other program and talks to
+the pty it announces, exactly as it would talk to a serial port.
+"""
+
+from __future__ import annotations
+
+import shutil
+import signal
+import subprocess
+import sys
+from types import TracebackType
+
+from protocol import LinkError
+
+
+def sim_command() -> list[str]:
+    exe = shutil.which("scamp-sim")
+    return [exe] if exe else [sys.executable, "-m", "firmware_sim"]
+
+
+class SimProcess:
+    """Context manager: start scamp-sim with extra arguments, expose `.port`, stop it on exit."""
+
+    def __init__(self, *args: str, startup_timeout: float = 20.0) -> None:
+        self.args = list(args)
+        self.startup_timeout = startup_timeout
+        self.port = ""
+        self.returncode: int | None = None
+        self.stderr = ""
+        self._proc: subprocess.Popen[str] | None = None
+
+    def __enter__(self) -> SimProcess:
+        try:
+            self._proc = subprocess.Popen(
+                [*sim_command(), *self.args],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+        except OSError as err:
+            raise LinkError(f"cannot start scamp-sim: {err}") from err
+        assert self._proc.stdout is not None
+        first = self._proc.stdout.readline()
+        if not first.startswith("pty: "):
+            self.__exit__(None, None, None)
+            raise LinkError(f"scamp-sim did not start: {first.strip() or self.stderr.strip()}")
+        self.port = first[5:].strip()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        proc = self._proc
+        if proc is None:
+            return
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        try:
+            _, err = proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, err = proc.communicate()
+        self.stderr = err or ""
+        self.returncode = proc.returncode
+        self._proc = None

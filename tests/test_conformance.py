@@ -1,0 +1,87 @@
+"""scamp-conformance against scamp-sim (both as processes), and against a broken vehicle."""
+
+import json
+import subprocess
+import sys
+import threading
+
+import pytest
+
+import protocol as p
+from firmware_sim import Emulator, EmulatorConfig
+from firmware_sim.pty_server import PtyServer
+from protocol.conformance import run_suite
+from station.sim_process import SimProcess
+
+
+def _conformance(port: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "protocol.conformance.cli", port],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_scamp_sim_passes_conformance(tmp_path) -> None:
+    summary_file = tmp_path / "summary.json"
+    with SimProcess("--time-scale", "4", "--summary-json", str(summary_file)) as sim:
+        run = _conformance(sim.port)
+    summary = json.loads(summary_file.read_text())
+    print(run.stdout)
+    lines = run.stdout.strip().splitlines()
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert lines[-1].endswith(" passed, 0 failed")
+    assert int(lines[-1].split()[0]) >= 40
+    assert all(line.startswith("PASS ") for line in lines[:-1])
+    assert sim.returncode == 0
+    # the referee saw what the suite provoked on purpose, and nothing it did not
+    assert summary["violations"]["bad_crc"] == 1
+    assert summary["uart_overruns"] == 0
+
+
+def test_real_firmware_mode_denies_sim_control(tmp_path) -> None:
+    with SimProcess("--time-scale", "4", "--no-sim-control") as sim:
+        results = run_suite(sim.port)
+    by_name = {r.name: r for r in results}
+    assert all(r.passed for r in results), [r.line() for r in results if not r.passed]
+    assert {"sim.fault_denied", "sim.reset_denied", "sim.current_denied"} <= set(by_name)
+
+
+class _LazyWatchdogVehicle(Emulator):
+    """A firmware bug on purpose: the watchdog never trips, STATUS comes every 120 ms."""
+
+    def tick(self) -> None:
+        self._last_feed_s = self.time_s
+        stream = self.streams[p.MsgType.STATUS]
+        if stream.period_ms == 100:
+            stream.period_ms = 120
+        super().tick()
+
+
+@pytest.fixture
+def broken_vehicle():
+    emu = _LazyWatchdogVehicle(EmulatorConfig(time_scale=4))
+    server = PtyServer(emu)
+    thread = threading.Thread(target=server.serve, daemon=True)
+    thread.start()
+    yield server.path
+    server.stop()
+    thread.join(5)
+    server.close()
+
+
+def test_conformance_fails_a_broken_vehicle(broken_vehicle) -> None:
+    run = _conformance(broken_vehicle)
+    assert run.returncode == 1
+    failed = [line for line in run.stdout.splitlines() if line.startswith("FAIL")]
+    assert any("watchdog.trips" in line for line in failed), run.stdout
+    assert any("status.default_period" in line and "120" in line for line in failed), run.stdout
+    assert run.stdout.strip().splitlines()[-1].endswith(f" {len(failed)} failed")
+
+
+def test_conformance_names_a_port_it_cannot_open() -> None:
+    run = _conformance("/dev/does-not-exist")
+    assert run.returncode == 2
+    assert "cannot open /dev/does-not-exist" in run.stderr
+    assert "Traceback" not in run.stderr
