@@ -12,6 +12,12 @@ crc16: Callable[[bytes | bytearray | memoryview], int] = crcmod.predefined.mkCrc
 )
 
 
+# crcmod's function is a thin Python wrapper around (data, init, table) -> crc; the decoder's
+# hot loop calls the C routine directly and saves a Python call per frame.
+_defaults: tuple[int, object, Callable[..., int]] = crc16.__defaults__  # type: ignore[assignment]
+CRC_INIT, CRC_TABLE, crc16_raw = _defaults
+
+
 def crc_is_native() -> bool:
     """True when crcmod runs its C extension (the speed goal depends on it)."""
     import sys

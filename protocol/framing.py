@@ -16,7 +16,7 @@ import enum
 import struct
 from dataclasses import dataclass, field
 
-from .crc import crc16
+from .crc import CRC_INIT, CRC_TABLE, crc16, crc16_raw
 from .errors import FieldValueError
 
 SYNC1 = 0xA5
@@ -105,8 +105,8 @@ class Decoder:
     __slots__ = ("_buf", "_last_seq", "counters")
 
     def __init__(self) -> None:
-        self._buf = bytearray()
-        self._last_seq: dict[Direction, int] = {}
+        self._buf = b""
+        self._last_seq = [-1, -1]
         self.counters = LinkCounters()
 
     @property
@@ -131,15 +131,19 @@ class Decoder:
         return len(self._buf)
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
-        buf = self._buf
-        buf += data
+        buf = self._buf + bytes(data) if self._buf else bytes(data)
         frames: list[Frame] = []
         counters = self.counters
+        last_seq = self._last_seq  # [station->vehicle, vehicle->station]; -1 before the first
+        view = memoryview(buf)
+        find = buf.find
+        new_frame = _trusted_frame
+        crc, init, table = crc16_raw, CRC_INIT, CRC_TABLE
         end = len(buf)
         pos = 0
         dropped = 0
         while True:
-            start = buf.find(SYNC, pos)
+            start = find(SYNC, pos)
             if start < 0:
                 # Nothing can start before the last byte, and that one only if it is SYNC1.
                 keep_from = end - 1 if end > pos and buf[end - 1] == SYNC1 else end
@@ -159,28 +163,41 @@ class Decoder:
             if frame_end > end:
                 break
             crc_at = frame_end - CRC_SIZE
-            if crc16(buf[pos + 2 : crc_at]) != (buf[crc_at] << 8 | buf[crc_at + 1]):
+            if crc(view[pos + 2 : crc_at], init, table) != (buf[crc_at] << 8 | buf[crc_at + 1]):
                 counters.crc_errors += 1
                 dropped += 1
                 pos += 1
                 continue
             seq = buf[pos + 3]
             type_ = buf[pos + 4]
-            frames.append(Frame(seq, type_, bytes(buf[pos + HEADER_SIZE : crc_at])))
-            self._count_seq(seq, type_)
+            frames.append(new_frame(seq, type_, buf[pos + HEADER_SIZE : crc_at]))
+            # step 5: loss from SEQ, each direction on its own
+            d = 1 if 0x80 <= type_ <= 0xEF else 0
+            last = last_seq[d]
+            if (seq - last - 1) & 0xFF and last >= 0:
+                gap = (seq - last - 1) & 0xFF
+                counters.lost += gap
+                counters.lost_by_direction[_DIRECTIONS[d]] += gap
+            last_seq[d] = seq
             pos = frame_end
-        if pos:
-            del buf[:pos]
+        view.release()
+        self._buf = buf[pos:] if pos < end else b""
         counters.dropped += dropped
         counters.frames += len(frames)
         return frames
 
-    def _count_seq(self, seq: int, type_: int) -> None:
-        direction = Direction.of_type(type_)
-        last = self._last_seq.get(direction)
-        if last is not None:
-            gap = (seq - last - 1) & 0xFF
-            if gap:
-                self.counters.lost += gap
-                self.counters.lost_by_direction[direction] += gap
-        self._last_seq[direction] = seq
+
+_DIRECTIONS = (Direction.STATION_TO_VEHICLE, Direction.VEHICLE_TO_STATION)
+_new_frame = object.__new__
+_set_seq = Frame.__dict__["seq"].__set__
+_set_type = Frame.__dict__["type"].__set__
+_set_payload = Frame.__dict__["payload"].__set__
+
+
+def _trusted_frame(seq: int, type_: int, payload: bytes) -> Frame:
+    """A Frame from fields the decoder has already checked (skips __post_init__)."""
+    frame: Frame = _new_frame(Frame)
+    _set_seq(frame, seq)
+    _set_type(frame, type_)
+    _set_payload(frame, payload)
+    return frame

@@ -7,6 +7,7 @@ when the length is wrong). `decode(frame)` returns the message a frame carries.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import struct
 from collections.abc import Callable
@@ -89,6 +90,23 @@ _I32 = (-(2**31), 2**31 - 1)
 M = TypeVar("M", bound="Message")
 
 
+def _make_builder(cls: type[Message]) -> Callable[..., Message]:
+    """A function that sets each slot in turn: a frozen dataclass __init__ without the checks.
+
+    `_from_fields` uses it for fields whose ranges the struct format already guarantees
+    (after checking what the format cannot, such as enum codes): the streamed messages are
+    the decoder's hot path. Generated the way dataclasses generates __init__, so no loop.
+    """
+    names = [f.name for f in dataclasses.fields(cls)]
+    env: dict[str, object] = {"new": object.__new__, "cls": cls}
+    env.update({f"set_{n}": cls.__dict__[n].__set__ for n in names})
+    lines = [f"def build({', '.join(names)}):", "    obj = new(cls)"]
+    lines += [f"    set_{n}(obj, {n})" for n in names]
+    lines.append("    return obj")
+    exec("\n".join(lines), env)
+    return env["build"]  # type: ignore[return-value]
+
+
 @dataclass(frozen=True, slots=True)
 class Message:
     """Base of all messages; subclasses set TYPE and STRUCT."""
@@ -164,7 +182,9 @@ class MotorCmd(Message):
 
     @classmethod
     def _from_fields(cls, fields: tuple[int | bytes, ...]) -> MotorCmd:
-        return cls(fields)  # type: ignore[arg-type]
+        return cls._BUILD(  # type: ignore[attr-defined, no-any-return]
+            fields
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -218,6 +238,15 @@ class Ack(Message):
 
     def _fields(self) -> tuple[int, ...]:
         return (self.seq, self.type, int(self.result))
+
+    @classmethod
+    def _from_fields(cls, fields: tuple[int | bytes, ...]) -> Ack:
+        seq, type_, result = fields
+        if not isinstance(result, int) or result >= len(_RESULTS):
+            raise FieldValueError("ACK", "result", result, "0..5")
+        return cls._BUILD(  # type: ignore[attr-defined, no-any-return]
+            seq, type_, _RESULTS[result]
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -320,7 +349,11 @@ class Status(Message):
     @classmethod
     def _from_fields(cls, fields: tuple[int | bytes, ...]) -> Status:
         f: tuple[int, ...] = fields  # type: ignore[assignment]
-        return cls(f[0], f[1], f[2], f[3], f[4:10], f[10], f[11], f[12])  # type: ignore[arg-type]
+        if f[1] >= len(_MODES):
+            raise FieldValueError("STATUS", "mode", f[1], "0..2")
+        return cls._BUILD(  # type: ignore[attr-defined, no-any-return]
+            f[0], _MODES[f[1]], f[2], f[3], f[4:10], f[10], f[11], f[12]
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -371,8 +404,9 @@ class Pose(Message):
 
     @classmethod
     def _from_fields(cls, fields: tuple[int | bytes, ...]) -> Pose:
-        f: tuple[int, ...] = fields  # type: ignore[assignment]
-        return cls(f[0], f[1:4], f[4:8])  # type: ignore[arg-type]
+        return cls._BUILD(  # type: ignore[attr-defined, no-any-return]
+            fields[0], fields[1:4], fields[4:8]
+        )
 
 
 def _saturate(value: int, lo: int, hi: int) -> int:
@@ -451,9 +485,10 @@ MESSAGE_CLASSES: dict[int, type[Message]] = {
     )
 }
 
-_UNPACKERS: dict[int, Callable[[bytes], Message]] = {
-    t: cls.unpack for t, cls in MESSAGE_CLASSES.items()
-}
+_RESULTS = tuple(Result)
+_MODES = tuple(Mode)
+for _cls in MESSAGE_CLASSES.values():
+    _cls._BUILD = _make_builder(_cls)  # type: ignore[attr-defined]
 
 
 def decode(frame: Frame) -> Message:
@@ -461,7 +496,11 @@ def decode(frame: Frame) -> Message:
 
     Raises UnknownTypeError, PayloadLengthError or FieldValueError (all ProtocolError).
     """
-    unpack = _UNPACKERS.get(frame.type)
-    if unpack is None:
+    cls = MESSAGE_CLASSES.get(frame.type)
+    if cls is None:
         raise UnknownTypeError(frame.type)
-    return unpack(frame.payload)
+    payload = frame.payload
+    layout = cls.STRUCT
+    if len(payload) != layout.size:
+        raise PayloadLengthError(cls.TYPE.name, layout.size, len(payload))
+    return cls._from_fields(layout.unpack(payload))
