@@ -81,6 +81,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="behave like the real firmware: HELLO_ACK simulator flag clear, SIM_* answered DENIED",
     )
     ap.add_argument(
+        "--spin-ms",
+        type=float,
+        default=3.0,
+        help="poll instead of sleeping for the last MS before each tick "
+        "(lower tick jitter for some CPU; 0: always sleep)",
+    )
+    ap.add_argument(
         "--strict", action="store_true", help="exit 1 if the station committed any spec violation"
     )
     return ap
@@ -118,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         emulator = Emulator(config, truth_log=truth)
         emulator.referee.sink = log
-        server = PtyServer(emulator, link_path=args.link)
+        server = PtyServer(emulator, link_path=args.link, spin_s=max(0.0, args.spin_ms) / 1000)
         stack.callback(server.close)
         server.install_signal_handlers()
         print(f"scamp-sim: seed {config.seed}, time scale {config.time_scale}", file=log)

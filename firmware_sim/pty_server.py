@@ -45,8 +45,13 @@ class TickJitter:
 class PtyServer:
     """Owns the pty pair and the real-time loop; `serve()` returns when stop() is called."""
 
-    def __init__(self, emulator: Emulator, link_path: str | None = None) -> None:
+    def __init__(
+        self, emulator: Emulator, link_path: str | None = None, spin_s: float = 0.003
+    ) -> None:
         self.emulator = emulator
+        # the last spin_s before a deadline is spent polling, not sleeping: a sleeping
+        # process can wake tens of ms late on a loaded or virtual machine
+        self.spin_s = spin_s
         self.master, self._slave = pty.openpty()
         tty.setraw(self._slave)
         self.path = os.ttyname(self._slave)
@@ -89,8 +94,9 @@ class PtyServer:
             timeout = deadline - time.monotonic()
             if timeout <= 0:
                 return
+            wait = timeout - self.spin_s if timeout > self.spin_s else 0.0
             try:
-                ready, _, _ = select.select([self.master], [], [], timeout)
+                ready, _, _ = select.select([self.master], [], [], wait)
             except InterruptedError:
                 continue
             if ready:
@@ -101,7 +107,7 @@ class PtyServer:
                 except OSError as err:  # EIO: no process has the slave open right now
                     if err.errno != errno.EIO:
                         raise
-                    time.sleep(min(0.001, max(0.0, deadline - time.monotonic())))
+                    time.sleep(min(0.001, max(0.0, deadline - time.monotonic() - self.spin_s)))
                     continue
                 if data:
                     self.emulator.receive(data)

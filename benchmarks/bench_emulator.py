@@ -1,0 +1,102 @@
+"""Emulator speed: how many times faster than real time the firmware loop runs on the virtual
+clock with all six props active, and the jitter of its tick on a pty at time scale 1.
+
+Goals: over 500x real time on the virtual clock; p99 tick jitter under 2 ms.
+
+    python3 benchmarks/bench_emulator.py [--vehicle-seconds S] [--pty-seconds S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import protocol as p  # noqa: E402
+from benchmarks.machine import describe  # noqa: E402
+from firmware_sim import Emulator, EmulatorConfig  # noqa: E402
+
+
+def virtual_speed(vehicle_seconds: float) -> float:
+    """Real-time factor of the firmware loop with a 50 Hz MOTOR_CMD stream on all six props."""
+    emu = Emulator(EmulatorConfig())
+    seq = p.SeqCounter()
+    emu.receive(seq.frame(p.Arm(True))[1])
+    emu.receive(seq.frame(p.SetRate(p.MsgType.POSE, 100))[1])
+    n = round(vehicle_seconds * 50)
+    frames = [
+        seq.frame(p.MotorCmd(tuple(round(60 * math.sin(0.05 * k + i)) for i in range(6))))[1]
+        for k in range(n)
+    ]
+    t0 = time.perf_counter()
+    for k in range(n):
+        emu.receive(frames[k])
+        emu.run_until((k + 1) / 50)
+        emu.take_output()
+    wall = time.perf_counter() - t0
+    assert emu.mode is p.Mode.ARMED, "the stream should have kept the watchdog fed"
+    return vehicle_seconds / wall
+
+
+def pty_jitter(seconds: float) -> dict[str, float]:
+    """Tick lateness of scamp-sim (its own process) at time scale 1 while this process
+    streams MOTOR_CMD at 50 Hz into its pty, as a station would."""
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = Path(tmp) / "summary.json"
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "firmware_sim", "--summary-json", str(summary)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        assert proc.stdout is not None
+        path = proc.stdout.readline().split("pty: ", 1)[1].strip()
+        fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        seq = p.SeqCounter()
+        os.write(fd, seq.frame(p.Arm(True))[1])
+        start = time.monotonic()
+        k = 0
+        while time.monotonic() - start < seconds:
+            os.write(fd, seq.frame(p.MotorCmd((30, -30, 20, 20, -10, 10)))[1])
+            try:
+                os.read(fd, 4096)
+            except BlockingIOError:
+                pass
+            k += 1
+            time.sleep(max(0.0, start + k / 50 - time.monotonic()))
+        proc.send_signal(signal.SIGINT)
+        proc.wait(10)
+        os.close(fd)
+        return json.loads(summary.read_text())["tick_jitter_ms"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--vehicle-seconds", type=float, default=600.0)
+    ap.add_argument("--pty-seconds", type=float, default=20.0)
+    args = ap.parse_args()
+    print(f"machine: {describe()}")
+    factor = virtual_speed(args.vehicle_seconds)
+    print(
+        f"virtual clock, six props, 50 Hz tick: {factor:,.0f}x real time "
+        f"({factor * 50:,.0f} ticks/s; goal > 500x: {'met' if factor > 500 else 'NOT met'})"
+    )
+    j = pty_jitter(args.pty_seconds)
+    print(
+        f"pty tick jitter at time scale 1 over {j['n']} ticks: p50 {j['p50']:.3f} ms, "
+        f"p99 {j['p99']:.3f} ms, max {j['max']:.3f} ms "
+        f"(goal p99 < 2 ms: {'met' if j['p99'] < 2 else 'NOT met'})"
+    )
+
+
+if __name__ == "__main__":
+    main()

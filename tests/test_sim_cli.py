@@ -1,0 +1,58 @@
+"""scamp-sim's command line: clear errors, --strict as a referee, the truth log."""
+
+import json
+import subprocess
+import sys
+
+import protocol as p
+import serial
+from station.sim_process import SimProcess
+
+
+def _sim(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "firmware_sim", *args], capture_output=True, text=True, timeout=30
+    )
+
+
+def test_bad_option_is_one_clear_line() -> None:
+    run = _sim("--time-scale", "0")
+    assert run.returncode == 2
+    assert "time_scale = 0: must be 1..255" in run.stderr
+    assert "Traceback" not in run.stderr
+
+
+def test_unwritable_truth_log_is_one_clear_line() -> None:
+    run = _sim("--truth-log", "/nonexistent/dir/truth.jsonl")
+    assert run.returncode == 2
+    assert "cannot open /nonexistent/dir/truth.jsonl" in run.stderr
+    assert "Traceback" not in run.stderr
+
+
+def test_strict_referee_fails_a_misbehaving_station(tmp_path) -> None:
+    truth = tmp_path / "truth.jsonl"
+    with SimProcess(
+        "--strict", "--time-scale", "5", "--seed", "11", "--truth-log", str(truth)
+    ) as sim:
+        port = serial.Serial(sim.port, 9600, timeout=1)
+        seq = p.SeqCounter()
+        port.write(seq.frame(p.MotorCmd((5,) * 6))[1])  # not armed
+        port.write(seq.frame(p.Hello())[1])
+        assert port.read(64)  # the vehicle answers
+        port.close()
+    assert sim.returncode == 1
+    assert "motor_cmd_not_armed" in sim.stderr
+    lines = truth.read_text().splitlines()
+    assert json.loads(lines[0])["config"]["seed"] == 11
+    assert len(lines) > 5  # flushed at exit, one line a tick
+
+
+def test_strict_referee_passes_a_clean_station() -> None:
+    with SimProcess("--strict", "--time-scale", "5") as sim:
+        port = serial.Serial(sim.port, 9600, timeout=1)
+        seq = p.SeqCounter()
+        port.write(seq.frame(p.Hello())[1])
+        assert port.read(64)
+        port.close()
+    assert sim.returncode == 0, sim.stderr
+    assert "no violations" in sim.stderr
