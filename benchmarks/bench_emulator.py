@@ -21,9 +21,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import protocol as p  # noqa: E402
-from benchmarks.machine import describe  # noqa: E402
-from firmware_sim import Emulator, EmulatorConfig  # noqa: E402
+import contextlib
+
+import protocol as p
+from benchmarks.machine import describe
+from firmware_sim import Emulator, EmulatorConfig
 
 
 def virtual_speed(vehicle_seconds: float) -> float:
@@ -67,10 +69,8 @@ def pty_jitter(seconds: float) -> dict[str, float]:
         k = 0
         while time.monotonic() - start < seconds:
             os.write(fd, seq.frame(p.MotorCmd((30, -30, 20, 20, -10, 10)))[1])
-            try:
+            with contextlib.suppress(BlockingIOError):
                 os.read(fd, 4096)
-            except BlockingIOError:
-                pass
             k += 1
             time.sleep(max(0.0, start + k / 50 - time.monotonic()))
         proc.send_signal(signal.SIGINT)

@@ -4,8 +4,9 @@ import json
 import subprocess
 import sys
 
-import protocol as p
 import serial
+
+import protocol as p
 from station.sim_process import SimProcess
 
 
