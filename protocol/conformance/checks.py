@@ -320,10 +320,10 @@ def check_garbage_and_crc(s: Suite) -> None:
 
 def check_rates(s: Suite) -> None:
     pose_ms = max(50, int(s.tick_ms + 0.999))
-    mark = len(s.link.inbox)
     s.expect_result("set_rate.pose_ok", SetRate(MsgType.POSE, pose_ms), Result.OK)
+    mark = len(s.link.inbox)  # measure only what the vehicle sent after its ACK
     s.link.poll(s.wall(14 * pose_ms))
-    poses = s.link.poses(mark)[1:]  # the first may be early: the rate starts with the ACK
+    poses = s.link.poses(mark)[1:]  # a vehicle may still send one on its old schedule
     _period_check(s, "pose.period", poses, pose_ms)
     norms = [sum((c / 16384) ** 2 for c in p.quaternion) ** 0.5 for p in poses]
     s.add(
@@ -338,8 +338,8 @@ def check_rates(s: Suite) -> None:
     s.link.poll(s.wall(4 * pose_ms + 2 * DEFAULT_STATUS_PERIOD_MS))
     n = len(s.link.poses(mark))
     s.add("pose.off", n == 0, f"{n} POSE after period 0", "none")
-    mark = len(s.link.inbox)
     s.expect_result("set_rate.status_200", SetRate(MsgType.STATUS, 200), Result.OK)
+    mark = len(s.link.inbox)
     s.link.poll(s.wall(10 * 200))
     _period_check(s, "status.period_200", s.link.statuses(mark)[1:], 200)
     s.expect_result(
