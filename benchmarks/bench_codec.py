@@ -146,9 +146,18 @@ def main() -> None:
         f"pymavlink parse_buffer     : {got / t:12,.0f} frames/s {mav_rate / 1e6:7.2f} MB/s "
         f"(mean frame {len(mav_data) / n:.1f} bytes, {got} typed messages)"
     )
-    ratio = rates["clean"] / mav_rate
+    # The machine's speed drifts between runs: measure the ratio in alternating rounds,
+    # each side timed right after the other, and report the median and the range.
+    ratios = []
+    for _ in range(5):
+        ours = len(clean) / best_of(lambda: decode_stream(clean), repeat=1)
+        theirs = len(mav_data) / best_of(lambda: mavlink_parse(mav_data, mavlink), repeat=1)
+        ratios.append(ours / theirs)
+    ratios.sort()
+    ratio = ratios[len(ratios) // 2]
     print(
-        f"ratio ours/pymavlink (bytes to typed messages, clean): {ratio:.1f}x "
+        f"ratio ours/pymavlink (bytes to typed messages, clean), 5 alternating rounds: "
+        f"median {ratio:.1f}x, range {ratios[0]:.1f}x..{ratios[-1]:.1f}x "
         f"(goal >= 3x: {'met' if ratio >= 3 else 'NOT met'})"
     )
 

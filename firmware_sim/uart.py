@@ -13,74 +13,75 @@ RX_QUEUE_SIZE = 256
 TX_QUEUE_LIMIT = 1024
 
 
+class _PacedQueue:
+    """Bytes that leave a queue no faster than the line rate (credit accrues with time)."""
+
+    __slots__ = ("_credit", "_rate", "buffer")
+
+    def __init__(self, rate: float) -> None:
+        self.buffer = bytearray()
+        self._credit = 0.0
+        self._rate = rate
+
+    def release(self, dt: float) -> bytes:
+        """The bytes the line carries during dt seconds; an idle line banks no credit."""
+        if not self.buffer:
+            self._credit = 0.0
+            return b""
+        self._credit += self._rate * dt
+        n = int(self._credit)
+        out = bytes(self.buffer[:n])
+        del self.buffer[:n]
+        self._credit = self._credit - len(out) if self.buffer else 0.0
+        return out
+
+
 class Uart:
     def __init__(self, baud: int) -> None:
         if baud <= 0:
             raise ValueError("baud must be positive")
         self.baud = baud
         self.rate = line_rate_bytes_per_s(baud)
-        self._rx = bytearray()
-        self._tx = bytearray()
-        self._rx_credit = 0.0
-        self._tx_credit = 0.0
+        self._rx = _PacedQueue(self.rate)
+        self._tx = _PacedQueue(self.rate)
         self.overruns = 0  # bytes lost because the receive queue was full
         self.tx_frames_dropped = 0  # frames the firmware could not queue for sending
 
     # receiving -------------------------------------------------------------
     def arrive(self, data: bytes) -> int:
         """Bytes reach the port. Returns how many were lost to a full queue."""
-        room = RX_QUEUE_SIZE - len(self._rx)
+        rx = self._rx.buffer
+        room = RX_QUEUE_SIZE - len(rx)
         if len(data) <= room:
-            self._rx += data
+            rx += data
             return 0
-        self._rx += data[:room]
+        rx += data[:room]
         lost = len(data) - room
         self.overruns += lost
         return lost
 
     def drain(self, dt: float) -> bytes:
         """What the firmware reads during dt seconds of vehicle time."""
-        if not self._rx:
-            self._rx_credit = 0.0
-            return b""
-        self._rx_credit += self.rate * dt
-        n = int(self._rx_credit)
-        if n <= 0:
-            return b""
-        out = bytes(self._rx[:n])
-        del self._rx[:n]
-        self._rx_credit -= len(out)
-        if not self._rx:
-            self._rx_credit = 0.0
-        return out
+        return self._rx.release(dt)
 
     # sending ---------------------------------------------------------------
     def queue_frame(self, frame: bytes) -> bool:
         """Queue a whole frame for sending; refuse it (and count) if the queue is full."""
-        if len(self._tx) + len(frame) > TX_QUEUE_LIMIT:
+        tx = self._tx.buffer
+        if len(tx) + len(frame) > TX_QUEUE_LIMIT:
             self.tx_frames_dropped += 1
             return False
-        self._tx += frame
+        tx += frame
         return True
 
     def transmit(self, dt: float) -> bytes:
         """The bytes that leave the port during dt seconds of vehicle time."""
-        if not self._tx:
-            self._tx_credit = 0.0
-            return b""
-        self._tx_credit += self.rate * dt
-        n = int(self._tx_credit)
-        out = bytes(self._tx[:n])
-        del self._tx[:n]
-        self._tx_credit -= len(out)
-        if not self._tx:
-            self._tx_credit = 0.0
-        return out
+        return self._tx.release(dt)
 
     @property
     def tx_pending(self) -> int:
-        return len(self._tx)
+        return len(self._tx.buffer)
 
     def clear(self) -> None:
-        self._rx.clear()
-        self._tx.clear()
+        self._rx.buffer.clear()
+        self._tx.buffer.clear()

@@ -116,6 +116,14 @@ class Suite:
         r = self.link.wait_for(Status, self.wall(ms), mark)
         return None if r is None else r.message  # type: ignore[return-value]
 
+    def wait_cmd_seq(self, seq: int, since: int) -> Status | None:
+        """The first STATUS since `since` whose last_cmd_seq shows MOTOR_CMD `seq` applied."""
+        return self.link.wait_status(
+            self.wall(3 * DEFAULT_STATUS_PERIOD_MS + self.answer_ms),
+            since,
+            lambda st: st.last_cmd_seq == seq,
+        )
+
     def status_after(self, message: Message) -> tuple[Ack | None, Status | None]:
         """Send, wait for its ACK, then the first STATUS after the ACK."""
         _, ack = self.request(message)
@@ -224,14 +232,9 @@ def check_arm(s: Suite) -> None:
         "ACK OK, mode ARMED",
     )
     s.keep_alive(100)
-    seq = s.link.send(MotorCmd((0,) * N_PROPS))
     mark = len(s.link.inbox)
-    got = s.link.wait_for(
-        Status,
-        s.wall(3 * DEFAULT_STATUS_PERIOD_MS + s.answer_ms),
-        mark,
-        lambda st: st.last_cmd_seq == seq,
-    )
+    seq = s.link.send(MotorCmd((0,) * N_PROPS))
+    got = s.wait_cmd_seq(seq, mark)
     acks = [r for r in s.link.inbox[mark:] if isinstance(r.message, Ack) and r.message.seq == seq]
     s.add(
         "motor_cmd.armed",
@@ -242,13 +245,7 @@ def check_arm(s: Suite) -> None:
     # the last of several MOTOR_CMDs wins
     s.link.send(MotorCmd((0,) * N_PROPS))
     last = s.link.send(MotorCmd((0,) * N_PROPS))
-    mark = len(s.link.inbox)
-    got = s.link.wait_for(
-        Status,
-        s.wall(3 * DEFAULT_STATUS_PERIOD_MS + s.answer_ms),
-        mark,
-        lambda st: st.last_cmd_seq == last,
-    )
+    got = s.wait_cmd_seq(last, len(s.link.inbox))
     s.add(
         "motor_cmd.last_wins",
         got is not None,
