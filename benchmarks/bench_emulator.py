@@ -49,13 +49,21 @@ def virtual_speed(vehicle_seconds: float) -> float:
     return vehicle_seconds / wall
 
 
-def pty_jitter(seconds: float) -> dict[str, float]:
+def pty_jitter(seconds: float, spin_ms: float) -> dict[str, float]:
     """Tick lateness of scamp-sim (its own process) at time scale 1 while this process
     streams MOTOR_CMD at 50 Hz into its pty, as a station would."""
     with tempfile.TemporaryDirectory() as tmp:
         summary = Path(tmp) / "summary.json"
         proc = subprocess.Popen(
-            [sys.executable, "-m", "firmware_sim", "--summary-json", str(summary)],
+            [
+                sys.executable,
+                "-m",
+                "firmware_sim",
+                "--summary-json",
+                str(summary),
+                "--spin-ms",
+                str(spin_ms),
+            ],
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
             text=True,
@@ -83,6 +91,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vehicle-seconds", type=float, default=600.0)
     ap.add_argument("--pty-seconds", type=float, default=20.0)
+    ap.add_argument("--spin-ms", type=float, default=6.0, help="passed to scamp-sim")
     args = ap.parse_args()
     print(f"machine: {describe()}")
     factor = virtual_speed(args.vehicle_seconds)
@@ -90,10 +99,10 @@ def main() -> None:
         f"virtual clock, six props, 50 Hz tick: {factor:,.0f}x real time "
         f"({factor * 50:,.0f} ticks/s; goal > 500x: {'met' if factor > 500 else 'NOT met'})"
     )
-    j = pty_jitter(args.pty_seconds)
+    j = pty_jitter(args.pty_seconds, args.spin_ms)
     print(
-        f"pty tick jitter at time scale 1 over {j['n']} ticks: p50 {j['p50']:.3f} ms, "
-        f"p99 {j['p99']:.3f} ms, max {j['max']:.3f} ms "
+        f"pty tick jitter at time scale 1, --spin-ms {args.spin_ms:g}, over {j['n']} ticks: "
+        f"p50 {j['p50']:.3f} ms, p99 {j['p99']:.3f} ms, max {j['max']:.3f} ms "
         f"(goal p99 < 2 ms: {'met' if j['p99'] < 2 else 'NOT met'})"
     )
 

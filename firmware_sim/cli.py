@@ -83,9 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--spin-ms",
         type=float,
-        default=3.0,
-        help="poll instead of sleeping for the last MS before each tick "
-        "(lower tick jitter for some CPU; 0: always sleep)",
+        default=6.0,
+        help="poll instead of sleeping for the last MS before each tick, at most 30%% of "
+        "the tick (lower tick jitter for some CPU; 0: always sleep)",
     )
     ap.add_argument(
         "--strict", action="store_true", help="exit 1 if the station committed any spec violation"

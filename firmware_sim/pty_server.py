@@ -17,6 +17,8 @@ from typing import TextIO
 from .clock import ScaledClock
 from .emulator import Emulator
 
+MAX_SPIN_FRACTION = 0.3
+
 
 @dataclass(slots=True)
 class TickJitter:
@@ -46,12 +48,14 @@ class PtyServer:
     """Owns the pty pair and the real-time loop; `serve()` returns when stop() is called."""
 
     def __init__(
-        self, emulator: Emulator, link_path: str | None = None, spin_s: float = 0.003
+        self, emulator: Emulator, link_path: str | None = None, spin_s: float = 0.006
     ) -> None:
         self.emulator = emulator
         # the last spin_s before a deadline is spent polling, not sleeping: a sleeping
-        # process can wake tens of ms late on a loaded or virtual machine
-        self.spin_s = spin_s
+        # process can wake tens of ms late on a loaded or virtual machine. Capped at 30% of
+        # the wall-clock tick, so a high time scale never spins a whole core.
+        wall_tick = emulator.config.tick_s / emulator.config.time_scale
+        self.spin_s = min(spin_s, MAX_SPIN_FRACTION * wall_tick)
         self.master, self._slave = pty.openpty()
         tty.setraw(self._slave)
         self.path = os.ttyname(self._slave)
