@@ -1,30 +1,15 @@
-"""Vehicle time. Everything in the emulator reads one clock, so --time-scale scales it all."""
+"""Vehicle time against wall time.
+
+The emulator's own clock is its tick count (vehicle time = ticks / tick_hz), so the same
+firmware loop runs on a virtual clock in tests (driven by `Emulator.run_until`, as fast as
+the CPU allows) and in real time on a pty, where this clock maps each tick's vehicle time
+to the wall-clock instant it is due: --time-scale scales ticks, streams, the watchdog and
+the UART's pacing together.
+"""
 
 from __future__ import annotations
 
 import time
-from typing import Protocol
-
-
-class Clock(Protocol):
-    def now(self) -> float:
-        """Vehicle time in seconds since start."""
-        ...
-
-
-class VirtualClock:
-    """A clock that only moves when told to: tests run the firmware much faster than real time."""
-
-    def __init__(self, start: float = 0.0) -> None:
-        self._t = start
-
-    def now(self) -> float:
-        return self._t
-
-    def advance_to(self, t: float) -> None:
-        if t < self._t:
-            raise ValueError(f"a clock cannot go back ({t} < {self._t})")
-        self._t = t
 
 
 class ScaledClock:
@@ -37,6 +22,7 @@ class ScaledClock:
         self._origin = time.monotonic()
 
     def now(self) -> float:
+        """Vehicle seconds since start."""
         return (time.monotonic() - self._origin) * self.time_scale
 
     def wall_time_of(self, vehicle_t: float) -> float:

@@ -77,11 +77,3 @@ class Uart:
     def transmit(self, dt: float) -> bytes:
         """The bytes that leave the port during dt seconds of vehicle time."""
         return self._tx.release(dt)
-
-    @property
-    def tx_pending(self) -> int:
-        return len(self._tx.buffer)
-
-    def clear(self) -> None:
-        self._rx.buffer.clear()
-        self._tx.buffer.clear()

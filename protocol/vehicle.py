@@ -8,7 +8,7 @@ coefficients of A1..A6.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 N_PROPS = 6
@@ -26,21 +26,6 @@ BITS_PER_BYTE = 10  # 8N1
 #: pair k (0-based) rotates about ROTATION_AXIS[k] and translates along TRANSLATION_AXIS[k]
 ROTATION_AXIS = (0, 1, 2)
 TRANSLATION_AXIS = (2, 0, 1)
-
-#: twist index (0..5, i.e. A1..A6) -> (pair, "rotation" or "translation")
-TWIST_SOURCE: dict[int, tuple[int, str]] = {
-    **{ROTATION_AXIS[k]: (k, "rotation") for k in range(N_PAIRS)},
-    **{3 + TRANSLATION_AXIS[k]: (k, "translation") for k in range(N_PAIRS)},
-}
-
-TWIST_NAMES = ("roll", "pitch", "yaw", "surge", "sway", "heave")
-
-
-def pair_of(prop: int) -> int:
-    """Pair index 0..2 of prop 1..6."""
-    if not 1 <= prop <= N_PROPS:
-        raise ValueError(f"prop must be 1..{N_PROPS}, got {prop}")
-    return (prop - 1) // 2
 
 
 def line_rate_bytes_per_s(baud: int) -> float:
@@ -75,28 +60,6 @@ class Calibration:
             speeds[2 * k] = trans + rot
             speeds[2 * k + 1] = trans - rot
         return tuple(speeds)
-
-
-def authority_of_healthy_props(healthy: Iterable[int]) -> tuple[int, ...]:
-    """Twist directions (0..5 for A1..A6) the healthy props can still push on their own.
-
-    A pair with both props gives its rotation and its translation independently; a pair
-    with one prop left can only push the screw-free combination that prop makes, which
-    is returned by `single_prop_direction` instead (not a standard basis direction).
-    """
-    ok = set(healthy)
-    directions: list[int] = []
-    for k in range(N_PAIRS):
-        if {2 * k + 1, 2 * k + 2} <= ok:
-            directions += [ROTATION_AXIS[k], 3 + TRANSLATION_AXIS[k]]
-    return tuple(sorted(directions))
-
-
-def single_prop_direction(prop: int, calibration: Calibration = Calibration()) -> tuple[float, ...]:
-    """The twist one unit of command on this prop alone produces (rotation and translation)."""
-    speeds = [0.0] * N_PROPS
-    speeds[prop - 1] = 1.0
-    return calibration.twist_from_speeds(speeds)
 
 
 def clamp_command(value: float) -> int:
