@@ -71,6 +71,16 @@ def decode_stream(data: bytes, chunk: int = 4096) -> int:
     return n
 
 
+def decode_messages(data: bytes, chunk: int = 4096) -> int:
+    """The same in one pass: MessageDecoder (bytes in, typed messages out, like parse_buffer)."""
+    decoder = p.MessageDecoder()
+    n = 0
+    for i in range(0, len(data), chunk):
+        for msg in decoder.feed(data[i : i + chunk]):
+            n += not isinstance(msg, p.Undecodable)
+    return n
+
+
 def mavlink_stream(n: int) -> tuple[bytes, object]:
     from pymavlink.dialects.v20 import common as mavlink
 
@@ -125,15 +135,14 @@ def main() -> None:
         f"encode: {n / t_enc:12,.0f} frames/s {len(clean) / t_enc / 1e6:7.2f} MB/s "
         f"(mean frame {len(clean) / n:.1f} bytes)"
     )
-    rates = {}
-    for label, data in (("clean", clean), ("1% corrupted bytes", corrupt(clean, 0.01))):
-        got = decode_stream(data)
-        t = best_of(lambda d=data: decode_stream(d))
-        rates[label] = len(data) / t
-        print(
-            f"decode {label:>20}: {got / t:12,.0f} frames/s {len(data) / t / 1e6:7.2f} MB/s "
-            f"({got} typed messages)"
-        )
+    for label, data in (("clean", clean), ("1% corrupted", corrupt(clean, 0.01))):
+        for how, fn in (("Decoder+decode", decode_stream), ("MessageDecoder", decode_messages)):
+            got = fn(data)
+            t = best_of(lambda d=data, f=fn: f(d))
+            print(
+                f"decode {label:>12} {how:>14}: {got / t:10,.0f} frames/s "
+                f"{len(data) / t / 1e6:6.2f} MB/s ({got} typed messages)"
+            )
     try:
         mav_data, mavlink = mavlink_stream(n)
     except ImportError:
@@ -150,13 +159,14 @@ def main() -> None:
     # each side timed right after the other, and report the median and the range.
     ratios = []
     for _ in range(5):
-        ours = len(clean) / best_of(lambda: decode_stream(clean), repeat=1)
+        ours = len(clean) / best_of(lambda: decode_messages(clean), repeat=1)
         theirs = len(mav_data) / best_of(lambda: mavlink_parse(mav_data, mavlink), repeat=1)
         ratios.append(ours / theirs)
     ratios.sort()
     ratio = ratios[len(ratios) // 2]
     print(
-        f"ratio ours/pymavlink (bytes to typed messages, clean), 5 alternating rounds: "
+        "ratio MessageDecoder/pymavlink (bytes to typed messages, clean), 5 alternating "
+        "rounds: "
         f"median {ratio:.1f}x, range {ratios[0]:.1f}x..{ratios[-1]:.1f}x "
         f"(goal >= 3x: {'met' if ratio >= 3 else 'NOT met'})"
     )

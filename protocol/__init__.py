@@ -53,6 +53,7 @@ from .messages import (
     decode,
 )
 from .sequence import SeqCounter
+from .stream import MessageDecoder, Undecodable
 
 __all__ = [
     "ALL_PROPS_OK",
@@ -78,6 +79,7 @@ __all__ = [
     "LinkError",
     "LinkTimeoutError",
     "Message",
+    "MessageDecoder",
     "Mode",
     "MotorCmd",
     "MsgType",
@@ -92,6 +94,7 @@ __all__ = [
     "SimFault",
     "SimReset",
     "Status",
+    "Undecodable",
     "UnknownTypeError",
     "crc16",
     "decode",

@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import enum
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 from .crc import CRC_INIT, CRC_TABLE, crc16, crc16_raw
 from .errors import FieldValueError
@@ -29,6 +31,7 @@ OVERHEAD = HEADER_SIZE + CRC_SIZE
 MAX_FRAME = OVERHEAD + MAX_PAYLOAD
 
 _CRC = struct.Struct(">H")
+T = TypeVar("T")
 
 
 class Direction(enum.Enum):
@@ -102,11 +105,11 @@ class Decoder:
     decoder can also watch both halves of a link) only ever grow.
     """
 
-    __slots__ = ("_buf", "_last_seq", "counters")
+    __slots__ = ("_buf", "_expect_seq", "counters")
 
     def __init__(self) -> None:
         self._buf = b""
-        self._last_seq = [-1, -1]
+        self._expect_seq = [-1, -1]
         self.counters = LinkCounters()
 
     @property
@@ -131,27 +134,39 @@ class Decoder:
         return len(self._buf)
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
+        return self.scan(data, _trusted_frame)
+
+    def scan(
+        self, data: bytes | bytearray | memoryview, build: Callable[[int, int, bytes], T]
+    ) -> list[T]:
+        """The receiving rules, delivering build(seq, type, payload) for each good frame.
+
+        `feed` builds Frames; protocol.MessageDecoder builds typed messages directly.
+        """
         buf = self._buf + bytes(data) if self._buf else bytes(data)
-        frames: list[Frame] = []
+        frames: list[T] = []
+        append = frames.append
         counters = self.counters
-        last_seq = self._last_seq  # [station->vehicle, vehicle->station]; -1 before the first
+        expect = self._expect_seq  # next SEQ per direction [station, vehicle]; -1: none yet
         view = memoryview(buf)
         find = buf.find
-        new_frame = _trusted_frame
+        new_frame = build
         crc, init, table = crc16_raw, CRC_INIT, CRC_TABLE
         end = len(buf)
         pos = 0
         dropped = 0
         while True:
-            start = find(SYNC, pos)
-            if start < 0:
-                # Nothing can start before the last byte, and that one only if it is SYNC1.
-                keep_from = end - 1 if end > pos and buf[end - 1] == SYNC1 else end
-                dropped += keep_from - pos
-                pos = keep_from
-                break
-            dropped += start - pos
-            pos = start
+            # back-to-back frames are the common case: look before searching
+            if end - pos < 2 or buf[pos] != SYNC1 or buf[pos + 1] != SYNC2:
+                start = find(SYNC, pos)
+                if start < 0:
+                    # Nothing can start before the last byte, and that one only if it is SYNC1.
+                    keep_from = end - 1 if end > pos and buf[end - 1] == SYNC1 else end
+                    dropped += keep_from - pos
+                    pos = keep_from
+                    break
+                dropped += start - pos
+                pos = start
             if end - pos < 3:
                 break
             length = buf[pos + 2]
@@ -162,23 +177,22 @@ class Decoder:
             frame_end = pos + OVERHEAD + length
             if frame_end > end:
                 break
-            crc_at = frame_end - CRC_SIZE
-            if crc(view[pos + 2 : crc_at], init, table) != (buf[crc_at] << 8 | buf[crc_at + 1]):
+            # a CRC without reflection or final xor leaves 0 when run over its own value too
+            if crc(view[pos + 2 : frame_end], init, table):
                 counters.crc_errors += 1
                 dropped += 1
                 pos += 1
                 continue
             seq = buf[pos + 3]
             type_ = buf[pos + 4]
-            frames.append(new_frame(seq, type_, buf[pos + HEADER_SIZE : crc_at]))
+            append(new_frame(seq, type_, buf[pos + HEADER_SIZE : frame_end - CRC_SIZE]))
             # step 5: loss from SEQ, each direction on its own
             d = 1 if 0x80 <= type_ <= 0xEF else 0
-            last = last_seq[d]
-            if (seq - last - 1) & 0xFF and last >= 0:
-                gap = (seq - last - 1) & 0xFF
+            if seq != expect[d] and expect[d] >= 0:
+                gap = (seq - expect[d]) & 0xFF
                 counters.lost += gap
                 counters.lost_by_direction[_DIRECTIONS[d]] += gap
-            last_seq[d] = seq
+            expect[d] = (seq + 1) & 0xFF
             pos = frame_end
         view.release()
         self._buf = buf[pos:] if pos < end else b""

@@ -491,16 +491,30 @@ for _cls in MESSAGE_CLASSES.values():
     _cls._BUILD = _make_builder(_cls)  # type: ignore[attr-defined]
 
 
+def _unpacker(cls: type[Message]) -> Callable[[bytes], Message]:
+    """cls.unpack as one plain function with everything it needs bound: decode's hot path."""
+    size = cls.STRUCT.size
+    unpack = cls.STRUCT.unpack
+    from_fields = cls._from_fields
+    name = cls.TYPE.name
+
+    def unpack_payload(payload: bytes) -> Message:
+        if len(payload) != size:
+            raise PayloadLengthError(name, size, len(payload))
+        return from_fields(unpack(payload))
+
+    return unpack_payload
+
+
+_UNPACKERS = {t: _unpacker(cls) for t, cls in MESSAGE_CLASSES.items()}
+
+
 def decode(frame: Frame) -> Message:
     """The typed message in a frame.
 
     Raises UnknownTypeError, PayloadLengthError or FieldValueError (all ProtocolError).
     """
-    cls = MESSAGE_CLASSES.get(frame.type)
-    if cls is None:
+    unpack = _UNPACKERS.get(frame.type)
+    if unpack is None:
         raise UnknownTypeError(frame.type)
-    payload = frame.payload
-    layout = cls.STRUCT
-    if len(payload) != layout.size:
-        raise PayloadLengthError(cls.TYPE.name, layout.size, len(payload))
-    return cls._from_fields(layout.unpack(payload))
+    return unpack(frame.payload)

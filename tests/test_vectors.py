@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+import protocol as p
 from protocol import Decoder, crc16, encode
 
 VECTORS = [
@@ -54,3 +55,25 @@ def test_seq_gap_counts_lost_frames_per_direction() -> None:
     assert decoder.lost == 6
     by_dir = {d.value: n for d, n in decoder.lost_by_direction.items()}
     assert by_dir == {"station->vehicle": 6, "vehicle->station": 0}
+
+
+@pytest.mark.parametrize("whole", [True, False], ids=["whole", "bytewise"])
+@pytest.mark.parametrize("vector", VECTORS, ids=[v["name"] for v in VECTORS])
+def test_message_decoder_agrees_with_decoder_and_decode(vector: dict, whole: bool) -> None:
+    wire = bytes.fromhex(vector["wire"])
+    chunks = [wire] if whole else [wire[i : i + 1] for i in range(len(wire))]
+    stream = p.MessageDecoder()
+    got = [m for c in chunks for m in stream.feed(c)]
+    frames = [p.Frame(f["seq"], f["type"], bytes.fromhex(f["payload"])) for f in vector["frames"]]
+    assert len(got) == len(frames)
+    for event, frame in zip(got, frames, strict=True):
+        if isinstance(event, p.Undecodable):
+            assert event.frame == frame
+            with pytest.raises(type(event.error)):
+                p.decode(frame)
+        else:
+            assert event == p.decode(frame)
+    assert (stream.counters.dropped, stream.counters.crc_errors) == (
+        vector["dropped"],
+        vector["crc_errors"],
+    )

@@ -1,0 +1,48 @@
+"""Bytes in, typed messages out: the receiving rules and decode() in one pass.
+
+The same scan as `Decoder.feed`, but each good frame becomes its message at once (or an
+`Undecodable` event carrying the frame and the ProtocolError), the shape of pymavlink's
+parse_buffer and of what a station's reader wants.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .errors import ProtocolError, UnknownTypeError
+from .framing import Decoder, Frame, LinkCounters
+from .messages import _UNPACKERS, Message
+
+
+@dataclass(frozen=True, slots=True)
+class Undecodable:
+    """A frame with a good CRC whose content breaks the spec (wrong LEN, bad field, TYPE)."""
+
+    frame: Frame
+    error: ProtocolError
+
+
+def _message_of(seq: int, type_: int, payload: bytes) -> Message | Undecodable:
+    unpack = _UNPACKERS.get(type_)
+    try:
+        if unpack is None:
+            raise UnknownTypeError(type_)
+        return unpack(payload)
+    except ProtocolError as err:
+        return Undecodable(Frame(seq, type_, payload), err)
+
+
+class MessageDecoder:
+    """A stream receiver that returns typed messages; never raises on input."""
+
+    __slots__ = ("decoder",)
+
+    def __init__(self) -> None:
+        self.decoder = Decoder()
+
+    @property
+    def counters(self) -> LinkCounters:
+        return self.decoder.counters
+
+    def feed(self, data: bytes | bytearray | memoryview) -> list[Message | Undecodable]:
+        return self.decoder.scan(data, _message_of)
