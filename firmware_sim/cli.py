@@ -7,6 +7,7 @@ import json
 import sys
 from contextlib import ExitStack
 
+from protocol.cli_support import OneLineParser
 from protocol.vehicle import DEFAULT_BAUD, DEFAULT_TICK_HZ, DEFAULT_WATCHDOG_MS
 
 from .emulator import Emulator, EmulatorConfig
@@ -15,7 +16,7 @@ from .pty_server import PtyServer, announce
 
 def build_parser() -> argparse.ArgumentParser:
     d = EmulatorConfig()
-    ap = argparse.ArgumentParser(
+    ap = OneLineParser(
         prog="scamp-sim",
         description="Emulated SCAMP vehicle: opens a pty, prints 'pty: PATH' and serves the "
         "SCAMP link protocol until SIGINT/SIGTERM.",

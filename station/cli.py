@@ -1,8 +1,9 @@
 """scamp-station: the control station's command line.
 
-Subcommands so far: `demo` (starts the emulated vehicle and checks it against the
-protocol spec). Planning (`plan`) and tank-test sessions (`run`) come with the planner
-and runtime issues.
+Subcommands: `plan` (a motion script and its exact end point), `figures` (the paper's
+Figures 3-8), `accuracy` (terminal error against eps), `demo` (starts the emulated
+vehicle and checks it against the protocol spec). Tank-test sessions (`run`) come with
+the runtime issue.
 """
 
 from __future__ import annotations
@@ -11,8 +12,10 @@ import argparse
 import sys
 
 from protocol import LinkError
+from protocol.cli_support import OneLineParser
 from protocol.conformance import CheckResult, run_suite
 
+from . import plan_cli
 from .sim_process import SimProcess
 
 
@@ -30,9 +33,43 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0 if results and passed == len(results) else 1
 
 
+def cmd_figures(args: argparse.Namespace) -> int:
+    from .planning.figures import paper_figures
+
+    for path in paper_figures(args.folder):
+        print(path)
+    return 0
+
+
+def cmd_accuracy(args: argparse.Namespace) -> int:
+    from .planning.figures import accuracy_table, plot_accuracy, slope
+
+    rows = accuracy_table()
+    print("eps       script (a), gamma_f = eps*g   script (b), gamma_f = eps^2*g")
+    for (eps, ea), (_, eb) in zip(rows["a"], rows["b"], strict=True):
+        print(f"{eps:<9g} {ea:<29.3e} {eb:.3e}")
+    print(
+        f"log-log slope: (a) {slope(rows['a']):.2f} (paper: 2), (b) {slope(rows['b']):.2f} "
+        "(paper: 3)"
+    )
+    if args.plot:
+        plot_accuracy(rows, args.plot)
+        print(args.plot)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="scamp-station", description=__doc__.splitlines()[0])
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap = OneLineParser(prog="scamp-station", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+    plan = sub.add_parser("plan", help="plan a motion script and report its exact end point")
+    plan_cli.add_arguments(plan)
+    plan.set_defaults(func=plan_cli.run)
+    figs = sub.add_parser("figures", help="regenerate the paper's Figures 3-8 as PNG files")
+    figs.add_argument("folder", help="where to write figure3.png .. figure8.png")
+    figs.set_defaults(func=cmd_figures)
+    acc = sub.add_parser("accuracy", help="terminal error of scripts (a) and (b) against eps")
+    acc.add_argument("--plot", metavar="PNG", help="also write the log-log plot")
+    acc.set_defaults(func=cmd_accuracy)
     demo = sub.add_parser("demo", help="start the emulated vehicle and exercise the link")
     demo.add_argument(
         "--time-scale", type=int, default=4, help="vehicle clock speed-up for the demo (default 4)"
@@ -51,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("scamp-station: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into head and the like
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
+from ..cli_support import OneLineParser
 from ..errors import LinkError
 from .checks import CheckResult, run_suite
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
+    ap = OneLineParser(
         prog="scamp-conformance",
         description="Run SPEC.md's vehicle-behaviour checks against a vehicle on a serial port.",
     )

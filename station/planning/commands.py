@@ -1,0 +1,160 @@
+"""From a script to the vehicle's 8-bit prop commands, and what the 8 bits cost.
+
+Prop speeds are sum_j u_j(t) * speeds_per_unit[j] (the pair mixing of SPEC.md, or a lone
+prop's own thrust). A script that needs more than -128..127 is refused, naming the prop,
+the time and the command, or stretched: for a drift-free system, running the same path
+c times slower (u(t/c)/c on [0, c t_f]) reaches exactly the same X(t_f).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from protocol.vehicle import COMMAND_MAX, COMMAND_MIN, Calibration
+
+from . import se3
+from .authority import Authority
+from .errors import PlanningError
+from .flow import exact_flow, flow_of_twists
+from .script import MotionScript
+from .se3 import Array
+
+CHECK_RATE_HZ = 1000.0
+
+
+def prop_speeds(
+    script: MotionScript, authority: Authority, t: Array, calibration: Calibration | None = None
+) -> Array:
+    """(len(t), 6) prop speeds in command units, unrounded."""
+    return script.controls(t) @ authority.speeds_per_unit(calibration)
+
+
+def _dense_times(script: MotionScript) -> Array:
+    n = max(2, math.ceil(script.t_f * CHECK_RATE_HZ))
+    t = np.linspace(0.0, script.t_f, n, endpoint=False)
+    return np.unique(np.concatenate([t, np.array(script.breaks[:-1])]))
+
+
+@dataclass(frozen=True)
+class CommandRange:
+    low: float
+    high: float
+    prop: int  # the prop nearest its limit
+    time: float  # when
+    peak: float  # the command it needs there
+
+    @property
+    def fits(self) -> bool:
+        return self.low > COMMAND_MIN - 0.5 and self.high < COMMAND_MAX + 0.5
+
+    @property
+    def stretch_needed(self) -> float:
+        """The factor on t_f that brings the peak command inside -128..127."""
+        limit = COMMAND_MAX if self.peak > 0 else -COMMAND_MIN
+        return max(1.0, abs(self.peak) / limit)
+
+
+def command_range(
+    script: MotionScript, authority: Authority, calibration: Calibration | None = None
+) -> CommandRange:
+    t = _dense_times(script)
+    s = prop_speeds(script, authority, t, calibration)
+    # how far each sample is past its own limit, as a fraction of that limit
+    over = np.where(s > 0, s / COMMAND_MAX, -s / -COMMAND_MIN)
+    i, j = np.unravel_index(int(np.argmax(over)), over.shape)
+    return CommandRange(float(s.min()), float(s.max()), int(j) + 1, float(t[i]), float(s[i, j]))
+
+
+def require_fits(
+    script: MotionScript, authority: Authority, calibration: Calibration | None = None
+) -> CommandRange:
+    r = command_range(script, authority, calibration)
+    if not r.fits:
+        raise PlanningError(
+            f"{script.name}: saturates prop {r.prop} at t = {r.time:.2f} s, where it needs "
+            f"command {r.peak:.0f} (limit {COMMAND_MIN}..{COMMAND_MAX}); use --stretch "
+            f"(t_f x {r.stretch_needed:.3f}) or a smaller target"
+        )
+    return r
+
+
+def stretch(script: MotionScript, factor: float) -> MotionScript:
+    """The same path `factor` times slower: same X(t_f), controls divided by factor."""
+    if factor <= 0:
+        raise PlanningError("stretch factor must be positive")
+    terms = tuple(
+        replace(
+            t, t0=t.t0 * factor, t1=t.t1 * factor, origin=t.origin * factor, scale=t.scale / factor
+        )
+        for t in script.terms
+    )
+    params = {
+        k: (
+            v * factor
+            if k == "T" or (k.startswith(("t", "s")) and k[1:].isdigit())
+            else v / factor
+            if k == "omega"
+            else v
+        )
+        for k, v in script.params.items()
+    }
+    return replace(
+        script,
+        terms=terms,
+        t_f=script.t_f * factor,
+        omega=script.omega / factor,
+        params=params | {"stretch": factor},
+        name=f"{script.name} (stretched x{factor:.3g})",
+    )
+
+
+def stretch_to_fit(
+    script: MotionScript, authority: Authority, calibration: Calibration | None = None
+) -> MotionScript:
+    r = command_range(script, authority, calibration)
+    if r.fits:
+        return script
+    return stretch(script, r.stretch_needed * 1.0001)
+
+
+def sample_commands(
+    script: MotionScript,
+    authority: Authority,
+    rate_hz: float,
+    calibration: Calibration | None = None,
+) -> tuple[Array, Array]:
+    """(times, commands): the 8-bit commands a station streams at rate_hz, each the value
+    at the middle of its interval, held for the interval."""
+    n = max(1, round(script.t_f * rate_hz))
+    times = np.arange(n) / rate_hz
+    speeds = prop_speeds(script, authority, times + 0.5 / rate_hz, calibration)
+    return times, np.clip(np.rint(speeds), COMMAND_MIN, COMMAND_MAX).astype(int)
+
+
+def quantized_end(
+    script: MotionScript,
+    authority: Authority,
+    rate_hz: float,
+    calibration: Calibration | None = None,
+) -> Array:
+    """gamma(X(t_f)) of the 8-bit commands held at rate_hz: the vehicle's exact motion."""
+    cal = calibration or Calibration()
+    _, commands = sample_commands(script, authority, rate_hz, cal)
+    twists = np.array([cal.twist_from_speeds(c) for c in commands])
+    h = np.full(len(twists), 1.0 / rate_hz)
+    # constant twist per interval: every Gauss point sees the same twist
+    return se3.gamma(flow_of_twists(np.concatenate([twists, twists, twists]), h))
+
+
+def quantization_error(
+    script: MotionScript,
+    authority: Authority,
+    rate_hz: float,
+    calibration: Calibration | None = None,
+) -> float:
+    """|gamma| difference between the 8-bit commands at rate_hz and the script's own flow."""
+    g = quantized_end(script, authority, rate_hz, calibration)
+    return float(np.linalg.norm(g - se3.gamma(exact_flow(script))))

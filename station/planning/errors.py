@@ -1,0 +1,7 @@
+"""Planning errors: one clear sentence each, for the CLI to print as one line."""
+
+from protocol import ScampError
+
+
+class PlanningError(ScampError, ValueError):
+    """A request the planner cannot meet: bad input, uncontrollable authority, saturation."""

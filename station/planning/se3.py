@@ -1,0 +1,174 @@
+"""se(3) and SE(3) in the paper's coordinates (equation 1).
+
+A twist is a 6-vector xi = (Omega1, Omega2, Omega3, v1, v2, v3), the coefficients of the
+basis A1..A6 (A1..A3 rotations about b1..b3, A4..A6 translations along them). Functions
+take a single twist of shape (6,) or a stack of shape (..., 6).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+
+def hat(xi: ArrayLike) -> Array:
+    """Twist(s) -> 4x4 matrix(es) of se(3)."""
+    xi = np.asarray(xi, dtype=float)
+    out = np.zeros((*xi.shape[:-1], 4, 4))
+    wx, wy, wz, vx, vy, vz = np.moveaxis(xi, -1, 0)
+    out[..., 0, 1], out[..., 0, 2], out[..., 0, 3] = -wz, wy, vx
+    out[..., 1, 0], out[..., 1, 2], out[..., 1, 3] = wz, -wx, vy
+    out[..., 2, 0], out[..., 2, 1], out[..., 2, 3] = -wy, wx, vz
+    return out
+
+
+def vee(m: ArrayLike) -> Array:
+    """4x4 se(3) matrix(es) -> twist(s)."""
+    m = np.asarray(m, dtype=float)
+    return np.stack(
+        [m[..., 2, 1], m[..., 0, 2], m[..., 1, 0], m[..., 0, 3], m[..., 1, 3], m[..., 2, 3]],
+        axis=-1,
+    )
+
+
+#: the paper's basis A1..A6 as 4x4 matrices, A[i] for A_{i+1}
+A: Array = hat(np.eye(6))
+
+
+def bracket(x: ArrayLike, y: ArrayLike) -> Array:
+    """[X, Y] = XY - YX in twist coordinates: (w1 x w2, w1 x v2 - w2 x v1)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    w1, v1 = x[..., :3], x[..., 3:]
+    w2, v2 = y[..., :3], y[..., 3:]
+    return np.concatenate([np.cross(w1, w2), np.cross(w1, v2) - np.cross(w2, v1)], axis=-1)
+
+
+def _skew(w: Array) -> Array:
+    out = np.zeros((*w.shape[:-1], 3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
+    return out
+
+
+def exp(xi: ArrayLike) -> Array:
+    """Exact exponential e^{hat(xi)} (Rodrigues and the SE(3) V matrix), stacked or single."""
+    xi = np.asarray(xi, dtype=float)
+    w, v = xi[..., :3], xi[..., 3:]
+    th2 = np.sum(w * w, axis=-1)
+    th = np.sqrt(th2)
+    small = th2 < 1e-8
+    safe = np.where(small, 1.0, th)
+    a = np.where(small, 1.0 - th2 / 6.0, np.sin(safe) / safe)  # sin/th
+    b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(safe)) / safe**2)  # (1-cos)/th^2
+    c = np.where(small, 1.0 / 6.0 - th2 / 120.0, (safe - np.sin(safe)) / safe**3)
+    k = _skew(w)
+    k2 = k @ k
+    eye = np.eye(3)
+    rot = eye + a[..., None, None] * k + b[..., None, None] * k2
+    vmat = eye + b[..., None, None] * k + c[..., None, None] * k2
+    out = np.zeros((*xi.shape[:-1], 4, 4))
+    out[..., :3, :3] = rot
+    out[..., :3, 3] = np.einsum("...ij,...j->...i", vmat, v)
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def log(x: ArrayLike) -> Array:
+    """Closed-form logarithm of one SE(3) element: the twist xi with exp(xi) = X, |w| <= pi."""
+    x = np.asarray(x, dtype=float)
+    r, p = x[:3, :3], x[:3, 3]
+    cos_th = np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)
+    th = float(np.arccos(cos_th))
+    if th < 1e-6:
+        # log R = (R - R^T)/2 * (1 + th^2/6 + ...)
+        w = 0.5 * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+        w *= 1.0 + th * th / 6.0
+    elif np.pi - th < 1e-6:
+        # near pi: R ~ 2 n n^T - I; take the axis from the largest diagonal entry
+        m = (r + np.eye(3)) / 2.0
+        i = int(np.argmax(np.diag(m)))
+        n = m[:, i] / np.sqrt(m[i, i])
+        s = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+        if np.dot(n, s) < 0:
+            n = -n
+        w = th * n
+    else:
+        w = (
+            th
+            / (2.0 * np.sin(th))
+            * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+        )
+    k = _skew(w)
+    if th < 1e-6:
+        vinv = np.eye(3) - 0.5 * k + k @ k / 12.0
+    else:
+        coef = (1.0 - th * np.sin(th) / (2.0 * (1.0 - np.cos(th)))) / th**2
+        vinv = np.eye(3) - 0.5 * k + coef * (k @ k)
+    return np.concatenate([w, vinv @ p])
+
+
+# Wei-Norman coordinates: X = e^{g1 A1} e^{g2 A2} ... e^{g6 A6} ------------------------------
+
+
+def from_gamma(g: ArrayLike) -> Array:
+    """X from Wei-Norman coordinates: R = Rx(g1) Ry(g2) Rz(g3), p = R (g4, g5, g6)."""
+    g = np.asarray(g, dtype=float)
+    c1, s1 = np.cos(g[0]), np.sin(g[0])
+    c2, s2 = np.cos(g[1]), np.sin(g[1])
+    c3, s3 = np.cos(g[2]), np.sin(g[2])
+    rx = np.array([[1, 0, 0], [0, c1, -s1], [0, s1, c1]])
+    ry = np.array([[c2, 0, s2], [0, 1, 0], [-s2, 0, c2]])
+    rz = np.array([[c3, -s3, 0], [s3, c3, 0], [0, 0, 1]])
+    r = rx @ ry @ rz
+    out = np.eye(4)
+    out[:3, :3] = r
+    out[:3, 3] = r @ g[3:]
+    return out
+
+
+def gamma(x: ArrayLike) -> Array:
+    """Wei-Norman coordinates of X (the chart of the paper; singular at g2 = +-pi/2)."""
+    x = np.asarray(x, dtype=float)
+    r, p = x[:3, :3], x[:3, 3]
+    g1 = np.arctan2(-r[1, 2], r[2, 2])
+    g2 = np.arctan2(r[0, 2], np.hypot(r[0, 0], r[0, 1]))
+    g3 = np.arctan2(-r[0, 1], r[0, 0])
+    return np.concatenate([[g1, g2, g3], r.T @ p])
+
+
+def wei_norman_rhs(g: ArrayLike, u: ArrayLike) -> Array:
+    """Equation (8): d gamma / dt for body twist u (the check on the exact flow)."""
+    g = np.asarray(g, dtype=float)
+    u = np.asarray(u, dtype=float)
+    _, g2, g3, g4, g5, g6 = g
+    sec2 = 1.0 / np.cos(g2)
+    c3, s3 = np.cos(g3), np.sin(g3)
+    m = np.array(
+        [
+            [sec2 * c3, -sec2 * s3, 0, 0, 0, 0],
+            [s3, c3, 0, 0, 0, 0],
+            [-np.tan(g2) * c3, np.tan(g2) * s3, 1, 0, 0, 0],
+            [0, -g6, g5, 1, 0, 0],
+            [g6, 0, -g4, 0, 1, 0],
+            [-g5, g4, 0, 0, 0, 1],
+        ]
+    )
+    return m @ u
+
+
+def product(mats: Array) -> Array:
+    """mats[0] @ mats[1] @ ... @ mats[-1], by pairwise reduction (batched matmuls)."""
+    m = np.asarray(mats)
+    if len(m) == 0:
+        return np.eye(4)
+    while len(m) > 1:
+        if len(m) % 2:
+            tail = m[-1:]
+            m = np.concatenate([m[:-1:2] @ m[1::2], tail])
+        else:
+            m = m[0::2] @ m[1::2]
+    return m[0]
