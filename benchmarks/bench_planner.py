@@ -17,13 +17,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from benchmarks.machine import describe  # noqa: E402
-from station.planning.authority import Authority  # noqa: E402
-from station.planning.flow import ScriptFlow  # noqa: E402
-from station.planning.paper_scripts import park_b  # noqa: E402
-from station.planning.refine import refine, synthesize  # noqa: E402
+from benchmarks.machine import describe
+from station.planning.authority import Authority
+from station.planning.flow import ScriptFlow
+from station.planning.paper_scripts import park_b
+from station.planning.refine import refine, synthesize
 
 
 def authorities() -> list[tuple[str, Authority]]:
@@ -51,13 +51,17 @@ def main() -> None:
             times.append(time.perf_counter() - t0)
             steps.append(r.steps)
         worst = max(worst, max(times))
-        print(f"{label:>14} {auth!s:<24} median {statistics.median(times) * 1e3:6.1f} ms, "
-              f"max {max(times) * 1e3:6.1f} ms, Newton steps {min(steps)}..{max(steps)}")
+        print(
+            f"{label:>14} {auth!s:<24} median {statistics.median(times) * 1e3:6.1f} ms, "
+            f"max {max(times) * 1e3:6.1f} ms, Newton steps {min(steps)}..{max(steps)}"
+        )
     s = park_b([0, 0, 0, 0, 0.05, 0], 16, 0.14, 3)
     t0 = time.perf_counter()
     r = refine(s)
-    print(f"refine park-b (paper script + corrections): {(time.perf_counter() - t0) * 1e3:.1f} ms, "
-          f"{r.steps} steps, error {r.error:.1e}")
+    print(
+        f"refine park-b (paper script + corrections): {(time.perf_counter() - t0) * 1e3:.1f} ms, "
+        f"{r.steps} steps, error {r.error:.1e}"
+    )
     flow = ScriptFlow(s)
     n = 200
     t0 = time.perf_counter()
@@ -65,9 +69,13 @@ def main() -> None:
         flow.end()
     dt = (time.perf_counter() - t0) / n
     samples = len(flow.grid.t_gauss)
-    print(f"exact flow: {samples} control samples ({len(flow.grid.h)} sixth-order Magnus steps) "
-          f"in {dt * 1e3:.2f} ms = {samples / dt:,.0f} samples/s")
-    print(f"slowest refined script: {worst:.3f} s (goal < 1 s: {'met' if worst < 1 else 'NOT met'})")
+    print(
+        f"exact flow: {samples} control samples ({len(flow.grid.h)} sixth-order Magnus steps) "
+        f"in {dt * 1e3:.2f} ms = {samples / dt:,.0f} samples/s"
+    )
+    print(
+        f"slowest refined script: {worst:.3f} s (goal < 1 s: {'met' if worst < 1 else 'NOT met'})"
+    )
 
 
 if __name__ == "__main__":
