@@ -45,6 +45,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="report a saturating script instead of refusing it",
     )
     p.add_argument(
+        "--legs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="go through N-1 intermediate target points on the geodesic to gamma: "
+        "N equal legs, each the same script over t_f/N",
+    )
+    p.add_argument(
         "--rate",
         type=float,
         default=50.0,
@@ -83,7 +91,8 @@ def as_dict(p: Plan, rate: float) -> dict[str, object]:
         "t_f": s.t_f,
         "segment_times": {k: v for k, v in s.params.items() if k[0] in "ts" and k[1:].isdigit()},
         "amplitudes": {k: float(v) for k, v in s.amplitudes.items()},
-        "gamma_target": list(s.gamma_f),
+        "legs": p.legs,
+        "gamma_target": list(p.gamma_total or s.gamma_f),
         "gamma_final": [float(v) for v in p.gamma_final],
         "error": p.error,
         "newton_steps": p.newton_steps,
@@ -151,6 +160,7 @@ def run(args: argparse.Namespace) -> int:
             refined=args.refine,
             stretch=args.stretch,
             ignore_limits=args.ignore_limits,
+            legs=args.legs,
         )
         d = as_dict(p, args.rate)
         if args.samples:

@@ -187,3 +187,17 @@ def test_every_single_prop_failure_is_controllable_and_two_yaw_props_are_not_nee
     for pair in itertools.combinations(range(1, 7), 2):
         a = Authority.from_healthy_props(set(range(1, 7)) - set(pair))
         assert controllability(a).controllable, pair
+
+
+def test_large_maneuver_through_intermediate_target_points() -> None:
+    from station.planning.planner import leg_target, plan
+
+    g = np.array([0.3, 0.2, 0.5, 1.0, 0.5, 0.2])  # far beyond one script
+    leg = leg_target(g, 10)
+    assert np.allclose(se3.gamma(np.linalg.matrix_power(se3.from_gamma(leg), 10)), g)
+    p = plan("general", tuple(g), t_f=200.0, authority="b", legs=10, stretch=True)
+    assert p.error < 1e-9 and p.legs == 10
+    with pytest.raises(PlanningError, match="intermediate target points \\(--legs\\)"):
+        plan("yaw", (0, 0, 1.5, 0, 0, 0), t_f=88.0)
+    refined = plan("yaw", (0, 0, 1.5, 0, 0, 0), t_f=88.0, legs=4, refined=True)
+    assert refined.error < 1e-8

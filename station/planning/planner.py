@@ -39,6 +39,15 @@ SCRIPT_AUTHORITY = {
 }
 
 
+def leg_target(gamma_f: np.ndarray, legs: int) -> np.ndarray:
+    """Intermediate target points (Section 5): the geodesic exp(s log X_f) cut into `legs`
+    equal legs. By left invariance every leg X_{k-1}^-1 X_k = exp(log(X_f)/legs) is the same
+    small maneuver, so one script serves them all, started from wherever the vehicle is."""
+    if legs < 1:
+        raise PlanningError(f"legs must be 1 or more, got {legs}")
+    return se3.gamma(se3.exp(se3.log(se3.from_gamma(gamma_f)) / legs))
+
+
 @dataclass(frozen=True)
 class Plan:
     script: MotionScript
@@ -49,6 +58,8 @@ class Plan:
     commands: CommandRange
     newton_steps: int | None = None
     notes: list[str] = field(default_factory=list)
+    legs: int = 1
+    gamma_total: tuple[float, ...] | None = None  # the whole maneuver, when in legs
 
     def quantization_error(self, rate_hz: float) -> float:
         return quantization_error(self.script, self.authority, rate_hz)
@@ -64,6 +75,7 @@ def plan(
     refined: bool = False,
     stretch: bool = False,
     ignore_limits: bool = False,
+    legs: int = 1,
 ) -> Plan:
     if name not in SCRIPT_NAMES:
         raise PlanningError(f"unknown script {name!r}; choose one of {', '.join(SCRIPT_NAMES)}")
@@ -72,6 +84,10 @@ def plan(
     tf = float(t_f if t_f is not None else d["t_f"])  # type: ignore[arg-type]
     e = float(eps if eps is not None else d["eps"])  # type: ignore[arg-type]
     mm = m if m is not None else d["M"]
+    g_total = g
+    if legs != 1:
+        g = leg_target(g_total, legs)
+        tf = tf / legs
     if name == "general":
         auth = authority if isinstance(authority, Authority) else Authority.parse(authority or "b")
     else:
@@ -109,9 +125,26 @@ def plan(
             f"saturates: prop {cmd.prop} needs {cmd.peak:.0f} at t = {cmd.time:.2f} s "
             f"(stretch t_f x {cmd.stretch_needed:.3f} to fit)"
         )
-    gamma_final = se3.gamma(exact_flow(script))
-    err = float(np.linalg.norm(gamma_final - g))
-    return Plan(script, auth, ctrl, gamma_final, err, cmd, steps, notes)
+    x_leg = exact_flow(script)
+    if legs == 1:
+        gamma_final = se3.gamma(x_leg)
+        return Plan(
+            script,
+            auth,
+            ctrl,
+            gamma_final,
+            float(np.linalg.norm(gamma_final - g)),
+            cmd,
+            steps,
+            notes,
+        )
+    gamma_final = se3.gamma(np.linalg.matrix_power(x_leg, legs))
+    err = float(np.linalg.norm(gamma_final - g_total))
+    notes.append(
+        f"{legs} legs of {script.t_f:.4g} s, each to gamma "
+        f"({', '.join(f'{v:.4g}' for v in g)}); end point and error are of the whole maneuver"
+    )
+    return Plan(script, auth, ctrl, gamma_final, err, cmd, steps, notes, legs, tuple(g_total))
 
 
 def _controllability(auth: Authority) -> Controllability:
