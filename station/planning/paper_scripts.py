@@ -54,7 +54,8 @@ def _too_far(name: str, g: np.ndarray, limits: dict[int, float]) -> None:
         if abs(g[i]) > limit:
             raise PlanningError(
                 f"{name}: gamma_f{i + 1} = {g[i]:g} is too far from the identity for one "
-                f"script (at most {limit:.4g} here); plan through intermediate target points (--legs)"
+                f"script (at most {limit:.4g} here); plan through intermediate target points "
+                "(--legs)"
             )
 
 
