@@ -15,7 +15,7 @@ from protocol import LinkError
 from protocol.cli_support import OneLineParser
 from protocol.conformance import CheckResult, run_suite
 
-from . import plan_cli
+from . import plan_cli, run_cli
 from .sim_process import SimProcess
 
 
@@ -70,11 +70,23 @@ def build_parser() -> argparse.ArgumentParser:
     acc = sub.add_parser("accuracy", help="terminal error of scripts (a) and (b) against eps")
     acc.add_argument("--plot", metavar="PNG", help="also write the log-log plot")
     acc.set_defaults(func=cmd_accuracy)
-    demo = sub.add_parser("demo", help="start the emulated vehicle and exercise the link")
+    run = sub.add_parser("run", help="run a tank-test session file")
+    run_cli.add_run_arguments(run)
+    run.set_defaults(func=run_cli.cmd_run)
+    demo = sub.add_parser("demo", help="run the bundled sessions on the emulated vehicle")
     demo.add_argument(
-        "--time-scale", type=int, default=4, help="vehicle clock speed-up for the demo (default 4)"
+        "--time-scale",
+        type=int,
+        default=10,
+        help="vehicle clock speed-up for the demo (default 10)",
     )
-    demo.set_defaults(func=cmd_demo)
+    demo.add_argument("--out", default="results", help="folder for session folders")
+    demo.set_defaults(func=run_cli.cmd_demo)
+    conf = sub.add_parser(
+        "conformance-demo", help="start the emulated vehicle and run the protocol conformance suite"
+    )
+    conf.add_argument("--time-scale", type=int, default=4)
+    conf.set_defaults(func=cmd_demo)
     return ap
 
 

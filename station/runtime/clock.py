@@ -1,0 +1,56 @@
+"""Vehicle time as the station sees it, so that every station timer means the same at any
+time scale: K times the wall clock, offset to the vehicle's own time_ms (STATUS, POSE).
+
+The offset is the largest of the recent (time_ms - K * wall) samples: a frame is stamped
+before it travels, so the least delayed sample is the best estimate of the vehicle's clock.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections import deque
+
+
+class VehicleClock:
+    def __init__(self, time_scale: float = 1.0, window: int = 30) -> None:
+        self.time_scale = float(time_scale)
+        self._origin = time.monotonic()
+        self._samples: deque[float] = deque(maxlen=window)
+        self._offset: float | None = None
+
+    def set_time_scale(self, k: float) -> None:
+        self.time_scale = float(k)
+        self._samples.clear()
+        self._offset = None
+
+    def _scaled_wall(self, mono: float | None = None) -> float:
+        return ((time.monotonic() if mono is None else mono) - self._origin) * self.time_scale
+
+    def observe(self, vehicle_ms: int, received_at: float | None = None) -> None:
+        """A vehicle timestamp (ms) that arrived at monotonic time received_at."""
+        self._samples.append(vehicle_ms / 1000.0 - self._scaled_wall(received_at))
+        self._offset = max(self._samples)
+
+    @property
+    def synced(self) -> bool:
+        return self._offset is not None
+
+    def now(self) -> float:
+        """Vehicle seconds (the station's best estimate)."""
+        return self._scaled_wall() + (self._offset or 0.0)
+
+    def wall_delay(self, vehicle_seconds: float) -> float:
+        return vehicle_seconds / self.time_scale
+
+    async def sleep(self, vehicle_seconds: float) -> None:
+        if vehicle_seconds > 0:
+            await asyncio.sleep(vehicle_seconds / self.time_scale)
+
+    async def sleep_until(self, vehicle_t: float) -> None:
+        """Sleep to an absolute vehicle time: deadlines do not drift over a long session."""
+        while True:
+            left = vehicle_t - self.now()
+            if left <= 0:
+                return
+            await asyncio.sleep(left / self.time_scale)

@@ -1,0 +1,261 @@
+"""The station's link to the vehicle, on asyncio and pyserial-asyncio-fast.
+
+Opens any pyserial port name (device, pty, socket://), says HELLO and adopts what HELLO_ACK
+reports (version checked; tick rate, calibration, watchdog and time scale adopted), arms and
+disarms with ACK and timeout, and runs a reader task that feeds the protocol decoder and
+hands every typed message to its listeners. A vehicle that stays silent too long, a port
+that closes, or a wrong protocol version is a LinkError; closing commands the motors to
+zero while the link still allows it, and closes the frame log cleanly.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import serial
+import serial_asyncio_fast
+
+import protocol as p
+from protocol.vehicle import Calibration, line_rate_bytes_per_s
+
+from .clock import VehicleClock
+from .frame_log import FrameLog
+
+Listener = Callable[[p.Message, float], None]
+
+DEFAULT_SILENCE_S = 1.5  # vehicle seconds without a frame before the link is declared lost
+ANSWER_TIMEOUT_S = 1.0  # vehicle seconds to wait for an ACK
+
+
+@dataclass
+class LinkStats:
+    frames_sent: int = 0
+    frames_received: int = 0
+    undecodable: int = 0
+    bytes_received: int = 0
+    started: float = field(default_factory=time.monotonic)
+
+    def as_dict(self, decoder: p.Decoder) -> dict[str, object]:
+        elapsed = max(1e-9, time.monotonic() - self.started)
+        return {
+            "frames_sent": self.frames_sent,
+            "frames_received": self.frames_received,
+            "lost": decoder.lost,
+            "crc_errors": decoder.crc_errors,
+            "dropped_bytes": decoder.dropped,
+            "undecodable": self.undecodable,
+            "rx_frames_per_s_wall": round(self.frames_received / elapsed, 2),
+        }
+
+
+class VehicleLink:
+    def __init__(
+        self,
+        port: str,
+        baud: int = 9600,
+        frame_log: FrameLog | None = None,
+        silence_s: float = DEFAULT_SILENCE_S,
+    ) -> None:
+        self.port = port
+        self.baud = baud
+        self.line_rate = line_rate_bytes_per_s(baud)
+        self.clock = VehicleClock()
+        self.log = frame_log or FrameLog(None)
+        self.silence_s = silence_s
+        self.seq = p.SeqCounter()
+        self.stream = p.MessageDecoder()
+        self.stats = LinkStats()
+        self.info: p.HelloAck | None = None
+        self.calibration = Calibration()
+        self.status: p.Status | None = None
+        self.pose: p.Pose | None = None
+        self.error: p.LinkError | None = None
+        self._listeners: list[Listener] = []
+        self._waiters: list[tuple[Callable[[p.Message], bool], asyncio.Future[p.Message]]] = []
+        self._reader: asyncio.StreamReader | None = None
+        self._writer: asyncio.StreamWriter | None = None
+        self._tasks: list[asyncio.Task[None]] = []
+        self._last_rx = time.monotonic()
+        self.closed = asyncio.Event()
+
+    # opening -------------------------------------------------------------------------
+    async def open(self) -> None:
+        try:
+            self._reader, self._writer = await serial_asyncio_fast.open_serial_connection(
+                url=self.port, baudrate=self.baud
+            )
+        except (serial.SerialException, OSError, ValueError) as err:
+            raise p.LinkError(f"cannot open {self.port}: {err}") from err
+        with contextlib.suppress(Exception):
+            self._writer.transport.serial.reset_input_buffer()  # type: ignore[attr-defined]
+        self._last_rx = time.monotonic()
+        self._tasks = [
+            asyncio.create_task(self._read_loop(), name="scamp-reader"),
+            asyncio.create_task(self._silence_watch(), name="scamp-silence"),
+        ]
+
+    async def handshake(self, timeout_s: float = 2.0) -> p.HelloAck:
+        """HELLO; check the version; adopt tick rate, calibration, watchdog and time scale."""
+        for _attempt in range(3):
+            try:
+                msg = await self.send_and_wait(
+                    p.Hello(), lambda m: isinstance(m, p.HelloAck), timeout_s, wall=True
+                )
+            except p.LinkTimeoutError:
+                continue
+            assert isinstance(msg, p.HelloAck)
+            if msg.protocol_version != p.PROTOCOL_VERSION:
+                raise p.LinkError(
+                    f"vehicle speaks protocol version {msg.protocol_version}, "
+                    f"this station {p.PROTOCOL_VERSION}"
+                )
+            self.info = msg
+            self.clock.set_time_scale(msg.time_scale)
+            self.calibration = Calibration(msg.rot_units_per_rad_s, msg.trans_units_per_m_s)
+            return msg
+        raise p.LinkTimeoutError(f"no HELLO_ACK from {self.port} in 3 tries")
+
+    # sending ---------------------------------------------------------------------------
+    def send(self, message: p.Message) -> int:
+        if self.error is not None:
+            raise self.error
+        if self._writer is None or self._writer.is_closing():
+            raise p.LinkError(f"{self.port} is closed")
+        seq, wire = self.seq.frame(message)
+        self._writer.write(wire)
+        self.stats.frames_sent += 1
+        self.log.write("tx", seq, message, self.clock.now())
+        return seq
+
+    async def send_and_wait(
+        self,
+        message: p.Message,
+        match: Callable[[p.Message], bool],
+        timeout_s: float = ANSWER_TIMEOUT_S,
+        wall: bool = False,
+    ) -> p.Message:
+        """Send, then wait for the first message `match` accepts (timeout in vehicle s)."""
+        future: asyncio.Future[p.Message] = asyncio.get_running_loop().create_future()
+        entry = (match, future)
+        self._waiters.append(entry)
+        try:
+            self.send(message)
+            delay = timeout_s if wall else self.clock.wall_delay(timeout_s) + 0.2
+            return await asyncio.wait_for(future, delay)
+        except TimeoutError:
+            raise p.LinkTimeoutError(
+                f"no answer to {message.TYPE.name} within {timeout_s:g} s"
+            ) from None
+        finally:
+            if entry in self._waiters:
+                self._waiters.remove(entry)
+
+    async def request(self, message: p.Message, timeout_s: float = ANSWER_TIMEOUT_S) -> p.Ack:
+        """Send a frame that is answered by ACK and return the ACK (any result)."""
+        seq_next = self.seq.next_seq
+        type_ = int(message.TYPE)
+        ack = await self.send_and_wait(
+            message,
+            lambda m: isinstance(m, p.Ack) and m.seq == seq_next and m.type == type_,
+            timeout_s,
+        )
+        assert isinstance(ack, p.Ack)
+        return ack
+
+    async def expect_ok(self, message: p.Message) -> None:
+        ack = await self.request(message)
+        if ack.result is not p.Result.OK:
+            raise p.LinkError(f"vehicle answered {message.TYPE.name} with {ack.result.name}")
+
+    async def arm(self) -> None:
+        await self.expect_ok(p.Arm(True))
+
+    async def disarm(self) -> None:
+        await self.expect_ok(p.Arm(False))
+
+    # receiving -------------------------------------------------------------------------
+    def add_listener(self, listener: Listener) -> None:
+        self._listeners.append(listener)
+
+    async def _read_loop(self) -> None:
+        assert self._reader is not None
+        try:
+            while True:
+                data = await self._reader.read(4096)
+                if not data:
+                    self._fail(p.LinkError(f"{self.port} closed by the vehicle side"))
+                    return
+                now = time.monotonic()
+                self._last_rx = now
+                self.stats.bytes_received += len(data)
+                for msg in self.stream.feed(data):
+                    self._dispatch(msg, now)
+        except (serial.SerialException, OSError) as err:
+            self._fail(p.LinkError(f"{self.port}: {err}"))
+
+    def _dispatch(self, msg: p.Message | p.Undecodable, received_at: float) -> None:
+        if isinstance(msg, p.Undecodable):  # counted and survived, never fatal
+            self.stats.undecodable += 1
+            self.log.write("rx", msg.frame.seq, msg, self.clock.now())
+            return
+        self.stats.frames_received += 1
+        if isinstance(msg, (p.Status, p.Pose)):
+            # stamped when queued; it then took its own length on the line to arrive
+            on_line_ms = 1000.0 * (p.OVERHEAD + msg.STRUCT.size) / self.line_rate
+            self.clock.observe(round(msg.time_ms + on_line_ms), received_at)
+            if isinstance(msg, p.Status):
+                self.status = msg
+            else:
+                self.pose = msg
+        vt = self.clock.now()
+        self.log.write("rx", None, msg, vt)
+        for match, future in list(self._waiters):
+            if not future.done() and match(msg):
+                future.set_result(msg)
+        for listener in self._listeners:
+            listener(msg, vt)
+
+    async def _silence_watch(self) -> None:
+        while self.error is None:
+            await asyncio.sleep(0.05)
+            limit = self.clock.wall_delay(self.silence_s) + 0.25
+            if time.monotonic() - self._last_rx > limit:
+                self._fail(
+                    p.LinkTimeoutError(
+                        f"vehicle silent for more than {self.silence_s:g} s (vehicle time)"
+                    )
+                )
+
+    def _fail(self, error: p.LinkError) -> None:
+        if self.error is None:
+            self.error = error
+            for _, future in self._waiters:
+                if not future.done():
+                    future.set_exception(error)
+            self.closed.set()
+
+    # closing -----------------------------------------------------------------------------
+    def counters(self) -> dict[str, object]:
+        return self.stats.as_dict(self.stream.decoder)
+
+    async def close(self, zero_motors: bool = True) -> None:
+        """Zero the props and disarm while the link allows it, then close port and log."""
+        if zero_motors and self.error is None and self._writer is not None:
+            with contextlib.suppress(p.LinkError, OSError):
+                self.send(p.MotorCmd((0,) * 6))
+                await asyncio.wait_for(self.request(p.Arm(False)), self.clock.wall_delay(1) + 0.5)
+        for task in self._tasks:
+            task.cancel()
+        for task in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+        if self._writer is not None:
+            with contextlib.suppress(Exception):
+                await self._writer.drain()
+            self._writer.close()
+        self.log.close()
+        self.closed.set()

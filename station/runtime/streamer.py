@@ -1,0 +1,110 @@
+"""The command stream: MOTOR_CMD at a fixed rate on absolute vehicle-time deadlines (no drift
+over a long session), HEARTBEAT when there is nothing to command, and the jitter of every
+frame sent. The rate is checked against what the link can carry."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+import protocol as p
+
+from .link import VehicleLink
+
+MOTOR_CMD_FRAME = p.OVERHEAD + 6
+LINK_SHARE = 0.97  # of the line the stream may take: room for the occasional request
+HEARTBEAT_HZ = 5.0
+ARRIVAL_MARGIN = 0.15  # of a tick: a command should reach the vehicle this long after a tick
+
+CommandSource = Callable[[float], tuple[int, ...] | None]
+
+
+def max_stream_rate(baud: int) -> float:
+    """The highest MOTOR_CMD rate the line carries, with LINK_SHARE of it."""
+    from protocol.vehicle import line_rate_bytes_per_s
+
+    return line_rate_bytes_per_s(baud) * LINK_SHARE / MOTOR_CMD_FRAME
+
+
+class CommandStreamer:
+    def __init__(self, link: VehicleLink, rate_hz: float = 50.0) -> None:
+        limit = max_stream_rate(link.baud)
+        if not 0 < rate_hz <= limit:
+            raise p.LinkError(
+                f"stream rate {rate_hz:g} Hz needs {rate_hz * MOTOR_CMD_FRAME:.0f} bytes/s; "
+                f"at {link.baud} baud the link carries {link.line_rate:.0f}: at most "
+                f"{limit:.1f} Hz"
+            )
+        self.link = link
+        self.rate_hz = rate_hz
+        self.period = 1.0 / rate_hz
+        self.source: CommandSource = lambda t: None
+        self.last_command: tuple[int, ...] = (0,) * 6
+        self.lateness: list[float] = []  # vehicle seconds each frame left after its deadline
+        self.missed = 0
+        self.sent = 0
+        self._stop = asyncio.Event()
+        self.t0 = 0.0
+
+    def next_deadline(self, after: float) -> float:
+        """The first deadline of the stream's grid at or after vehicle time `after`."""
+        return self.t0 + math.ceil((after - self.t0) / self.period - 1e-9) * self.period
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def tick_aligned_start(self) -> float:
+        """The first deadline, placed on the vehicle's tick grid so that each command reaches
+        the vehicle just after a tick and is applied at the next one, whatever the jitter
+        up to most of a tick (a command that straddles a tick would slip by one)."""
+        clock = self.link.clock
+        info = self.link.info
+        if info is None or not clock.synced or not info.tick_hz:
+            return clock.now()
+        tick = 1.0 / info.tick_hz
+        transit = MOTOR_CMD_FRAME / self.link.line_rate
+        lead = transit + tick - ARRIVAL_MARGIN * tick
+        now = clock.now()
+        return math.ceil((now + lead) / tick) * tick - lead
+
+    async def run(self) -> None:
+        clock = self.link.clock
+        self.t0 = self.tick_aligned_start()
+        k = 0
+        beat_every = max(1, round(self.rate_hz / HEARTBEAT_HZ))
+        idle = 0
+        while not self._stop.is_set() and self.link.error is None:
+            deadline = self.t0 + k * self.period
+            await clock.sleep_until(deadline)
+            now = clock.now()
+            self.lateness.append(now - deadline)
+            command = self.source(deadline)
+            if command is None:
+                if idle % beat_every == 0:
+                    self.link.send(p.Heartbeat())
+                idle += 1
+            else:
+                idle = 0
+                self.link.send(p.MotorCmd(command))
+                self.last_command = command
+                self.sent += 1
+            k += 1
+            behind = int((clock.now() - self.t0) / self.period) - k
+            if behind > 0:  # fell more than a period behind: skip, never burst
+                self.missed += behind
+                k += behind
+
+    def jitter_ms(self) -> dict[str, float]:
+        if not self.lateness:
+            return {"p50": 0.0, "p99": 0.0, "max": 0.0, "n": 0}
+        x = np.array(self.lateness) * 1000.0
+        return {
+            "p50": float(np.percentile(x, 50)),
+            "p99": float(np.percentile(x, 99)),
+            "max": float(x.max()),
+            "n": len(x),
+            "missed": self.missed,
+        }

@@ -1,0 +1,1 @@
+"""Scripted tank-test sessions: a TOML file in, a session folder out."""

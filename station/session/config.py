@@ -1,0 +1,292 @@
+"""Session files (TOML): what to connect to, what to do, what to inject, what to check.
+
+Every problem is one SessionError naming the key, e.g.
+    park.toml: maneuver[1].tf: must be a positive number, got 'ten'
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from protocol import FaultKind, ScampError
+
+from ..planning.planner import SCRIPT_NAMES
+
+
+class SessionError(ScampError, ValueError):
+    """A session file that cannot be run as written."""
+
+
+@dataclass(frozen=True)
+class Maneuver:
+    script: str = "general"
+    gamma: tuple[float, ...] | None = None  # relative to where the maneuver starts
+    target: tuple[float, float, float, float] | None = None  # x, y, z (m), yaw (deg), world
+    tf: float = 20.0
+    eps: float | None = None
+    m: float | None = None
+    refine: bool = True
+    legs: int = 1
+
+
+@dataclass(frozen=True)
+class Fault:
+    at: float  # vehicle seconds after the first maneuver starts
+    prop: int
+    kind: FaultKind
+    value: int = 0
+
+
+@dataclass(frozen=True)
+class Check:
+    kind: str
+    max: float | None = None
+    expected: float | None = None
+    tolerance: float | None = None
+    name: str = ""
+
+
+CHECK_KINDS = {
+    "position_error_mm": "max",
+    "attitude_error_deg": "max",
+    "yaw_deg": "expected",
+    "switch_latency_ms": "max",
+    "switches": "expected",
+}
+
+
+@dataclass(frozen=True)
+class Level1:
+    enabled: bool = True
+    tolerance_mm: float = 1.0
+    tolerance_deg: float = 0.2
+    max_corrections: int = 3
+    correction_tf: float = 12.0
+
+
+@dataclass(frozen=True)
+class Session:
+    name: str
+    path: Path
+    description: str = ""
+    baud: int = 9600
+    stream_hz: float = 50.0
+    status_ms: int = 50
+    pose_ms: int = 100
+    lag: float = 0.3
+    delay: float = 0.1
+    compensate: bool = True
+    authority: str = "full"
+    current_mm_s: tuple[int, int, int] = (0, 0, 0)
+    sim_time_scale: int = 1
+    sim_args: tuple[str, ...] = ()
+    maneuvers: tuple[Maneuver, ...] = ()
+    faults: tuple[Fault, ...] = ()
+    checks: tuple[Check, ...] = ()
+    level1: Level1 = field(default_factory=Level1)
+
+
+class _Reader:
+    """Typed access to one table of the file, naming the key in every error."""
+
+    def __init__(self, file: str, where: str, table: dict[str, Any]) -> None:
+        self.file, self.where, self.table = file, where, table
+        self.used: set[str] = set()
+
+    def _fail(self, key: str, problem: str) -> SessionError:
+        return SessionError(f"{self.file}: {self.where}{key}: {problem}")
+
+    def get(
+        self, key: str, kind: type | tuple[type, ...], default: Any = None, required: bool = False
+    ) -> Any:
+        self.used.add(key)
+        if key not in self.table:
+            if required:
+                raise self._fail(key, "is required")
+            return default
+        value = self.table[key]
+        if (
+            isinstance(value, bool)
+            and kind is not bool
+            and bool not in (kind if isinstance(kind, tuple) else (kind,))
+        ):
+            raise self._fail(key, f"must be {_kind_name(kind)}, got {value!r}")
+        if not isinstance(value, kind):
+            raise self._fail(key, f"must be {_kind_name(kind)}, got {value!r}")
+        return value
+
+    def number(
+        self, key: str, default: float | None = None, positive: bool = False, required: bool = False
+    ) -> float | None:
+        value = self.get(key, (int, float), default, required)
+        if value is not None and positive and not value > 0:
+            raise self._fail(key, f"must be a positive number, got {value!r}")
+        return None if value is None else float(value)
+
+    def numbers(self, key: str, n: int, default: Any = None) -> tuple[float, ...] | None:
+        value = self.get(key, list, default)
+        if value is default:
+            return default
+        if len(value) != n or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+        ):
+            raise self._fail(key, f"must be a list of {n} numbers, got {value!r}")
+        return tuple(float(v) for v in value)
+
+    def done(self) -> None:
+        unknown = sorted(set(self.table) - self.used)
+        if unknown:
+            raise self._fail(unknown[0], "is not a key this table knows")
+
+    def sub(self, key: str) -> _Reader:
+        return _Reader(self.file, f"{self.where}{key}.", self.get(key, dict, {}))
+
+
+def _kind_name(kind: type | tuple[type, ...]) -> str:
+    names = {
+        int: "an integer",
+        float: "a number",
+        str: "a string",
+        bool: "true or false",
+        list: "a list",
+        dict: "a table",
+    }
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    return " or ".join(dict.fromkeys(names.get(k, k.__name__) for k in kinds))
+
+
+def load(path: str | Path) -> Session:
+    path = Path(path)
+    file = path.name
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as err:
+        raise SessionError(f"{path}: cannot read: {err.strerror}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise SessionError(f"{file}: not valid TOML: {err}") from err
+    top = _Reader(file, "", data)
+    vehicle = top.sub("vehicle")
+    sim = top.sub("sim")
+    current = top.sub("current")
+    level1 = top.sub("level1")
+    session = Session(
+        name=top.get("name", str, path.stem),
+        path=path,
+        description=top.get("description", str, ""),
+        authority=top.get("authority", str, "full"),
+        baud=int(vehicle.number("baud", 9600, positive=True) or 9600),
+        stream_hz=vehicle.number("stream_hz", 50.0, positive=True) or 50.0,
+        status_ms=int(vehicle.number("status_ms", 50, positive=True) or 50),
+        pose_ms=int(vehicle.number("pose_ms", 100, positive=True) or 100),
+        lag=vehicle.number("lag", 0.3) or 0.0,
+        delay=vehicle.number("delay", 0.1) or 0.0,
+        compensate=vehicle.get("compensate", bool, True),
+        current_mm_s=tuple(int(v) for v in current.numbers("mm_s", 3, (0, 0, 0))),  # type: ignore[arg-type]
+        sim_time_scale=int(sim.number("time_scale", 1, positive=True) or 1),
+        sim_args=tuple(str(a) for a in sim.get("args", list, [])),
+        maneuvers=tuple(
+            _maneuver(file, i, t) for i, t in enumerate(top.get("maneuver", list, []), 1)
+        ),
+        faults=tuple(_fault(file, i, t) for i, t in enumerate(top.get("fault", list, []), 1)),
+        checks=tuple(_check(file, i, t) for i, t in enumerate(top.get("check", list, []), 1)),
+        level1=Level1(
+            enabled=level1.get("enabled", bool, True),
+            tolerance_mm=level1.number("tolerance_mm", 1.0, positive=True) or 1.0,
+            tolerance_deg=level1.number("tolerance_deg", 0.2, positive=True) or 0.2,
+            max_corrections=int(level1.number("max_corrections", 3) or 0),
+            correction_tf=level1.number("correction_tf", 12.0, positive=True) or 12.0,
+        ),
+    )
+    for reader in (top, vehicle, sim, current, level1):
+        reader.done()
+    if not session.maneuvers:
+        raise SessionError(f"{file}: maneuver: a session needs at least one [[maneuver]]")
+    if session.lag < 0 or session.delay < 0:
+        raise SessionError(f"{file}: vehicle.lag/delay: must not be negative")
+    from ..planning.authority import Authority
+    from ..planning.errors import PlanningError
+
+    if session.authority != "props":
+        try:
+            Authority.parse(session.authority)
+        except PlanningError as err:
+            raise SessionError(f"{file}: authority: {err}") from None
+    return session
+
+
+def _table(file: str, where: str, t: object) -> _Reader:
+    if not isinstance(t, dict):
+        raise SessionError(f"{file}: {where}: must be a table")
+    return _Reader(file, f"{where}.", t)
+
+
+def _maneuver(file: str, i: int, t: object) -> Maneuver:
+    r = _table(file, f"maneuver[{i}]", t)
+    script = r.get("script", str, "general")
+    if script not in SCRIPT_NAMES:
+        raise r._fail("script", f"unknown script {script!r}; one of {', '.join(SCRIPT_NAMES)}")
+    gamma = r.numbers("gamma", 6)
+    target = r.numbers("target", 4)
+    if (gamma is None) == (target is None):
+        raise r._fail(
+            "gamma",
+            "give either gamma (6 numbers, relative) or target "
+            "(x, y, z in m and yaw in degrees, world frame), not both or neither",
+        )
+    if target is not None and script != "general":
+        raise r._fail("target", 'an absolute target goes with script = "general"')
+    m = Maneuver(
+        script=script,
+        gamma=gamma,
+        target=target,  # type: ignore[arg-type]
+        tf=r.number("tf", 20.0, positive=True) or 20.0,
+        eps=r.number("eps", None, positive=True),
+        m=r.number("M", None, positive=True),
+        refine=r.get("refine", bool, True),
+        legs=int(r.number("legs", 1, positive=True) or 1),
+    )
+    r.done()
+    return m
+
+
+def _fault(file: str, i: int, t: object) -> Fault:
+    r = _table(file, f"fault[{i}]", t)
+    kind = r.get("kind", str, required=True)
+    try:
+        fault_kind = FaultKind[kind.upper()]
+    except KeyError:
+        raise r._fail("kind", f"must be DEAD, STUCK, WEAK or RECOVER, got {kind!r}") from None
+    prop = int(r.number("prop", required=True) or 0)
+    if not 1 <= prop <= 6:
+        raise r._fail("prop", f"must be 1..6, got {prop}")
+    f = Fault(
+        at=r.number("at", required=True) or 0.0,
+        prop=prop,
+        kind=fault_kind,
+        value=int(r.number("value", 0) or 0),
+    )
+    r.done()
+    return f
+
+
+def _check(file: str, i: int, t: object) -> Check:
+    r = _table(file, f"check[{i}]", t)
+    kind = r.get("kind", str, required=True)
+    if kind not in CHECK_KINDS:
+        raise r._fail("kind", f"unknown check {kind!r}; one of {', '.join(CHECK_KINDS)}")
+    c = Check(
+        kind=kind,
+        max=r.number("max"),
+        expected=r.number("expected"),
+        tolerance=r.number("tolerance"),
+        name=r.get("name", str, kind),
+    )
+    if CHECK_KINDS[kind] == "max" and c.max is None:
+        raise r._fail("max", "is required for this check")
+    if CHECK_KINDS[kind] == "expected" and c.expected is None:
+        raise r._fail("expected", "is required for this check")
+    r.done()
+    return c

@@ -1,0 +1,89 @@
+"""Planning one leg for the vehicle, as a plain function a worker process can run (the
+event loop keeps streaming and reading meanwhile; planning holds the CPU for a while)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from protocol.vehicle import Calibration
+
+from ..planning import se3
+from ..planning.actuators import PropModel, VehiclePlan, fit_and_predict
+from ..planning.authority import Authority
+from ..planning.commands import stretch_to_fit
+from ..planning.planner import SCRIPT_AUTHORITY, plan
+from ..planning.refine import refine
+from ..planning.script import MotionScript
+
+#: the paper's scripts by the authority they are written for
+PAPER_SCRIPT_FOR = {("A1", "A2", "A3", "A4"): "a", ("A1", "A2", "A4"): "b"}
+PAPER_EPS = {"a": 0.1, "b": 0.14}
+
+
+def preferred_script(authority: Authority) -> str:
+    """The paper's own script where the authority is one of its examples, else general."""
+    return PAPER_SCRIPT_FOR.get(tuple(authority.names), "general")
+
+
+class LegError(Exception):
+    """Why a leg could not be planned (one sentence)."""
+
+
+def plan_leg(
+    script: str,
+    gamma: np.ndarray,
+    tf: float,
+    eps: float | None,
+    m: float | None,
+    refined: bool,
+    authority: Authority,
+    props: PropModel,
+    rate_hz: float,
+    calibration: Calibration,
+    compensate: bool,
+) -> VehiclePlan:
+    gamma = np.asarray(gamma, dtype=float)
+    if script != "general":
+        needed = SCRIPT_AUTHORITY[script].split(",")
+        missing = [n for n in needed if n not in authority.names]
+        if missing:
+            raise LegError(
+                f"script {script} needs {', '.join(missing)}, which the authority "
+                f"{authority} does not have"
+            )
+        if script in PAPER_EPS:
+            eps = eps or PAPER_EPS[script]
+            m = m or max(3, int(np.ceil(1 / (np.pi * eps))))
+
+    def make(aim: np.ndarray) -> tuple[MotionScript, Authority]:
+        if script == "general":
+            pl = plan("general", tuple(aim), tf, eps, m, authority, stretch=True)
+            return pl.script, pl.authority
+        # the paper's script for the leg itself; another aim is reached by refining it
+        pl = plan(script, tuple(gamma), tf, eps, m, ignore_limits=True)
+        scr = pl.script
+        if refined or not np.allclose(aim, gamma):
+            scr = refine(replace(scr, gamma_f=tuple(float(v) for v in aim))).script
+        return stretch_to_fit(scr, pl.authority), pl.authority
+
+    if compensate:
+        return fit_and_predict(
+            make,
+            gamma,
+            props,
+            rate_hz,
+            calibration,
+            True,
+            iterations=3 if script != "general" else 1,
+        )
+    scr, a = make(gamma)
+    cmds = props.commands(scr, a, rate_hz, calibration, compensate=False)
+    pred = props.predicted_gamma(
+        cmds, rate_hz, calibration, settle_s=props.delay_s + 5 * props.lag_s
+    )
+    miss = float(
+        np.linalg.norm(se3.log(np.linalg.inv(se3.from_gamma(gamma)) @ se3.from_gamma(pred)))
+    )
+    return VehiclePlan(scr, cmds, pred, miss, 1)

@@ -1,0 +1,47 @@
+"""Poses as the station handles them: POSE messages to SE(3), errors between poses."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import protocol as p
+
+from ..planning import se3
+
+
+def pose_matrix(pose: p.Pose) -> np.ndarray:
+    w, x, y, z = pose.attitude
+    r = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    out = np.eye(4)
+    out[:3, :3] = r
+    out[:3, 3] = pose.position_m
+    return out
+
+
+def target_matrix(x: float, y: float, z: float, yaw_deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    out = np.eye(4)
+    out[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+    out[:3, 3] = (x, y, z)
+    return out
+
+
+def errors(measured: np.ndarray, target: np.ndarray) -> tuple[float, float]:
+    """(position error in mm, attitude error in degrees) of measured against target."""
+    dp = float(np.linalg.norm(measured[:3, 3] - target[:3, 3])) * 1000.0
+    rel = measured[:3, :3].T @ target[:3, :3]
+    angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1) / 2))))
+    return dp, angle
+
+
+def relative_gamma(frm: np.ndarray, to: np.ndarray) -> np.ndarray:
+    """Wei-Norman coordinates of the motion from `frm` to `to`, in the body frame at `frm`."""
+    return se3.gamma(np.linalg.inv(frm) @ to)

@@ -1,0 +1,493 @@
+"""Runs one session against a vehicle: connect, arm, fly the maneuvers with Level 1 and
+Level 2 control, inject the faults, check the outcome, and write the session folder."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import math
+import multiprocessing as mp
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import protocol as p
+
+from ..planning import se3
+from ..planning.actuators import PropModel, VehiclePlan
+from ..planning.authority import Authority, controllability
+from ..planning.errors import PlanningError
+from ..planning.planner import leg_target
+from ..runtime.frame_log import FrameLog
+from ..runtime.link import VehicleLink
+from ..runtime.streamer import CommandStreamer
+from ..sim_process import SimProcess
+from .checks import evaluate
+from .config import Maneuver, Session
+from .leg_planner import LegError, plan_leg, preferred_script
+from .outputs import SessionOutputs
+from .poses import errors, pose_matrix, relative_gamma, target_matrix
+from .view import SessionView
+
+SETTLE_TAUS = 5.0
+
+
+class SessionAbort(p.ScampError):
+    """The session cannot go on (uncontrollable after a failure, link lost): motors zeroed."""
+
+
+@dataclass
+class Switch:
+    time_s: float
+    reason: str
+    old: str
+    new: str
+    fault_time_s: float | None = None
+
+
+@dataclass
+class RunState:
+    authority: Authority
+    prop_ok: int = 0b111111
+    health_changed: asyncio.Event = field(default_factory=asyncio.Event)
+    switches: list[Switch] = field(default_factory=list)
+    fault_times: list[tuple[float, int, str]] = field(default_factory=list)
+    maneuver_index: int = 0
+    target: np.ndarray | None = None
+    phase: str = "starting"
+    plans: list[dict[str, object]] = field(default_factory=list)
+    failsafe: float | None = None  # vehicle time the vehicle was seen in FAILSAFE
+    planned_ok: int = 0b111111  # the prop health the current authority was derived from
+    first_leg: asyncio.Event = field(default_factory=asyncio.Event)
+
+
+class SessionRunner:
+    def __init__(
+        self,
+        session: Session,
+        port: str | None = None,
+        out_root: str | Path = "results",
+        time_scale: int | None = None,
+        view: SessionView | None = None,
+    ) -> None:
+        self.session = session
+        self.port = port
+        self.time_scale = time_scale or session.sim_time_scale
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        self.folder = Path(out_root) / f"{session.name}-{stamp}"
+        self.view = view or SessionView(session.name)
+        self.props = PropModel(session.lag, session.delay)
+        # re-plans and corrections use the paper's own script for the authority when the
+        # session flies paper scripts (Example (a) -> (9), Example (b) -> (10)), else general
+        self._paper_form = any(
+            m.script not in ("general", "yaw", "experiment") for m in session.maneuvers
+        )
+
+    # ---------------------------------------------------------------------------------
+    async def run(self) -> dict[str, object]:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
+        warm = asyncio.get_running_loop().run_in_executor(
+            self.pool, preferred_script, self.state_authority_hint()
+        )
+        sim = None
+        port = self.port
+        if port is None:
+            sim = SimProcess(
+                "--time-scale",
+                str(self.time_scale),
+                "--truth-log",
+                str(self.folder / "truth.jsonl"),
+                "--summary-json",
+                str(self.folder / "sim-summary.json"),
+                *self.session.sim_args,
+            )
+            sim.__enter__()
+            port = sim.port
+        self.outputs = SessionOutputs(self.folder)
+        link = VehicleLink(port, self.session.baud, FrameLog(self.folder / "frames.jsonl"))
+        self.link = link
+        result: dict[str, object] = {
+            "session": self.session.name,
+            "port": port,
+            "folder": str(self.folder),
+            "ok": False,
+        }
+        self.state = RunState(self._initial_authority())
+        streamer: CommandStreamer | None = None
+        stream_task: asyncio.Task[None] | None = None
+        try:
+            await link.open()
+            info = await link.handshake()
+            self.view.event(
+                f"vehicle {info.firmware_id!r} on {port}: tick {info.tick_hz} Hz, "
+                f"watchdog {info.watchdog_ms} ms, time scale {info.time_scale}"
+            )
+            self.hello_lost = link.stream.decoder.lost
+            if info.simulator:
+                await link.expect_ok(p.SimReset())
+                if any(self.session.current_mm_s):
+                    await link.expect_ok(p.SimCurrent(self.session.current_mm_s))
+            await link.expect_ok(p.SetRate(p.MsgType.STATUS, self.session.status_ms))
+            await link.expect_ok(p.SetRate(p.MsgType.POSE, self.session.pose_ms))
+            link.add_listener(self._on_message)
+            await self._fresh_pose()
+            streamer = CommandStreamer(link, self.session.stream_hz)
+            self.streamer = streamer
+            streamer.source = self._hold
+            stream_task = asyncio.create_task(streamer.run(), name="scamp-stream")
+            await link.arm()
+            self.start_pose = await self._fresh_pose()
+            self.t_start = link.clock.now()
+            faults = asyncio.create_task(self._inject_faults(info.simulator))
+            try:
+                for i, maneuver in enumerate(self.session.maneuvers, 1):
+                    self.state.maneuver_index = i
+                    await self._maneuver(maneuver)
+            finally:
+                faults.cancel()
+            streamer.source = self._hold
+            final = await self._fresh_pose()
+            result |= self._final(final)
+            result["ok"] = True
+        except (p.ScampError, PlanningError) as err:
+            result["error"] = str(err)
+            self.view.event(f"session stopped: {err}")
+        finally:
+            if streamer is not None:
+                streamer.source = self._hold
+            await self._finish(link, streamer, stream_task)
+            if sim is not None:
+                sim.__exit__(None, None, None)
+            with contextlib.suppress(Exception):
+                await warm
+            self.pool.shutdown(cancel_futures=True)
+            result |= self._report(streamer, sim)
+            result["t_start"] = getattr(self, "t_start", 0.0)
+            result["checks"] = evaluate(self.session.checks, result)
+            result["passed"] = bool(result["ok"]) and all(c["passed"] for c in result["checks"])
+            self.outputs.close(result, self.state)
+            self.view.close()
+        return result
+
+    # --------------------------------------------------------------------------------- helpers
+    def state_authority_hint(self) -> Authority:
+        return self._initial_authority()
+
+    def _initial_authority(self) -> Authority:
+        a = self.session.authority
+        return Authority.from_healthy_props(range(1, 7)) if a == "props" else Authority.parse(a)
+
+    def _authority_for(self, prop_ok: int) -> Authority:
+        """What the session's authority still has with these props healthy."""
+        healthy = {i + 1 for i in range(6) if prop_ok >> i & 1}
+        if self.session.authority == "props":
+            return Authority.from_healthy_props(healthy)
+        base = Authority.parse(self.session.authority)
+        whole = Authority.from_healthy_props(healthy)
+        # a direction stays if every axis it pushes is still pushed by a whole, healthy pair
+        provided = {
+            k for k in range(6) if any(np.allclose(w, np.eye(6)[k]) for w in whole.directions)
+        }
+        rows = [i for i, d in enumerate(base.directions) if set(np.flatnonzero(d)) <= provided]
+        return Authority(base.directions[rows], tuple(base.names[i] for i in rows))
+
+    def _hold(self, t: float) -> tuple[int, ...] | None:
+        return (0,) * 6
+
+    def _on_message(self, msg: p.Message, vt: float) -> None:
+        if isinstance(msg, p.Status):
+            if msg.mode is p.Mode.FAILSAFE and self.state.failsafe is None:
+                self.state.failsafe = msg.time_ms / 1000.0
+                self.state.health_changed.set()  # wakes the maneuver, which then stops
+            if msg.prop_ok != self.state.prop_ok:
+                old = self.state.prop_ok
+                self.state.prop_ok = msg.prop_ok
+                self.health_time = msg.time_ms / 1000.0
+                self.health_old = old
+                self.state.health_changed.set()
+            self.view.status(msg, self.link.counters(), self.state)
+        elif isinstance(msg, p.Pose):
+            self.outputs.pose(
+                msg,
+                self.state,
+                self.streamer.last_command if hasattr(self, "streamer") else (0,) * 6,
+            )
+            self.view.pose(msg, self.state)
+
+    async def _fresh_pose(self) -> np.ndarray:
+        """The first POSE stamped after now: where the vehicle is."""
+        link = self.link
+        after = link.clock.now() - 1e-3 if link.clock.synced else -1.0
+        msg = await link.send_and_wait(
+            p.Heartbeat(),
+            lambda m: isinstance(m, p.Pose) and m.time_ms / 1000.0 >= after,
+            timeout_s=5 * self.session.pose_ms / 1000 + 1,
+        )
+        assert isinstance(msg, p.Pose)
+        return pose_matrix(msg)
+
+    async def _inject_faults(self, simulator: bool) -> None:
+        """Each fault at its time after the first leg starts (vehicle time), as SIM_FAULT."""
+        await self.state.first_leg.wait()
+        for fault in sorted(self.session.faults, key=lambda f: f.at):
+            await self.link.clock.sleep_until(self.t_start + fault.at)
+            if not simulator:
+                self.view.event(f"fault at {fault.at:g} s skipped: the vehicle is not a simulator")
+                continue
+            t = self.link.clock.now()
+            await self.link.expect_ok(p.SimFault(fault.prop, fault.kind, fault.value))
+            self.state.fault_times.append((t, fault.prop, fault.kind.name))
+            self.view.event(
+                f"t={t - self.t_start:7.2f}s injected {fault.kind.name} on prop {fault.prop}"
+            )
+
+    # --------------------------------------------------------------------------------- flying
+    async def _maneuver(self, m: Maneuver) -> None:
+        here = await self._fresh_pose()
+        if m.target is not None:
+            target = target_matrix(*m.target)
+        else:
+            target = here @ se3.from_gamma(np.asarray(m.gamma))
+        self.state.target = target
+        self.outputs.target(target)
+        legs_left = m.legs
+        first = True
+        while legs_left > 0:
+            gamma_rest = relative_gamma(here, target)
+            leg = leg_target(gamma_rest, legs_left)
+            script = m.script if first and m.gamma is not None and m.legs == 1 else "general"
+            pl = await self._plan(m, script, leg, m.tf / m.legs)
+            done = await self._fly(pl, "leg")
+            first = False
+            here = await self._fresh_pose()
+            if done:
+                legs_left -= 1
+            # after a Level 2 switch the same leg is planned again from the measured pose
+        await self._correct(target)
+
+    async def _correct(self, target: np.ndarray) -> None:
+        """Level 1 at the end: measure, re-plan from there, until within tolerance."""
+        lv = self.session.level1
+        if not lv.enabled:
+            return
+        for n in range(lv.max_corrections):
+            here = await self._fresh_pose()
+            dp, da = errors(here, target)
+            if dp <= lv.tolerance_mm and da <= lv.tolerance_deg:
+                return
+            self.view.event(f"Level 1: {dp:.2f} mm, {da:.3f} deg off target: correction {n + 1}")
+            gamma = relative_gamma(here, target)
+            m = Maneuver(script="general", gamma=tuple(gamma), tf=lv.correction_tf, refine=True)
+            pl = await self._plan(m, "general", gamma, lv.correction_tf)
+            await self._fly(pl, "correction")
+
+    async def _plan(self, m: Maneuver, script: str, gamma: np.ndarray, tf: float) -> VehiclePlan:
+        """A script for this leg, fitted to 8 bits and aimed through the station's prop model,
+        planned in a worker process while the stream goes on."""
+        auth = self.state.authority
+        eps, periods = m.eps, m.m
+        if script == "general" and m.target is None and self._paper_form:
+            script = preferred_script(auth)
+            eps, periods = None, None  # a substituted paper script takes its own eps and M
+        loop = asyncio.get_running_loop()
+        try:
+            vp = await loop.run_in_executor(
+                self.pool,
+                plan_leg,
+                script,
+                gamma,
+                tf,
+                eps,
+                periods,
+                m.refine,
+                auth,
+                self.props,
+                self.session.stream_hz,
+                self.link.calibration,
+                self.session.compensate,
+            )
+        except (PlanningError, LegError) as err:
+            raise SessionAbort(f"planning failed: {err}") from err
+        self.state.plans.append(
+            {
+                "t": round(self.link.clock.now() - self.t_start, 3),
+                "script": vp.script.name,
+                "authority": list(auth.names),
+                "t_f": vp.script.t_f,
+                "gamma": [float(v) for v in gamma],
+                "predicted_gamma": [float(v) for v in vp.predicted_gamma],
+                "predicted_miss": vp.predicted_error,
+            }
+        )
+        self._authority_of_plan = auth
+        return vp
+
+    async def _fly(self, pl: VehiclePlan, what: str) -> bool:
+        """Stream one plan; True when it ran to the end, False when Level 2 cut it short."""
+        streamer, clock = self.streamer, self.link.clock
+        cmds = pl.commands
+        start = streamer.next_deadline(clock.now() + 2 * streamer.period)
+        rate, n = streamer.rate_hz, len(cmds)
+        rows = [tuple(int(v) for v in row) for row in cmds]
+
+        def source(t: float) -> tuple[int, ...] | None:
+            k = round((t - start) * rate)
+            return rows[k] if 0 <= k < n else (0,) * 6
+
+        self.state.phase = f"{what}: {pl.script.name}"
+        self.view.event(
+            f"t={start - self.t_start:7.2f}s {what}: {pl.script.name} on "
+            f"{self._authority_of_plan}, {pl.script.t_f:.1f} s, commands "
+            f"{int(cmds.min())}..{int(cmds.max())}, predicted miss "
+            f"{pl.predicted_error:.2e}"
+        )
+        streamer.source = source
+        settle = self.session.delay + SETTLE_TAUS * self.session.lag + 2 * streamer.period
+        if self.state.prop_ok != self.state.planned_ok:  # changed while this was planned
+            await self._level2()
+            return False
+        self.state.health_changed.clear()
+        if not self.state.first_leg.is_set():
+            self.t_start = start
+            self.state.first_leg.set()
+        finished = asyncio.create_task(clock.sleep_until(start + pl.script.t_f + settle))
+        changed = asyncio.create_task(self.state.health_changed.wait())
+        lost = asyncio.create_task(self.link.closed.wait())
+        await asyncio.wait({finished, changed, lost}, return_when=asyncio.FIRST_COMPLETED)
+        for task in (finished, changed, lost):
+            task.cancel()
+        if self.link.error is not None:
+            raise SessionAbort(f"link lost: {self.link.error}")
+        if self.state.failsafe is not None:
+            raise SessionAbort(
+                f"the vehicle's watchdog tripped (FAILSAFE at t={self.state.failsafe:.2f} s): "
+                "the command stream stopped; session stopped"
+            )
+        if self.state.health_changed.is_set() and self.state.prop_ok != self.state.planned_ok:
+            await self._level2()
+            return False
+        streamer.source = self._hold
+        return True
+
+    async def _level2(self) -> None:
+        """A prop's health changed: zero everything, derive the authority, carry on."""
+        self.streamer.source = self._hold
+        self.state.health_changed.clear()
+        before = self.health_old
+        t = self.link.clock.now()
+        ok = self.state.prop_ok
+        old = self.state.authority
+        new = self._authority_for(ok)
+        failed = [i + 1 for i in range(6) if self.health_old >> i & 1 and not ok >> i & 1]
+        back = [i + 1 for i in range(6) if ok >> i & 1 and not self.health_old >> i & 1]
+        reason = ", ".join(
+            [f"prop {i} failed" for i in failed] + [f"prop {i} recovered" for i in back]
+        )
+        fault_t = max((ft for ft, _, _ in self.state.fault_times if ft <= t), default=None)
+        self.state.switches.append(
+            Switch(
+                t - self.t_start,
+                reason,
+                str(old),
+                str(new),
+                None if fault_t is None else fault_t - self.t_start,
+            )
+        )
+        self.view.event(
+            f"t={t - self.t_start:7.2f}s Level 2: {reason}: all commands zeroed; "
+            f"authority {old} -> {new}"
+        )
+        c = controllability(new)
+        if not c.controllable:
+            raise SessionAbort(
+                f"after {reason} the authority {new} is not controllable "
+                f"(never reaches {', '.join(c.unreachable)}): session stopped"
+            )
+        self.state.authority = new
+        self.state.planned_ok = ok
+        # let the props spin down before measuring where the vehicle is; a further change of
+        # health meanwhile (the second prop of a pair, say) is handled here too
+        await self.link.clock.sleep(self.session.delay + SETTLE_TAUS * self.session.lag)
+        while self.state.prop_ok != ok:  # more changed meanwhile: the same switch, updated
+            ok = self.state.prop_ok
+            new = self._authority_for(ok)
+            failed = [i + 1 for i in range(6) if before >> i & 1 and not ok >> i & 1]
+            back = [i + 1 for i in range(6) if ok >> i & 1 and not before >> i & 1]
+            sw = self.state.switches[-1]
+            sw.reason = ", ".join(
+                [f"prop {i} failed" for i in failed] + [f"prop {i} recovered" for i in back]
+            )
+            sw.new = str(new)
+            self.view.event(f"Level 2: {sw.reason}: authority {old} -> {new}")
+            c = controllability(new)
+            if not c.controllable:
+                raise SessionAbort(
+                    f"after {sw.reason} the authority {new} is not "
+                    f"controllable (never reaches {', '.join(c.unreachable)})"
+                )
+            self.state.authority = new
+            self.state.planned_ok = ok
+            self.state.health_changed.clear()
+            await self.link.clock.sleep(self.session.delay + SETTLE_TAUS * self.session.lag)
+
+    # --------------------------------------------------------------------------------- ending
+    def _final(self, final: np.ndarray) -> dict[str, object]:
+        target = self.state.target if self.state.target is not None else final
+        dp, da = errors(final, target)
+        net = relative_gamma(self.start_pose, final)
+        return {
+            "final": {
+                "position_error_mm": dp,
+                "attitude_error_deg": da,
+                "position_m": [float(v) for v in final[:3, 3]],
+                "target_m": [float(v) for v in target[:3, 3]],
+                "net_gamma": [float(v) for v in net],
+                "net_yaw_deg": math.degrees(float(net[2])),
+            }
+        }
+
+    async def _finish(
+        self, link: VehicleLink, streamer: CommandStreamer | None, task: asyncio.Task[None] | None
+    ) -> None:
+        if streamer is not None:
+            streamer.stop()
+        if task is not None:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await asyncio.wait_for(task, 2.0)
+        if link.error is None and link.info is not None:
+            with contextlib.suppress(p.ScampError, OSError, TimeoutError):
+                link.send(p.MotorCmd((0,) * 6))
+                await link.disarm()
+                await link.expect_ok(p.SetRate(p.MsgType.STATUS, 0))
+                await link.expect_ok(p.SetRate(p.MsgType.POSE, 0))
+                await link.clock.sleep(0.3)
+                await link.handshake()  # the last frame the vehicle sends: all before it counted
+        self.lost_between_hellos = link.stream.decoder.lost - getattr(self, "hello_lost", 0)
+        await link.close(zero_motors=link.error is None)
+
+    def _report(
+        self, streamer: CommandStreamer | None, sim: SimProcess | None
+    ) -> dict[str, object]:
+        link_stats = self.link.counters() | {"lost_since_hello": self.lost_between_hellos}
+        if self.link.status is not None:
+            link_stats["vehicle_rx_crc_errors"] = self.link.status.rx_crc_errors
+            link_stats["vehicle_rx_bad_frames"] = self.link.status.rx_bad_frames
+        out: dict[str, object] = {
+            "link": link_stats,
+            "jitter_ms": streamer.jitter_ms() if streamer else {},
+            "switches": [s.__dict__ for s in self.state.switches],
+            "faults": [
+                {"t": t - getattr(self, "t_start", 0.0), "prop": pr, "kind": k}
+                for t, pr, k in self.state.fault_times
+            ],
+            "plans": self.state.plans,
+        }
+        sim_summary = self.folder / "sim-summary.json"
+        if sim is not None and sim_summary.exists():
+            out["vehicle"] = json.loads(sim_summary.read_text())
+        return out

@@ -1,0 +1,86 @@
+"""What the operator sees while a session runs: a rich live panel on a terminal, plain
+lines otherwise (a log, a CI job)."""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import TYPE_CHECKING, Any
+
+import protocol as p
+
+if TYPE_CHECKING:
+    from .runner import RunState
+
+
+class SessionView:
+    def __init__(self, name: str, live: bool | None = None) -> None:
+        self.name = name
+        self.live_mode = sys.stdout.isatty() if live is None else live
+        self._live: Any = None
+        self._status: p.Status | None = None
+        self._pose: p.Pose | None = None
+        self._link: dict[str, object] = {}
+        self._state: RunState | None = None
+        self._events: list[str] = []
+        self._last = 0.0
+        if self.live_mode:
+            try:
+                from rich.live import Live
+
+                self._live = Live(self._render(), refresh_per_second=4, transient=False)
+                self._live.start()
+            except ImportError:
+                self.live_mode = False
+
+    def event(self, text: str) -> None:
+        self._events.append(text)
+        if self._live is None:
+            print(f"[{self.name}] {text}", flush=True)
+        else:
+            self._live.update(self._render())
+
+    def status(self, msg: p.Status, link: dict[str, object], state: RunState) -> None:
+        self._status, self._link, self._state = msg, link, state
+        self._refresh()
+
+    def pose(self, msg: p.Pose, state: RunState) -> None:
+        self._pose, self._state = msg, state
+        self._refresh()
+
+    def _refresh(self) -> None:
+        if self._live is not None and time.monotonic() - self._last > 0.25:
+            self._last = time.monotonic()
+            self._live.update(self._render())
+
+    def _render(self) -> Any:
+        from rich.panel import Panel
+        from rich.table import Table
+
+        table = Table.grid(padding=(0, 2))
+        st, po, state = self._status, self._pose, self._state
+        if state is not None:
+            table.add_row("maneuver", f"{state.maneuver_index}: {state.phase}")
+            table.add_row("authority", str(state.authority))
+        if po is not None:
+            x, y, z = po.position_m
+            table.add_row(
+                "pose", f"t={po.time_ms / 1000:8.2f}s  x {x:+.4f}  y {y:+.4f}  z {z:+.4f} m"
+            )
+            if state is not None and state.target is not None:
+                tx, ty, tz = state.target[:3, 3]
+                table.add_row("target", f"x {tx:+.4f}  y {ty:+.4f}  z {tz:+.4f} m")
+        if st is not None:
+            health = "".join("ok "[0] if st.prop_ok >> i & 1 else "X" for i in range(6))
+            table.add_row("props", f"speeds {st.prop_speeds}  health {health}  mode {st.mode.name}")
+        if self._link:
+            table.add_row("link", ", ".join(f"{k} {v}" for k, v in self._link.items()))
+        for e in self._events[-6:]:
+            table.add_row("", e)
+        return Panel(table, title=f"scamp-station: {self.name}")
+
+    def close(self) -> None:
+        if self._live is not None:
+            self._live.update(self._render())
+            self._live.stop()
+            self._live = None
