@@ -156,7 +156,8 @@ def synthesize(
     """A refined script for any controllable authority, from the harmonic start above."""
     c = require_controllable(authority)
     m = periods or max(2, math.ceil(1.0 / (math.pi * eps)))
-    harmonics = max(1, c.depth or 1)
+    # a fully actuated authority needs no oscillation: the direct terms alone are exact
+    harmonics = c.depth or 0
     last: PlanningError | None = None
     total_steps = 0
     for seed in range(attempts):

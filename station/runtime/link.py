@@ -29,6 +29,7 @@ Listener = Callable[[p.Message, float], None]
 
 DEFAULT_SILENCE_S = 1.5  # vehicle seconds without a frame before the link is declared lost
 ANSWER_TIMEOUT_S = 1.0  # vehicle seconds to wait for an ACK
+SILENCE_WALL_FLOOR_S = 1.0
 
 
 @dataclass
@@ -222,7 +223,9 @@ class VehicleLink:
     async def _silence_watch(self) -> None:
         while self.error is None:
             await asyncio.sleep(0.05)
-            limit = self.clock.wall_delay(self.silence_s) + 0.25
+            # vehicle time, plus a wall-clock floor: at a high time scale a busy machine can
+            # hold a process back longer than the vehicle's silence limit
+            limit = self.clock.wall_delay(self.silence_s) + SILENCE_WALL_FLOOR_S
             if time.monotonic() - self._last_rx > limit:
                 self._fail(
                     p.LinkTimeoutError(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from .config import Check
@@ -19,6 +20,14 @@ def evaluate(checks: tuple[Check, ...], result: dict[str, Any]) -> list[dict[str
             observed = final.get("attitude_error_deg")
         elif c.kind == "yaw_deg":
             observed = final.get("net_yaw_deg")
+        elif c.kind == "yaw_vs_prediction_deg":  # measured net yaw less the planner's forecast
+            plans = result.get("plans") or []
+            net = final.get("net_yaw_deg")
+            observed = (
+                None
+                if not plans or net is None
+                else (net - math.degrees(plans[0]["predicted_gamma"][2]))
+            )
         elif c.kind == "switches":
             observed = float(len(switches))
         else:  # switch_latency_ms: from the fault the station injected to its switch

@@ -53,6 +53,7 @@ CHECK_KINDS = {
     "position_error_mm": "max",
     "attitude_error_deg": "max",
     "yaw_deg": "expected",
+    "yaw_vs_prediction_deg": "expected",
     "switch_latency_ms": "max",
     "switches": "expected",
 }

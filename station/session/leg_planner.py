@@ -76,7 +76,7 @@ def plan_leg(
             rate_hz,
             calibration,
             True,
-            iterations=3 if script != "general" else 1,
+            iterations=3,
         )
     scr, a = make(gamma)
     cmds = props.commands(scr, a, rate_hz, calibration, compensate=False)

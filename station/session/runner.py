@@ -8,6 +8,7 @@ import contextlib
 import json
 import math
 import multiprocessing as mp
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -83,6 +84,9 @@ class SessionRunner:
         self.props = PropModel(session.lag, session.delay)
         # re-plans and corrections use the paper's own script for the authority when the
         # session flies paper scripts (Example (a) -> (9), Example (b) -> (10)), else general
+        self.drift = np.zeros(3)  # Level 1's estimate of the water current (world, m/s)
+        self._flown_from = 0.0
+        self._switches_seen = 0
         self._paper_form = any(
             m.script not in ("general", "yaw", "experiment") for m in session.maneuvers
         )
@@ -90,7 +94,11 @@ class SessionRunner:
     # ---------------------------------------------------------------------------------
     async def run(self) -> dict[str, object]:
         self.folder.mkdir(parents=True, exist_ok=True)
-        self.pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
+        # planning bursts must not take the CPU from the stream (or the emulator): the worker
+        # runs at a lower priority
+        self.pool = ProcessPoolExecutor(
+            max_workers=1, mp_context=mp.get_context("spawn"), initializer=os.nice, initargs=(10,)
+        )
         warm = asyncio.get_running_loop().run_in_executor(
             self.pool, preferred_script, self.state_authority_hint()
         )
@@ -258,33 +266,59 @@ class SessionRunner:
         legs_left = m.legs
         first = True
         while legs_left > 0:
-            gamma_rest = relative_gamma(here, target)
-            leg = leg_target(gamma_rest, legs_left)
+            # Level 1: where the next intermediate target point is, from where we are now
+            leg_goal = here @ se3.from_gamma(leg_target(relative_gamma(here, target), legs_left))
             script = m.script if first and m.gamma is not None and m.legs == 1 else "general"
-            pl = await self._plan(m, script, leg, m.tf / m.legs)
+            tf = m.tf / m.legs
+            aim = (
+                self._upstream(here, leg_goal, tf)
+                if not first or m.target is not None
+                else (relative_gamma(here, leg_goal))
+            )
+            pl = await self._plan(m, script, aim, tf)
             done = await self._fly(pl, "leg")
             first = False
-            here = await self._fresh_pose()
+            here = await self._learn_drift(here, pl)
             if done:
                 legs_left -= 1
             # after a Level 2 switch the same leg is planned again from the measured pose
         await self._correct(target)
+
+    def _upstream(self, here: np.ndarray, goal: np.ndarray, duration: float) -> np.ndarray:
+        """The relative target that lands on `goal` once the estimated water current has
+        carried the vehicle for `duration` (plus the settle time) of vehicle time."""
+        settle = self.session.delay + SETTLE_TAUS * self.session.lag
+        shifted = goal.copy()
+        shifted[:3, 3] -= self.drift * (duration + settle)
+        return relative_gamma(here, shifted)
+
+    async def _learn_drift(self, before: np.ndarray, pl: VehiclePlan) -> np.ndarray:
+        """Level 1's other half: what the vehicle did beyond the plan's own forecast, per
+        second, is the water current (world frame); the next legs aim upstream of it."""
+        here = await self._fresh_pose()
+        elapsed = self.link.clock.now() - self._flown_from
+        if elapsed > 1.0 and not self.state.switches[self._switches_seen :]:
+            forecast = before @ se3.from_gamma(pl.predicted_gamma)
+            self.drift = (here[:3, 3] - forecast[:3, 3]) / elapsed
+        self._switches_seen = len(self.state.switches)
+        return here
 
     async def _correct(self, target: np.ndarray) -> None:
         """Level 1 at the end: measure, re-plan from there, until within tolerance."""
         lv = self.session.level1
         if not lv.enabled:
             return
+        here = await self._fresh_pose()
         for n in range(lv.max_corrections):
-            here = await self._fresh_pose()
             dp, da = errors(here, target)
             if dp <= lv.tolerance_mm and da <= lv.tolerance_deg:
                 return
             self.view.event(f"Level 1: {dp:.2f} mm, {da:.3f} deg off target: correction {n + 1}")
-            gamma = relative_gamma(here, target)
+            gamma = self._upstream(here, target, lv.correction_tf)
             m = Maneuver(script="general", gamma=tuple(gamma), tf=lv.correction_tf, refine=True)
             pl = await self._plan(m, "general", gamma, lv.correction_tf)
             await self._fly(pl, "correction")
+            here = await self._learn_drift(here, pl)
 
     async def _plan(self, m: Maneuver, script: str, gamma: np.ndarray, tf: float) -> VehiclePlan:
         """A script for this leg, fitted to 8 bits and aimed through the station's prop model,
@@ -333,13 +367,13 @@ class SessionRunner:
         cmds = pl.commands
         start = streamer.next_deadline(clock.now() + 2 * streamer.period)
         rate, n = streamer.rate_hz, len(cmds)
-        rows = [tuple(int(v) for v in row) for row in cmds]
 
         def source(t: float) -> tuple[int, ...] | None:
             k = round((t - start) * rate)
-            return rows[k] if 0 <= k < n else (0,) * 6
+            return tuple(cmds[k].tolist()) if 0 <= k < n else (0,) * 6
 
         self.state.phase = f"{what}: {pl.script.name}"
+        self._flown_from = clock.now()
         self.view.event(
             f"t={start - self.t_start:7.2f}s {what}: {pl.script.name} on "
             f"{self._authority_of_plan}, {pl.script.t_f:.1f} s, commands "
