@@ -8,6 +8,7 @@ tests do it on a virtual clock.
 from __future__ import annotations
 
 import random
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar, TextIO
@@ -120,6 +121,12 @@ class Emulator:
         self.tick_index = 0
         self._pending_output = bytearray()
         self._reported_crc_errors = 0
+        # what the downlink noise did, frame by frame: (first byte, last byte + 1, index)
+        self._in_flight: deque[tuple[int, int, int]] = deque()
+        self._queued_bytes = 0
+        self._sent_bytes = 0
+        self.downlink_damaged: list[int] = []  # indices (0 = first frame sent) of frames hit
+        self.hello_ack_frames: list[int] = []
         self._reset_vehicle()
         self.streams: dict[int, Stream] = {
             p.MsgType.STATUS: Stream(DEFAULT_STATUS_PERIOD_MS, DEFAULT_STATUS_PERIOD_MS),
@@ -156,12 +163,36 @@ class Emulator:
         """Bytes that left the vehicle's port since the last call (through the line's noise)."""
         out = bytes(self._pending_output)
         self._pending_output.clear()
-        return self.downlink_noise.apply(out)
+        noisy, damaged = self.downlink_noise.apply_tracked(out)
+        base = self._sent_bytes
+        self._sent_bytes += len(out)
+        flight = self._in_flight
+        for pos in damaged:
+            at = base + pos
+            while flight and flight[0][1] <= at:
+                flight.popleft()
+            if (
+                flight
+                and flight[0][0] <= at
+                and (not self.downlink_damaged or self.downlink_damaged[-1] != flight[0][2])
+            ):
+                self.downlink_damaged.append(flight[0][2])
+        while flight and flight[0][1] <= self._sent_bytes:
+            flight.popleft()
+        return noisy
 
     def _send(self, message: p.Message) -> None:
-        _, wire = self.seq.frame(message)
+        # SEQ counts frames sent: one the full UART queue refuses does not take a number
+        wire = message.to_frame(self.seq.next_seq)
         if self.uart.queue_frame(wire):
+            self.seq.take()
+            index = self.counters.frames_sent
             self.counters.frames_sent += 1
+            if self.downlink_noise.active:
+                self._in_flight.append((self._queued_bytes, self._queued_bytes + len(wire), index))
+            self._queued_bytes += len(wire)
+            if isinstance(message, p.HelloAck):
+                self.hello_ack_frames.append(index)
 
     def _ack(self, frame: p.Frame, result: p.Result) -> None:
         self._send(p.Ack(frame.seq, frame.type, result))
@@ -366,6 +397,10 @@ class Emulator:
                 "bits_flipped": self.downlink_noise.bits_flipped,
                 "bytes_dropped": self.downlink_noise.bytes_dropped,
             },
+            "downlink_frames_damaged": len(self.downlink_damaged),
+            "downlink_damaged_frames": self.downlink_damaged[:100000],
+            "hello_ack_frames": self.hello_ack_frames[:1000],
+            "rx_lost_by_seq": self.decoder.lost,
             "violations": dict(self.referee.counts),
             "strict_failures": self.referee.strict_failures,
             "seed": self.config.seed,

@@ -39,17 +39,23 @@ class LineNoise:
         return math.floor(math.log(1.0 - self._rng.random()) / math.log(1.0 - p))
 
     def apply(self, data: bytes) -> bytes:
+        return self.apply_tracked(data)[0]
+
+    def apply_tracked(self, data: bytes) -> tuple[bytes, list[int]]:
+        """The bytes after the line, and the positions (in `data`) it flipped or lost."""
         if not self.active or not data:
-            return data
+            return data, []
         n = len(data)
         if self._bits_to_flip >= 8 * n and self._bytes_to_drop >= n:
             self._bits_to_flip -= 8 * n
             self._bytes_to_drop -= n
-            return data
+            return data, []
         out = bytearray(data)
+        damaged: list[int] = []
         bit = self._bits_to_flip
         while bit < 8 * n:
-            out[bit // 8] ^= 0x80 >> (bit % 8)
+            out[int(bit) // 8] ^= 0x80 >> (int(bit) % 8)
+            damaged.append(int(bit) // 8)
             self.bits_flipped += 1
             self.bytes_corrupted += 1
             bit += 1 + self._gap(self.ber)
@@ -59,9 +65,10 @@ class LineNoise:
         last = 0
         while at < n:
             keep += out[last : int(at)]
+            damaged.append(int(at))
             self.bytes_dropped += 1
             last = int(at) + 1
             at += 1 + self._gap(self.drop)
         self._bytes_to_drop = at - n
         keep += out[last:]
-        return bytes(keep)
+        return bytes(keep), sorted(damaged)

@@ -94,11 +94,15 @@ class PtyServer:
                 self._write(out)
 
     def _read_until(self, deadline: float) -> None:
+        """Read what arrives until the deadline; at least look once, even when the deadline
+        has passed (a tick run late must still see the bytes that came in time)."""
+        first = True
         while not self._stop:
             timeout = deadline - time.monotonic()
-            if timeout <= 0:
+            if timeout <= 0 and not first:
                 return
-            wait = timeout - self.spin_s if timeout > self.spin_s else 0.0
+            first = False
+            wait = max(0.0, timeout - self.spin_s) if timeout > self.spin_s else 0.0
             try:
                 ready, _, _ = select.select([self.master], [], [], wait)
             except InterruptedError:

@@ -233,3 +233,16 @@ def test_no_sim_control_denies_sim_messages() -> None:
 def test_bad_config_is_one_clear_error() -> None:
     with pytest.raises(ValueError, match="time_scale"):
         EmulatorConfig(time_scale=0)
+
+
+def test_a_frame_the_full_uart_refuses_takes_no_seq_and_damage_is_counted_per_frame() -> None:
+    emu = Emulator(EmulatorConfig(ber=2e-4, drop=2e-4, seed=3, lag_s=0, delay_s=0))
+    seq = p.SeqCounter()
+    receiver = p.Decoder()
+    emu.receive(seq.frame(p.SetRate(p.MsgType.POSE, 40))[1])  # more than the line carries
+    for _ in range(5000):
+        emu.run_until(emu.time_s + 0.02)
+        receiver.feed(emu.take_output())
+    assert emu.uart.tx_frames_dropped > 0
+    # every frame the receiver misses by SEQ is one the line damaged, and no other
+    assert receiver.lost == len(emu.downlink_damaged) > 0

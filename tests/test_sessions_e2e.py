@@ -1,0 +1,61 @@
+"""End to end: the station runs bundled sessions against scamp-sim on a pty (time scale 5);
+every assertion is on the emulator's ground-truth log, not on the station's own belief."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.session_helpers import angle_deg, final_pose, gamma3_deg, run_session, truth
+
+pytestmark = pytest.mark.asyncio
+
+
+async def test_tank_experiment_yaws_by_what_the_planner_predicts_for_the_lag(tmp_path) -> None:
+    result = await run_session("tank-experiment", tmp_path)
+    _, r = final_pose(truth(result))
+    yaw = gamma3_deg(r)
+    predicted = float(np.degrees(result["plans"][0]["predicted_gamma"][2]))
+    print(f"\ntank experiment: yaw {yaw:.2f} deg (truth), planner's forecast {predicted:.2f}")
+    assert yaw == pytest.approx(predicted, abs=1.0)  # tolerance: 1 degree
+    assert 150 < yaw < 172.9  # short of the lag-free script, as in the tank
+
+
+async def test_park_with_a_yaw_failure_parks_and_switches_within_200_ms(tmp_path) -> None:
+    result = await run_session("park-yaw-failure", tmp_path)
+    records = truth(result)
+    p, r = final_pose(records)
+    error_mm = 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0])))
+    error_deg = angle_deg(r)
+    # the fault as the vehicle had it, and the first tick after it with every command zero
+    t_fault = next(rec["t"] for rec in records if rec["faults"])
+    t_zero = next(rec["t"] for rec in records if rec["t"] >= t_fault and not any(rec["cmd"]))
+    print(
+        f"\npark-yaw-failure: {error_mm:.3f} mm, {error_deg:.4f} deg from the target (truth); "
+        f"Level 2 zeroed the props {1000 * (t_zero - t_fault):.0f} ms after the fault"
+    )
+    assert error_mm <= 2.0
+    assert error_deg <= 0.5
+    assert t_zero - t_fault <= 0.2
+    assert len(result["switches"]) == 1
+    assert result["switches"][0]["new"] == "{A1, A2, A4}"  # Example (b) authority
+
+
+async def test_session_under_link_faults_counts_what_the_emulator_damaged(tmp_path) -> None:
+    result = await run_session("park", tmp_path, ("--ber", "1e-4", "--drop", "1e-4", "--seed", "5"))
+    vehicle = json.loads((Path(result["folder"]) / "sim-summary.json").read_text())
+    damaged = vehicle["downlink_damaged_frames"]
+    hello = [i for i in vehicle["hello_ack_frames"] if i not in set(damaged)]
+    # the station counts from the HELLO_ACK it got at the start to the one it got at the end
+    between = [i for i in damaged if hello[0] < i < hello[-1]]
+    print(
+        f"\nlink faults: station lost {result['link']['lost_since_hello']}, "
+        f"emulator damaged {len(between)} of its frames in between; "
+        f"vehicle rx CRC errors {result['link'].get('vehicle_rx_crc_errors')}"
+    )
+    assert len(between) > 0
+    assert result["link"]["lost_since_hello"] == len(between)
+    assert result["link"]["crc_errors"] > 0
+    p, _ = final_pose(truth(result))
+    assert 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0]))) <= 2.0
