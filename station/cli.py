@@ -77,8 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument(
         "--time-scale",
         type=int,
-        default=10,
-        help="vehicle clock speed-up for the demo (default 10)",
+        default=4,
+        help="vehicle clock speed-up for the demo (default 4: at K the vehicle's 500 ms "
+        "watchdog is 500/K ms of wall time, and the machine must keep up with that)",
     )
     demo.add_argument("--out", default="results", help="folder for session folders")
     demo.set_defaults(func=run_cli.cmd_demo)

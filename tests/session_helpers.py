@@ -13,16 +13,21 @@ from station.session.config import load
 from station.session.runner import SessionRunner
 
 SESSIONS = Path(__file__).resolve().parent.parent / "sessions"
-TIME_SCALE = 5  # the vehicle's clock five times real time; the watchdog is 100 ms of wall time
+# The vehicle's clock twice real time: its 500 ms watchdog is then 250 ms of wall time, which
+# a station on this virtual machine (it wakes processes tens of ms late) keeps reliably;
+# at 5 a stall now and then trips it, and fast Example (b) swings lose millimetres.
+TIME_SCALE = 2
 
 
-async def run_session(name: str, tmp_path: Path, extra_sim_args: tuple[str, ...] = ()) -> dict:
+async def run_session(
+    name: str, tmp_path: Path, extra_sim_args: tuple[str, ...] = (), time_scale: int = TIME_SCALE
+) -> dict:
     session = load(SESSIONS / f"{name}.toml")
     if extra_sim_args:
         from dataclasses import replace
 
         session = replace(session, sim_args=session.sim_args + extra_sim_args)
-    result = await SessionRunner(session, None, tmp_path, TIME_SCALE).run()
+    result = await SessionRunner(session, None, tmp_path, time_scale).run()
     assert result.get("ok"), result.get("error")
     return result
 

@@ -1,4 +1,4 @@
-"""End to end: the station runs bundled sessions against scamp-sim on a pty (time scale 5);
+"""End to end: the station runs bundled sessions against scamp-sim on a pty (time scale 2);
 every assertion is on the emulator's ground-truth log, not on the station's own belief."""
 
 import json

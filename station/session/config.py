@@ -156,6 +156,8 @@ def _kind_name(kind: type | tuple[type, ...]) -> str:
         dict: "a table",
     }
     kinds = kind if isinstance(kind, tuple) else (kind,)
+    if set(kinds) == {int, float}:
+        return "a number"
     return " or ".join(dict.fromkeys(names.get(k, k.__name__) for k in kinds))
 
 

@@ -31,6 +31,58 @@ class LegError(Exception):
     """Why a leg could not be planned (one sentence)."""
 
 
+def best_leg(
+    durations: tuple[float, ...],
+    script: str,
+    gamma: np.ndarray,
+    eps: float | None,
+    m: float | None,
+    refined: bool,
+    authority: Authority,
+    props: PropModel,
+    rate_hz: float,
+    calibration: Calibration,
+    compensate: bool,
+) -> VehiclePlan:
+    """The leg planned over each duration, keeping the one predicted to land closest: small
+    corrections are at the mercy of the 8-bit rounding, which differs from plan to plan."""
+    plans = []
+    for tf in durations:
+        try:
+            plans.append(
+                plan_leg(
+                    script,
+                    gamma,
+                    tf,
+                    eps,
+                    m,
+                    refined,
+                    authority,
+                    props,
+                    rate_hz,
+                    calibration,
+                    compensate,
+                )
+            )
+        except (LegError, ValueError):
+            continue
+    if not plans:
+        return plan_leg(
+            script,
+            gamma,
+            durations[0],
+            eps,
+            m,
+            refined,
+            authority,
+            props,
+            rate_hz,
+            calibration,
+            compensate,
+        )
+    return min(plans, key=lambda vp: vp.predicted_error)
+
+
 def plan_leg(
     script: str,
     gamma: np.ndarray,

@@ -29,7 +29,7 @@ from ..runtime.streamer import CommandStreamer
 from ..sim_process import SimProcess
 from .checks import evaluate
 from .config import Maneuver, Session
-from .leg_planner import LegError, plan_leg, preferred_script
+from .leg_planner import LegError, best_leg, preferred_script
 from .outputs import SessionOutputs
 from .poses import errors, pose_matrix, relative_gamma, target_matrix
 from .view import SessionView
@@ -316,15 +316,33 @@ class SessionRunner:
             self.view.event(f"Level 1: {dp:.2f} mm, {da:.3f} deg off target: correction {n + 1}")
             gamma = self._upstream(here, target, lv.correction_tf)
             m = Maneuver(script="general", gamma=tuple(gamma), tf=lv.correction_tf, refine=True)
-            pl = await self._plan(m, "general", gamma, lv.correction_tf)
+            tf = lv.correction_tf
+            pl = await self._plan(m, "general", gamma, tf, (tf, 1.25 * tf, 1.5 * tf, 0.8 * tf))
+            predicted_mm = 1000 * float(
+                np.linalg.norm((here @ se3.from_gamma(pl.predicted_gamma))[:3, 3] - target[:3, 3])
+            )
+            if predicted_mm >= dp and da <= lv.tolerance_deg:
+                self.view.event(
+                    f"Level 1: the best correction is predicted to land "
+                    f"{predicted_mm:.2f} mm off: staying here"
+                )
+                return
             await self._fly(pl, "correction")
             here = await self._learn_drift(here, pl)
 
-    async def _plan(self, m: Maneuver, script: str, gamma: np.ndarray, tf: float) -> VehiclePlan:
+    async def _plan(
+        self,
+        m: Maneuver,
+        script: str,
+        gamma: np.ndarray,
+        tf: float,
+        durations: tuple[float, ...] | None = None,
+    ) -> VehiclePlan:
         """A script for this leg, fitted to 8 bits and aimed through the station's prop model,
         planned in a worker process while the stream goes on."""
         auth = self.state.authority
         eps, periods = m.eps, m.m
+        durations = durations or (tf,)
         if script == "general" and m.target is None and self._paper_form:
             script = preferred_script(auth)
             eps, periods = None, None  # a substituted paper script takes its own eps and M
@@ -332,10 +350,10 @@ class SessionRunner:
         try:
             vp = await loop.run_in_executor(
                 self.pool,
-                plan_leg,
+                best_leg,
+                durations,
                 script,
                 gamma,
-                tf,
                 eps,
                 periods,
                 m.refine,

@@ -1,0 +1,124 @@
+"""Command-stream jitter, measured on the vehicle side of the pty, at time scale 1.
+
+The station's CommandStreamer sends MOTOR_CMD on absolute deadlines through its asyncio link;
+a plain reader on the other end of a pty timestamps every frame as it arrives and reports
+the p50/p99/max deviation of the arrival intervals from the period, at 50 Hz and at the
+highest rate the link allows (baud/10 divided by the 13-byte frame, less headroom).
+
+Goals: p99 under 2 ms at 50 Hz; the maximum rate within 5% of baud/10 / frame size.
+
+    python3 benchmarks/bench_stream.py [--seconds S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import pty
+import sys
+import threading
+import time
+import tty
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np
+
+import protocol as p
+from benchmarks.machine import describe
+from station.runtime.link import VehicleLink
+from station.runtime.streamer import MOTOR_CMD_FRAME, CommandStreamer, max_stream_rate
+
+
+def vehicle_side(master: int, stop: threading.Event, arrivals: list[float]) -> None:
+    """A stand-in vehicle: answers HELLO, sends STATUS at 10 Hz, timestamps MOTOR_CMDs."""
+    decoder = p.Decoder()
+    seq = p.SeqCounter()
+    os.set_blocking(master, False)
+    next_status = time.monotonic()
+    t0 = time.monotonic()
+    import select
+
+    while not stop.is_set():
+        ready, _, _ = select.select([master], [], [], 0.001)
+        now = time.monotonic()
+        if ready:
+            try:
+                data = os.read(master, 4096)
+            except BlockingIOError:
+                data = b""
+            for frame in decoder.feed(data):
+                if frame.type == p.MsgType.MOTOR_CMD:
+                    arrivals.append(now)
+                elif frame.type == p.MsgType.HELLO:
+                    os.write(master, seq.frame(p.HelloAck(flags=0, firmware_id="BENCH"))[1])
+        if now >= next_status:
+            next_status += 0.1
+            ms = int((now - t0) * 1000)
+            os.write(master, seq.frame(p.Status(time_ms=ms, mode=p.Mode.ARMED))[1])
+
+
+async def stream_for(path: str, rate: float, seconds: float) -> CommandStreamer:
+    link = VehicleLink(path, 9600)
+    await link.open()
+    await link.handshake()
+    await asyncio.sleep(0.3)  # a few STATUS to sync the clock
+    streamer = CommandStreamer(link, rate)
+    streamer.source = lambda t: (10, -10, 0, 0, 0, 0)
+    task = asyncio.create_task(streamer.run())
+    await asyncio.sleep(seconds)
+    streamer.stop()
+    await task
+    await link.close(zero_motors=False)
+    return streamer
+
+
+def measure(rate: float, seconds: float) -> dict[str, float]:
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    path = os.ttyname(slave)
+    arrivals: list[float] = []
+    stop = threading.Event()
+    thread = threading.Thread(target=vehicle_side, args=(master, stop, arrivals), daemon=True)
+    thread.start()
+    streamer = asyncio.run(stream_for(path, rate, seconds))
+    stop.set()
+    thread.join(2)
+    os.close(master)
+    os.close(slave)
+    a = np.array(arrivals[5:])
+    dev = np.abs(np.diff(a) - 1.0 / rate) * 1000
+    return {
+        "rate": len(a) / (a[-1] - a[0]) if len(a) > 1 else 0.0,
+        "p50": float(np.median(dev)),
+        "p99": float(np.percentile(dev, 99)),
+        "max": float(dev.max()),
+        "n": len(dev),
+        "station_p99": streamer.jitter_ms()["p99"],
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=20.0)
+    args = ap.parse_args()
+    print(f"machine: {describe()}")
+    limit = 9600 / 10 / MOTOR_CMD_FRAME
+    top = max_stream_rate(9600)
+    for label, rate in (("50 Hz", 50.0), (f"link maximum {top:.1f} Hz", top)):
+        r = measure(rate, args.seconds)
+        print(
+            f"{label:>24}: achieved {r['rate']:.2f} Hz, arrival jitter p50 {r['p50']:.3f} ms, "
+            f"p99 {r['p99']:.3f} ms, max {r['max']:.3f} ms over {r['n']} intervals "
+            f"(station-side p99 {r['station_p99']:.3f} ms)"
+        )
+    print(
+        f"maximum rate {top:.2f} Hz = {100 * top / limit:.1f}% of baud/10/frame = {limit:.2f} Hz "
+        f"(goal within 5%: {'met' if top >= 0.95 * limit else 'NOT met'})"
+    )
+
+
+if __name__ == "__main__":
+    main()

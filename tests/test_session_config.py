@@ -1,0 +1,79 @@
+"""Session files: every bundled one loads; a bad one gets one line naming the key."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from station.session.config import SessionError, load
+
+SESSIONS = Path(__file__).resolve().parent.parent / "sessions"
+
+
+@pytest.mark.parametrize("path", sorted(SESSIONS.glob("*.toml")), ids=lambda p: p.stem)
+def test_bundled_sessions_load(path: Path) -> None:
+    s = load(path)
+    assert s.maneuvers and s.checks
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "[[maneuver]]\nscript = 'park-a'\ngamma = [0,0,0,0,0.05,0]\ntf = 'ten'\n",
+            "maneuver[1].tf: must be a number, got 'ten'",
+        ),
+        ("[[maneuver]]\nscript = 'warp'\ngamma = [0,0,0,0,0,0]\n", "maneuver[1].script: unknown"),
+        ("[[maneuver]]\ngamma = [0,0,0]\n", "maneuver[1].gamma: must be a list of 6 numbers"),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[vehicle]\nbaud = -1\n",
+            "vehicle.baud: must be a positive number",
+        ),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[[fault]]\nat = 1\nprop = 9\nkind = 'DEAD'\n",
+            "fault[1].prop: must be 1..6",
+        ),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[[fault]]\nat = 1\nprop = 2\nkind = 'MELT'\n",
+            "fault[1].kind: must be DEAD, STUCK, WEAK or RECOVER",
+        ),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[[check]]\nkind = 'position_error_mm'\n",
+            "check[1].max: is required",
+        ),
+        ("[[maneuver]]\ngamma = [0,0,0,0,0,0]\ncolour = 'red'\n", "colour: is not a key"),
+        ("authority = 'A1,Q4'\n[[maneuver]]\ngamma = [0,0,0,0,0,0]\n", "authority: authority"),
+        ("name = 'x'\n", "maneuver: a session needs at least one"),
+        ("[[maneuver]\n", "not valid TOML"),
+    ],
+)
+def test_bad_session_files_name_the_key(tmp_path, text: str, message: str) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(SessionError) as err:
+        load(path)
+    assert message in str(err.value)
+    assert str(err.value).startswith("bad.toml: ") or "cannot read" in str(err.value)
+
+
+def test_run_cli_bad_file_is_one_line(tmp_path) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text("[[maneuver]]\ngamma = [0,0,0,0,0,0]\ntf = -3\n")
+    run = subprocess.run(
+        [sys.executable, "-m", "station", "run", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert run.returncode == 2
+    assert run.stderr.strip() == (
+        "scamp-station run: bad.toml: maneuver[1].tf: must be a positive number, got -3"
+    )
+    missing = subprocess.run(
+        [sys.executable, "-m", "station", "run", "nowhere.toml"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert missing.returncode == 2 and "no such session file" in missing.stderr
