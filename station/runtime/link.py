@@ -30,6 +30,7 @@ Listener = Callable[[p.Message, float], None]
 DEFAULT_SILENCE_S = 1.5  # vehicle seconds without a frame before the link is declared lost
 ANSWER_TIMEOUT_S = 1.0  # vehicle seconds to wait for an ACK
 SILENCE_WALL_FLOOR_S = 1.0
+REQUEST_ATTEMPTS = 3
 
 
 @dataclass
@@ -155,17 +156,31 @@ class VehicleLink:
             if entry in self._waiters:
                 self._waiters.remove(entry)
 
-    async def request(self, message: p.Message, timeout_s: float = ANSWER_TIMEOUT_S) -> p.Ack:
-        """Send a frame that is answered by ACK and return the ACK (any result)."""
-        seq_next = self.seq.next_seq
+    async def request(
+        self,
+        message: p.Message,
+        timeout_s: float = ANSWER_TIMEOUT_S,
+        attempts: int = REQUEST_ATTEMPTS,
+    ) -> p.Ack:
+        """Send a frame that is answered by ACK and return the ACK (any result). A lost frame
+        or a lost ACK (a noisy line) is sent again, with a new SEQ: every request of SPEC.md
+        can be repeated without harm."""
         type_ = int(message.TYPE)
-        ack = await self.send_and_wait(
-            message,
-            lambda m: isinstance(m, p.Ack) and m.seq == seq_next and m.type == type_,
-            timeout_s,
-        )
-        assert isinstance(ack, p.Ack)
-        return ack
+        for attempt in range(1, attempts + 1):
+            seq_next = self.seq.next_seq
+            try:
+                ack = await self.send_and_wait(
+                    message,
+                    lambda m, s=seq_next: isinstance(m, p.Ack) and m.seq == s and m.type == type_,
+                    timeout_s,
+                )
+            except p.LinkTimeoutError:
+                if attempt == attempts or self.error is not None:
+                    raise
+                continue
+            assert isinstance(ack, p.Ack)
+            return ack
+        raise AssertionError("unreachable")
 
     async def expect_ok(self, message: p.Message) -> None:
         ack = await self.request(message)

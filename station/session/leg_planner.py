@@ -4,6 +4,7 @@ event loop keeps streaming and reading meanwhile; planning holds the CPU for a w
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -32,54 +33,20 @@ class LegError(Exception):
 
 
 def best_leg(
-    durations: tuple[float, ...],
-    script: str,
-    gamma: np.ndarray,
-    eps: float | None,
-    m: float | None,
-    refined: bool,
-    authority: Authority,
-    props: PropModel,
-    rate_hz: float,
-    calibration: Calibration,
-    compensate: bool,
+    candidates: tuple[tuple[float, np.ndarray], ...], script: str, *rest: Any
 ) -> VehiclePlan:
-    """The leg planned over each duration, keeping the one predicted to land closest: small
-    corrections are at the mercy of the 8-bit rounding, which differs from plan to plan."""
-    plans = []
-    for tf in durations:
+    """plan_leg for each (duration, target) candidate, keeping the plan predicted to land
+    closest: small corrections are at the mercy of the 8-bit rounding, which differs from
+    plan to plan. `rest` is plan_leg's arguments after tf."""
+    plans, last = [], None
+    for tf, gamma in candidates:
         try:
-            plans.append(
-                plan_leg(
-                    script,
-                    gamma,
-                    tf,
-                    eps,
-                    m,
-                    refined,
-                    authority,
-                    props,
-                    rate_hz,
-                    calibration,
-                    compensate,
-                )
-            )
-        except (LegError, ValueError):
-            continue
+            plans.append(plan_leg(script, gamma, tf, *rest))
+        except (LegError, ValueError) as err:
+            last = err
     if not plans:
-        return plan_leg(
-            script,
-            gamma,
-            durations[0],
-            eps,
-            m,
-            refined,
-            authority,
-            props,
-            rate_hz,
-            calibration,
-            compensate,
-        )
+        assert last is not None
+        raise last
     return min(plans, key=lambda vp: vp.predicted_error)
 
 

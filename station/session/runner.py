@@ -314,13 +314,18 @@ class SessionRunner:
             if dp <= lv.tolerance_mm and da <= lv.tolerance_deg:
                 return
             self.view.event(f"Level 1: {dp:.2f} mm, {da:.3f} deg off target: correction {n + 1}")
-            gamma = self._upstream(here, target, lv.correction_tf)
-            m = Maneuver(script="general", gamma=tuple(gamma), tf=lv.correction_tf, refine=True)
             tf = lv.correction_tf
-            pl = await self._plan(m, "general", gamma, tf, (tf, 1.25 * tf, 1.5 * tf, 0.8 * tf))
-            predicted_mm = 1000 * float(
-                np.linalg.norm((here @ se3.from_gamma(pl.predicted_gamma))[:3, 3] - target[:3, 3])
+            # several durations, each aimed upstream of the current for its own length
+            candidates = tuple(
+                (d, self._upstream(here, target, d)) for d in (tf, 1.25 * tf, 1.5 * tf, 0.8 * tf)
             )
+            gamma = candidates[0][1]
+            m = Maneuver(script="general", gamma=tuple(gamma), tf=tf, refine=True)
+            pl = await self._plan(m, "general", gamma, tf, candidates)
+            landing = here @ se3.from_gamma(pl.predicted_gamma)  # where the props take it
+            settle = self.session.delay + SETTLE_TAUS * self.session.lag
+            landing[:3, 3] += self.drift * (pl.script.t_f + settle)  # and the current too
+            predicted_mm = 1000 * float(np.linalg.norm(landing[:3, 3] - target[:3, 3]))
             if predicted_mm >= dp and da <= lv.tolerance_deg:
                 self.view.event(
                     f"Level 1: the best correction is predicted to land "
@@ -336,13 +341,13 @@ class SessionRunner:
         script: str,
         gamma: np.ndarray,
         tf: float,
-        durations: tuple[float, ...] | None = None,
+        candidates: tuple[tuple[float, np.ndarray], ...] | None = None,
     ) -> VehiclePlan:
         """A script for this leg, fitted to 8 bits and aimed through the station's prop model,
         planned in a worker process while the stream goes on."""
         auth = self.state.authority
         eps, periods = m.eps, m.m
-        durations = durations or (tf,)
+        candidates = candidates or ((tf, gamma),)
         if script == "general" and m.target is None and self._paper_form:
             script = preferred_script(auth)
             eps, periods = None, None  # a substituted paper script takes its own eps and M
@@ -351,9 +356,8 @@ class SessionRunner:
             vp = await loop.run_in_executor(
                 self.pool,
                 best_leg,
-                durations,
+                candidates,
                 script,
-                gamma,
                 eps,
                 periods,
                 m.refine,
@@ -432,60 +436,44 @@ class SessionRunner:
         self.state.health_changed.clear()
         before = self.health_old
         t = self.link.clock.now()
-        ok = self.state.prop_ok
         old = self.state.authority
+        fault_t = max((ft for ft, _, _ in self.state.fault_times if ft <= t), default=None)
+        switch = Switch(
+            t - self.t_start, "", str(old), "", None if fault_t is None else fault_t - self.t_start
+        )
+        self.state.switches.append(switch)
+        ok = self.state.prop_ok
+        self._adopt(switch, before, ok, f"t={t - self.t_start:7.2f}s Level 2")
+        # let the props spin down before measuring where the vehicle is; a further change of
+        # health meanwhile (the second prop of a pair, say) joins the same switch
+        await self.link.clock.sleep(self.session.delay + SETTLE_TAUS * self.session.lag)
+        while self.state.prop_ok != ok:
+            ok = self.state.prop_ok
+            self._adopt(switch, before, ok, "Level 2")
+            await self.link.clock.sleep(self.session.delay + SETTLE_TAUS * self.session.lag)
+
+    def _adopt(self, switch: Switch, before: int, ok: int, label: str) -> None:
+        """The authority for prop health `ok`, checked and taken; the switch says why."""
         new = self._authority_for(ok)
-        failed = [i + 1 for i in range(6) if self.health_old >> i & 1 and not ok >> i & 1]
-        back = [i + 1 for i in range(6) if ok >> i & 1 and not self.health_old >> i & 1]
-        reason = ", ".join(
+        failed = [i + 1 for i in range(6) if before >> i & 1 and not ok >> i & 1]
+        back = [i + 1 for i in range(6) if ok >> i & 1 and not before >> i & 1]
+        switch.reason = ", ".join(
             [f"prop {i} failed" for i in failed] + [f"prop {i} recovered" for i in back]
         )
-        fault_t = max((ft for ft, _, _ in self.state.fault_times if ft <= t), default=None)
-        self.state.switches.append(
-            Switch(
-                t - self.t_start,
-                reason,
-                str(old),
-                str(new),
-                None if fault_t is None else fault_t - self.t_start,
-            )
-        )
+        switch.new = str(new)
         self.view.event(
-            f"t={t - self.t_start:7.2f}s Level 2: {reason}: all commands zeroed; "
-            f"authority {old} -> {new}"
+            f"{label}: {switch.reason}: all commands zeroed; authority {switch.old} -> {new}"
         )
         c = controllability(new)
         if not c.controllable:
             raise SessionAbort(
-                f"after {reason} the authority {new} is not controllable "
-                f"(never reaches {', '.join(c.unreachable)}): session stopped"
+                f"after {switch.reason} the authority {new} is not "
+                f"controllable (never reaches {', '.join(c.unreachable)}): "
+                "session stopped"
             )
         self.state.authority = new
         self.state.planned_ok = ok
-        # let the props spin down before measuring where the vehicle is; a further change of
-        # health meanwhile (the second prop of a pair, say) is handled here too
-        await self.link.clock.sleep(self.session.delay + SETTLE_TAUS * self.session.lag)
-        while self.state.prop_ok != ok:  # more changed meanwhile: the same switch, updated
-            ok = self.state.prop_ok
-            new = self._authority_for(ok)
-            failed = [i + 1 for i in range(6) if before >> i & 1 and not ok >> i & 1]
-            back = [i + 1 for i in range(6) if ok >> i & 1 and not before >> i & 1]
-            sw = self.state.switches[-1]
-            sw.reason = ", ".join(
-                [f"prop {i} failed" for i in failed] + [f"prop {i} recovered" for i in back]
-            )
-            sw.new = str(new)
-            self.view.event(f"Level 2: {sw.reason}: authority {old} -> {new}")
-            c = controllability(new)
-            if not c.controllable:
-                raise SessionAbort(
-                    f"after {sw.reason} the authority {new} is not "
-                    f"controllable (never reaches {', '.join(c.unreachable)})"
-                )
-            self.state.authority = new
-            self.state.planned_ok = ok
-            self.state.health_changed.clear()
-            await self.link.clock.sleep(self.session.delay + SETTLE_TAUS * self.session.lag)
+        self.state.health_changed.clear()
 
     # --------------------------------------------------------------------------------- ending
     def _final(self, final: np.ndarray) -> dict[str, object]:
