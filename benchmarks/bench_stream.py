@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import multiprocessing as mp
 import os
 import pty
 import sys
-import threading
 import time
 import tty
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -32,8 +33,10 @@ from station.runtime.link import VehicleLink
 from station.runtime.streamer import MOTOR_CMD_FRAME, CommandStreamer, max_stream_rate
 
 
-def vehicle_side(master: int, stop: threading.Event, arrivals: list[float]) -> None:
-    """A stand-in vehicle: answers HELLO, sends STATUS at 10 Hz, timestamps MOTOR_CMDs."""
+def vehicle_side(master: int, stop: Any, out: Any) -> None:
+    """A stand-in vehicle in its own process: answers HELLO, sends STATUS at 10 Hz, and
+    timestamps every MOTOR_CMD as it arrives (sent back through `out` at the end)."""
+    arrivals: list[float] = []
     decoder = p.Decoder()
     seq = p.SeqCounter()
     os.set_blocking(master, False)
@@ -58,6 +61,7 @@ def vehicle_side(master: int, stop: threading.Event, arrivals: list[float]) -> N
             next_status += 0.1
             ms = int((now - t0) * 1000)
             os.write(master, seq.frame(p.Status(time_ms=ms, mode=p.Mode.ARMED))[1])
+    out.send(arrivals)
 
 
 async def stream_for(path: str, rate: float, seconds: float) -> CommandStreamer:
@@ -79,13 +83,15 @@ def measure(rate: float, seconds: float) -> dict[str, float]:
     master, slave = pty.openpty()
     tty.setraw(slave)
     path = os.ttyname(slave)
-    arrivals: list[float] = []
-    stop = threading.Event()
-    thread = threading.Thread(target=vehicle_side, args=(master, stop, arrivals), daemon=True)
-    thread.start()
+    ctx = mp.get_context("fork")
+    stop = ctx.Event()
+    receive, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=vehicle_side, args=(master, stop, send), daemon=True)
+    proc.start()
     streamer = asyncio.run(stream_for(path, rate, seconds))
     stop.set()
-    thread.join(2)
+    arrivals = receive.recv()
+    proc.join(5)
     os.close(master)
     os.close(slave)
     a = np.array(arrivals[5:])

@@ -47,10 +47,13 @@ class VehicleClock:
         if vehicle_seconds > 0:
             await asyncio.sleep(vehicle_seconds / self.time_scale)
 
-    async def sleep_until(self, vehicle_t: float) -> None:
-        """Sleep to an absolute vehicle time: deadlines do not drift over a long session."""
+    async def sleep_until(self, vehicle_t: float, spin_s: float = 0.0) -> None:
+        """Sleep to an absolute vehicle time: deadlines do not drift over a long session.
+
+        With spin_s (wall seconds), the last stretch is spent yielding to the loop instead of
+        sleeping: a sleeping process can wake tens of ms late on a virtual machine."""
         while True:
-            left = vehicle_t - self.now()
+            left = (vehicle_t - self.now()) / self.time_scale
             if left <= 0:
                 return
-            await asyncio.sleep(left / self.time_scale)
+            await asyncio.sleep(left - spin_s if left > spin_s else 0)

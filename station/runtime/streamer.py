@@ -17,6 +17,7 @@ from .link import VehicleLink
 MOTOR_CMD_FRAME = p.OVERHEAD + 6
 LINK_SHARE = 0.97  # of the line the stream may take: room for the occasional request
 HEARTBEAT_HZ = 5.0
+SPIN_S = 0.004  # wall seconds before a deadline spent polling instead of sleeping
 ARRIVAL_MARGIN = 0.15  # of a tick: a command should reach the vehicle this long after a tick
 
 CommandSource = Callable[[float], tuple[int, ...] | None]
@@ -48,6 +49,9 @@ class CommandStreamer:
         self.sent = 0
         self._stop = asyncio.Event()
         self.t0 = 0.0
+        # at time scale 1, poll the last few ms before each deadline (30% of the period at
+        # most); faster vehicle clocks need the CPU for the vehicle and the planner more
+        self.spin_s = min(SPIN_S, 0.3 * self.period) if link.clock.time_scale <= 1 else 0.0
 
     def next_deadline(self, after: float) -> float:
         """The first deadline of the stream's grid at or after vehicle time `after`."""
@@ -78,7 +82,7 @@ class CommandStreamer:
         idle = 0
         while not self._stop.is_set() and self.link.error is None:
             deadline = self.t0 + k * self.period
-            await clock.sleep_until(deadline)
+            await clock.sleep_until(deadline, self.spin_s)
             now = clock.now()
             self.lateness.append(now - deadline)
             command = self.source(deadline)
