@@ -1,9 +1,9 @@
 """scamp-station: the control station's command line.
 
 Subcommands: `plan` (a motion script and its exact end point), `figures` (the paper's
-Figures 3-8), `accuracy` (terminal error against eps), `demo` (starts the emulated
-vehicle and checks it against the protocol spec). Tank-test sessions (`run`) come with
-the runtime issue.
+Figures 3-8), `accuracy` (terminal error against eps), `run` (a tank-test session), `demo`
+(the bundled sessions on the emulated vehicle), `conformance-demo` (the emulated vehicle
+checked against the protocol spec).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from . import plan_cli, run_cli
 from .sim_process import SimProcess
 
 
-def cmd_demo(args: argparse.Namespace) -> int:
+def cmd_conformance_demo(args: argparse.Namespace) -> int:
     print(f"starting scamp-sim (time scale {args.time_scale}) ...", flush=True)
     with SimProcess("--time-scale", str(args.time_scale)) as sim:
         print(f"vehicle on {sim.port}; running the protocol conformance suite", flush=True)
@@ -87,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
         "conformance-demo", help="start the emulated vehicle and run the protocol conformance suite"
     )
     conf.add_argument("--time-scale", type=int, default=4)
-    conf.set_defaults(func=cmd_demo)
+    conf.set_defaults(func=cmd_conformance_demo)
     return ap
 
 

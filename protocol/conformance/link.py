@@ -10,7 +10,7 @@ import serial
 
 from ..errors import LinkError, ProtocolError
 from ..framing import Decoder, Frame
-from ..messages import Ack, HelloAck, Message, Pose, Status, decode
+from ..messages import Ack, Hello, HelloAck, Message, Pose, Status, decode
 from ..sequence import SeqCounter
 from ..vehicle import line_rate_bytes_per_s
 
@@ -130,8 +130,6 @@ class VehicleLink:
         return [r.message for r in self.inbox[since:] if isinstance(r.message, Pose)]
 
     def hello(self, seconds: float) -> HelloAck | None:
-        from ..messages import Hello
-
         mark = len(self.inbox)
         self.send(Hello())
         r = self.wait_for(HelloAck, seconds, mark)

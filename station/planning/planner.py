@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import se3
-from .authority import Authority, Controllability, require_controllable
+from .authority import Authority, Controllability, controllability, require_controllable
 from .commands import CommandRange, command_range, quantization_error, require_fits, stretch_to_fit
 from .errors import PlanningError
 from .flow import exact_flow
@@ -97,7 +97,9 @@ def plan(
                 f"({SCRIPT_AUTHORITY[name]}); --authority goes with 'general'"
             )
         auth = Authority.parse(SCRIPT_AUTHORITY[name])
-    ctrl = require_controllable(auth) if name in ("general", "a", "b") else _controllability(auth)
+    # yaw and experiment push roll and pitch only: not controllable in all of se(3), but
+    # their target needs only the bracket of the two (reported as such, not refused)
+    ctrl = require_controllable(auth) if name in ("general", "a", "b") else controllability(auth)
     notes: list[str] = []
     steps = None
     if name == "general":
@@ -145,11 +147,3 @@ def plan(
         f"({', '.join(f'{v:.4g}' for v in g)}); end point and error are of the whole maneuver"
     )
     return Plan(script, auth, ctrl, gamma_final, err, cmd, steps, notes, legs, tuple(g_total))
-
-
-def _controllability(auth: Authority) -> Controllability:
-    """Yaw and experiment scripts use only roll and pitch: not controllable in all of se(3),
-    but the script needs only their bracket (yaw)."""
-    from .authority import controllability
-
-    return controllability(auth)

@@ -99,8 +99,9 @@ class SessionRunner:
         self.pool = ProcessPoolExecutor(
             max_workers=1, mp_context=mp.get_context("spawn"), initializer=os.nice, initargs=(10,)
         )
+        # start the worker now (it imports the planner), not when the first leg needs it
         warm = asyncio.get_running_loop().run_in_executor(
-            self.pool, preferred_script, self.state_authority_hint()
+            self.pool, preferred_script, self._initial_authority()
         )
         sim = None
         port = self.port
@@ -183,9 +184,6 @@ class SessionRunner:
         return result
 
     # --------------------------------------------------------------------------------- helpers
-    def state_authority_hint(self) -> Authority:
-        return self._initial_authority()
-
     def _initial_authority(self) -> Authority:
         a = self.session.authority
         return Authority.from_healthy_props(range(1, 7)) if a == "props" else Authority.parse(a)
