@@ -20,8 +20,7 @@ from protocol.vehicle import COMMAND_MAX, COMMAND_MIN, Calibration
 
 from . import se3
 from .authority import Authority
-from .commands import prop_speeds, stretch
-from .flow import flow_of_twists
+from .commands import held_speeds_gamma, prop_speeds, stretch, to_commands
 from .script import MotionScript
 from .se3 import Array
 
@@ -40,8 +39,7 @@ class PropModel:
         compensate: bool = True,
     ) -> Array:
         """(n, 6) int commands at rate_hz over the script (each held for 1/rate_hz)."""
-        raw = self.raw_commands(script, authority, rate_hz, calibration, compensate)
-        return np.clip(np.rint(raw), COMMAND_MIN, COMMAND_MAX).astype(int)
+        return to_commands(self.raw_commands(script, authority, rate_hz, calibration, compensate))
 
     def raw_commands(
         self,
@@ -84,13 +82,9 @@ class PropModel:
         substeps: int = 8,
     ) -> Array:
         """gamma of X at the end of the commands (plus settle_s of zeros), through the props."""
-        cal = calibration or Calibration()
         extra = np.zeros((round(settle_s * rate_hz), 6), dtype=int)
         _, s = self.speeds(np.vstack([commands, extra]), rate_hz, substeps)
-        mixing = np.array([cal.twist_from_speeds(row) for row in np.eye(6)])  # linear
-        twist = s @ mixing
-        h = np.full(len(twist), 1.0 / (rate_hz * substeps))
-        return se3.gamma(flow_of_twists(np.concatenate([twist, twist, twist]), h))
+        return held_speeds_gamma(s, 1.0 / (rate_hz * substeps), calibration)
 
 
 @dataclass(frozen=True)

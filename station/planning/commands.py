@@ -120,6 +120,21 @@ def stretch_to_fit(
     return stretch(script, r.stretch_needed * 1.0001)
 
 
+def to_commands(speeds: Array) -> Array:
+    """Prop speeds as the 8-bit commands that ask for them: rounded, saturated."""
+    return np.clip(np.rint(speeds), COMMAND_MIN, COMMAND_MAX).astype(int)
+
+
+def held_speeds_gamma(speeds: Array, dt: float, calibration: Calibration | None = None) -> Array:
+    """gamma of X after each row of prop speeds is held for dt in turn: the exact motion."""
+    cal = calibration or Calibration()
+    mixing = np.array([cal.twist_from_speeds(row) for row in np.eye(6)])  # it is linear
+    twist = np.asarray(speeds, dtype=float) @ mixing
+    h = np.full(len(twist), dt)
+    # constant twist per interval: every Gauss point sees the same twist
+    return se3.gamma(flow_of_twists(np.concatenate([twist, twist, twist]), h))
+
+
 def sample_commands(
     script: MotionScript,
     authority: Authority,
@@ -130,23 +145,7 @@ def sample_commands(
     at the middle of its interval, held for the interval."""
     n = max(1, round(script.t_f * rate_hz))
     times = np.arange(n) / rate_hz
-    speeds = prop_speeds(script, authority, times + 0.5 / rate_hz, calibration)
-    return times, np.clip(np.rint(speeds), COMMAND_MIN, COMMAND_MAX).astype(int)
-
-
-def quantized_end(
-    script: MotionScript,
-    authority: Authority,
-    rate_hz: float,
-    calibration: Calibration | None = None,
-) -> Array:
-    """gamma(X(t_f)) of the 8-bit commands held at rate_hz: the vehicle's exact motion."""
-    cal = calibration or Calibration()
-    _, commands = sample_commands(script, authority, rate_hz, cal)
-    twists = np.array([cal.twist_from_speeds(c) for c in commands])
-    h = np.full(len(twists), 1.0 / rate_hz)
-    # constant twist per interval: every Gauss point sees the same twist
-    return se3.gamma(flow_of_twists(np.concatenate([twists, twists, twists]), h))
+    return times, to_commands(prop_speeds(script, authority, times + 0.5 / rate_hz, calibration))
 
 
 def quantization_error(
@@ -156,5 +155,6 @@ def quantization_error(
     calibration: Calibration | None = None,
 ) -> float:
     """|gamma| difference between the 8-bit commands at rate_hz and the script's own flow."""
-    g = quantized_end(script, authority, rate_hz, calibration)
+    _, commands = sample_commands(script, authority, rate_hz, calibration)
+    g = held_speeds_gamma(commands, 1.0 / rate_hz, calibration)
     return float(np.linalg.norm(g - se3.gamma(exact_flow(script))))
