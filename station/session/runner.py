@@ -213,7 +213,6 @@ class SessionRunner:
             if msg.prop_ok != self.state.prop_ok:
                 old = self.state.prop_ok
                 self.state.prop_ok = msg.prop_ok
-                self.health_time = msg.time_ms / 1000.0
                 self.health_old = old
                 self.state.health_changed.set()
             self.view.status(msg, self.link.counters(), self.state)
@@ -378,7 +377,6 @@ class SessionRunner:
                 "predicted_miss": vp.predicted_error,
             }
         )
-        self._authority_of_plan = auth
         return vp
 
     async def _fly(self, pl: VehiclePlan, what: str) -> bool:
@@ -392,23 +390,23 @@ class SessionRunner:
             k = round((t - start) * rate)
             return tuple(cmds[k].tolist()) if 0 <= k < n else (0,) * 6
 
+        if self.state.prop_ok != self.state.planned_ok:  # changed while this was planned
+            await self._level2()
+            return False
+        if not self.state.first_leg.is_set():
+            self.t_start = start
+            self.state.first_leg.set()
         self.state.phase = f"{what}: {pl.script.name}"
         self._flown_from = clock.now()
         self.view.event(
             f"t={start - self.t_start:7.2f}s {what}: {pl.script.name} on "
-            f"{self._authority_of_plan}, {pl.script.t_f:.1f} s, commands "
+            f"{self.state.authority}, {pl.script.t_f:.1f} s, commands "
             f"{int(cmds.min())}..{int(cmds.max())}, predicted miss "
             f"{pl.predicted_error:.2e}"
         )
         streamer.source = source
         settle = self.session.delay + SETTLE_TAUS * self.session.lag + 2 * streamer.period
-        if self.state.prop_ok != self.state.planned_ok:  # changed while this was planned
-            await self._level2()
-            return False
         self.state.health_changed.clear()
-        if not self.state.first_leg.is_set():
-            self.t_start = start
-            self.state.first_leg.set()
         finished = asyncio.create_task(clock.sleep_until(start + pl.script.t_f + settle))
         changed = asyncio.create_task(self.state.health_changed.wait())
         lost = asyncio.create_task(self.link.closed.wait())
