@@ -154,6 +154,10 @@ def test_saturation_is_refused_naming_prop_time_and_command() -> None:
     longer = stretch(s, r.stretch_needed * 1.001)
     assert command_range(longer, b).fits
     assert np.abs(exact_flow(longer) - exact_flow(s)).max() < 1e-10  # the same end point
+    twice = stretch(stretch(s, 2.0), 1.5)  # stretching a stretched script compounds
+    assert twice.params["stretch"] == pytest.approx(3.0)
+    assert twice.name == "park-b (stretched x3)"
+    assert twice.t_f == pytest.approx(3.0 * s.t_f)
 
 
 def test_commands_follow_the_pair_mixing() -> None:

@@ -101,13 +101,15 @@ def stretch(script: MotionScript, factor: float) -> MotionScript:
         )
         for k, v in script.params.items()
     }
+    total = float(script.params.get("stretch", 1.0)) * factor  # stretched before: compound
+    base = script.name.split(" (stretched x")[0]
     return replace(
         script,
         terms=terms,
         t_f=script.t_f * factor,
         omega=script.omega / factor,
-        params=params | {"stretch": factor},
-        name=f"{script.name} (stretched x{factor:.3g})",
+        params=params | {"stretch": total},
+        name=f"{base} (stretched x{total:.3g})",
     )
 
 
