@@ -124,10 +124,13 @@ def main() -> None:
     print(f"machine: {describe()}")
     print(f"crcmod C extension: {crc_is_native()}")
     msgs = our_messages(n)
-    seq = p.SeqCounter()
+    # SEQ counts per sender (SPEC): MOTOR_CMD and STATUS come from the two ends of the link,
+    # so each keeps its own counter and the clean stream loses nothing
+    counters = {d: p.SeqCounter() for d in p.Direction}
+    senders = [counters[p.Direction.of_type(m.TYPE)] for m in msgs]
 
     def encode_all() -> bytes:
-        return b"".join(m.to_frame(seq.take()) for m in msgs)
+        return b"".join(m.to_frame(sender.take()) for m, sender in zip(msgs, senders, strict=True))
 
     t_enc = best_of(encode_all)
     clean = encode_all()
@@ -135,6 +138,9 @@ def main() -> None:
         f"encode: {n / t_enc:12,.0f} frames/s {len(clean) / t_enc / 1e6:7.2f} MB/s "
         f"(mean frame {len(clean) / n:.1f} bytes)"
     )
+    check = p.Decoder()
+    check.feed(clean)
+    assert check.lost == 0, "the clean stream should lose nothing"
     for label, data in (("clean", clean), ("1% corrupted", corrupt(clean, 0.01))):
         for how, fn in (("Decoder+decode", decode_stream), ("MessageDecoder", decode_messages)):
             got = fn(data)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import enum
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TypeVar
 
@@ -32,6 +32,8 @@ MAX_FRAME = OVERHEAD + MAX_PAYLOAD
 
 _CRC = struct.Struct(">H")
 T = TypeVar("T")
+# reads what one good frame carries: (buffer, index of its SYNC1, LEN) -> a value
+FrameReader = Callable[[bytes, int, int], T]
 
 
 class Direction(enum.Enum):
@@ -134,30 +136,33 @@ class Decoder:
         return len(self._buf)
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
-        return self.scan(data, _trusted_frame)
+        return self.scan(data, _FRAME_READERS)
 
     def scan(
-        self, data: bytes | bytearray | memoryview, build: Callable[[int, int, bytes], T]
+        self, data: bytes | bytearray | memoryview, readers: Sequence[FrameReader[T]]
     ) -> list[T]:
-        """The receiving rules, delivering build(seq, type, payload) for each good frame.
+        """The receiving rules, delivering readers[TYPE](buffer, start, LEN) for each good
+        frame (`start` is the index of its SYNC1 in `buffer`).
 
-        `feed` builds Frames; protocol.MessageDecoder builds typed messages directly.
+        `feed` reads Frames; protocol.MessageDecoder reads typed messages straight from the
+        buffer, with no payload copy and no second dispatch on TYPE.
         """
         buf = self._buf + bytes(data) if self._buf else bytes(data)
         frames: list[T] = []
         append = frames.append
         counters = self.counters
         expect = self._expect_seq  # next SEQ per direction [station, vehicle]; -1: none yet
+        direction_of = _DIRECTION_INDEX
         view = memoryview(buf)
         find = buf.find
-        new_frame = build
+        at_sync = buf.startswith
         crc, init, table = crc16_raw, CRC_INIT, CRC_TABLE
         end = len(buf)
         pos = 0
         dropped = 0
         while True:
             # back-to-back frames are the common case: look before searching
-            if end - pos < 2 or buf[pos] != SYNC1 or buf[pos + 1] != SYNC2:
+            if not at_sync(SYNC, pos):
                 start = find(SYNC, pos)
                 if start < 0:
                     # Nothing can start before the last byte, and that one only if it is SYNC1.
@@ -185,11 +190,12 @@ class Decoder:
                 continue
             seq = buf[pos + 3]
             type_ = buf[pos + 4]
-            append(new_frame(seq, type_, buf[pos + HEADER_SIZE : frame_end - CRC_SIZE]))
+            append(readers[type_](buf, pos, length))
             # step 5: loss from SEQ, each direction on its own
-            d = 1 if 0x80 <= type_ <= 0xEF else 0
-            if seq != expect[d] and expect[d] >= 0:
-                gap = (seq - expect[d]) & 0xFF
+            d = direction_of[type_]
+            expected = expect[d]
+            if seq != expected and expected >= 0:
+                gap = (seq - expected) & 0xFF
                 counters.lost += gap
                 counters.lost_by_direction[_DIRECTIONS[d]] += gap
             expect[d] = (seq + 1) & 0xFF
@@ -202,16 +208,21 @@ class Decoder:
 
 
 _DIRECTIONS = (Direction.STATION_TO_VEHICLE, Direction.VEHICLE_TO_STATION)
+_DIRECTION_INDEX = tuple(_DIRECTIONS.index(Direction.of_type(t)) for t in range(256))
 _new_frame = object.__new__
 _set_seq = Frame.__dict__["seq"].__set__
 _set_type = Frame.__dict__["type"].__set__
 _set_payload = Frame.__dict__["payload"].__set__
 
 
-def _trusted_frame(seq: int, type_: int, payload: bytes) -> Frame:
-    """A Frame from fields the decoder has already checked (skips __post_init__)."""
+def frame_at(buf: bytes, start: int, length: int) -> Frame:
+    """The Frame whose SYNC1 is at buf[start], from fields the decoder has already checked
+    (skips __post_init__)."""
     frame: Frame = _new_frame(Frame)
-    _set_seq(frame, seq)
-    _set_type(frame, type_)
-    _set_payload(frame, payload)
+    _set_seq(frame, buf[start + 3])
+    _set_type(frame, buf[start + 4])
+    _set_payload(frame, buf[start + HEADER_SIZE : start + HEADER_SIZE + length])
     return frame
+
+
+_FRAME_READERS: tuple[FrameReader[Frame], ...] = (frame_at,) * 256

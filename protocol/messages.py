@@ -14,8 +14,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar, TypeVar
 
-from .errors import FieldValueError, PayloadLengthError, UnknownTypeError
-from .framing import Frame, encode
+from .errors import FieldValueError, PayloadLengthError, ProtocolError, UnknownTypeError
+from .framing import HEADER_SIZE, Frame, FrameReader, encode
 
 PROTOCOL_VERSION = 1
 N_PROPS = 6
@@ -88,6 +88,7 @@ _I16 = (-32768, 32767)
 _I32 = (-(2**31), 2**31 - 1)
 
 M = TypeVar("M", bound="Message")
+T = TypeVar("T")
 
 
 def _make_builder(cls: type[Message]) -> Callable[..., Message]:
@@ -507,6 +508,42 @@ def _unpacker(cls: type[Message]) -> Callable[[bytes], Message]:
 
 
 _UNPACKERS = {t: _unpacker(cls) for t, cls in MESSAGE_CLASSES.items()}
+
+
+def buffer_readers(
+    invalid: Callable[[bytes, int, int, ProtocolError], T],
+) -> tuple[FrameReader[Message | T], ...]:
+    """One reader per TYPE for `Decoder.scan`: each builds its message straight from the
+    receive buffer (struct.unpack_from, no payload copy), or returns invalid(buffer, start,
+    LEN, error) for a frame whose LEN, fields or TYPE break the spec."""
+
+    def unknown(buf: bytes, start: int, length: int) -> Message | T:
+        return invalid(buf, start, length, UnknownTypeError(buf[start + 4]))
+
+    readers: list[FrameReader[Message | T]] = [unknown] * 256
+    for type_, cls in MESSAGE_CLASSES.items():
+        readers[type_] = _buffer_reader(cls, invalid)
+    return tuple(readers)
+
+
+def _buffer_reader(
+    cls: type[Message], invalid: Callable[[bytes, int, int, ProtocolError], T]
+) -> FrameReader[Message | T]:
+    size = cls.STRUCT.size
+    unpack_from = cls.STRUCT.unpack_from
+    from_fields = cls._from_fields
+    name = cls.TYPE.name
+    offset = HEADER_SIZE
+
+    def read(buf: bytes, start: int, length: int) -> Message | T:
+        if length != size:
+            return invalid(buf, start, length, PayloadLengthError(name, size, length))
+        try:
+            return from_fields(unpack_from(buf, start + offset))
+        except ProtocolError as err:
+            return invalid(buf, start, length, err)
+
+    return read
 
 
 def decode(frame: Frame) -> Message:

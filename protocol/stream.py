@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .errors import ProtocolError, UnknownTypeError
-from .framing import Decoder, Frame, LinkCounters
-from .messages import _UNPACKERS, Message
+from .errors import ProtocolError
+from .framing import Decoder, Frame, LinkCounters, frame_at
+from .messages import Message, buffer_readers
 
 
 @dataclass(frozen=True, slots=True)
@@ -22,14 +22,11 @@ class Undecodable:
     error: ProtocolError
 
 
-def _message_of(seq: int, type_: int, payload: bytes) -> Message | Undecodable:
-    unpack = _UNPACKERS.get(type_)
-    try:
-        if unpack is None:
-            raise UnknownTypeError(type_)
-        return unpack(payload)
-    except ProtocolError as err:
-        return Undecodable(Frame(seq, type_, payload), err)
+def _undecodable(buf: bytes, start: int, length: int, error: ProtocolError) -> Undecodable:
+    return Undecodable(frame_at(buf, start, length), error)
+
+
+_READERS = buffer_readers(_undecodable)
 
 
 class MessageDecoder:
@@ -45,4 +42,4 @@ class MessageDecoder:
         return self.decoder.counters
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Message | Undecodable]:
-        return self.decoder.scan(data, _message_of)
+        return self.decoder.scan(data, _READERS)

@@ -3,7 +3,17 @@
 from hypothesis import given
 from hypothesis import strategies as st
 
-from protocol import MAX_FRAME, Decoder, crc16, encode
+from protocol import (
+    MAX_FRAME,
+    MESSAGE_CLASSES,
+    Decoder,
+    MessageDecoder,
+    ProtocolError,
+    Undecodable,
+    crc16,
+    decode,
+    encode,
+)
 
 frames_st = st.lists(
     st.tuples(st.integers(0, 255), st.integers(0, 255), st.binary(max_size=48)), max_size=20
@@ -98,3 +108,45 @@ def test_corruption_loses_only_the_frames_it_touches(specs, corruptions) -> None
     it = iter(got)
     for spec in intact:  # every intact frame arrives, in order
         assert any(spec == g for g in it), f"intact frame {spec} was lost"
+
+
+# frames of the spec's own types (payloads of the right size half the time, random bytes in
+# them, so bad enum codes too) mixed with any other TYPE, with garbage between them
+typed_frames_st = st.lists(
+    st.one_of(
+        st.sampled_from(sorted(MESSAGE_CLASSES)).flatmap(
+            lambda t: st.tuples(
+                st.integers(0, 255),
+                st.just(t),
+                st.binary(
+                    min_size=MESSAGE_CLASSES[t].STRUCT.size, max_size=MESSAGE_CLASSES[t].STRUCT.size
+                ),
+            )
+        ),
+        st.tuples(st.integers(0, 255), st.integers(0, 255), st.binary(max_size=48)),
+        st.tuples(st.none(), st.none(), st.binary(max_size=8)),  # garbage
+    ),
+    max_size=30,
+)
+
+
+@given(typed_frames_st, st.lists(st.integers(0, 4000), max_size=6))
+def test_message_decoder_agrees_with_decoder_then_decode(parts, cuts) -> None:
+    wire = b"".join(junk if seq is None else encode(seq, type_, junk) for seq, type_, junk in parts)
+    expected = []
+    for frame in _feed_in_chunks(Decoder(), wire, []):
+        try:
+            expected.append(decode(frame))
+        except ProtocolError as err:
+            expected.append((frame, type(err), str(err)))
+    stream = MessageDecoder()
+    got = []
+    for event in _feed_in_chunks(stream, wire, cuts):
+        if isinstance(event, Undecodable):
+            got.append((event.frame, type(event.error), str(event.error)))
+        else:
+            got.append(event)
+    assert got == expected
+    reference = Decoder()
+    reference.feed(wire)
+    assert stream.counters == reference.counters
