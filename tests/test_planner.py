@@ -15,6 +15,7 @@ from station.planning.commands import (
     require_fits,
     sample_commands,
     stretch,
+    to_commands,
 )
 from station.planning.errors import PlanningError
 from station.planning.figures import accuracy_table, slope
@@ -170,6 +171,40 @@ def test_commands_follow_the_pair_mixing() -> None:
     assert np.abs(cmds).max() == round(0.0798 * math.pi * 163)  # alpha * omega * 163
     q = quantization_error(s, Authority.parse("A1,A2"), 50)
     assert 0 < q < 0.005
+
+
+def test_8_bit_commands_keep_the_running_sum_of_the_speeds() -> None:
+    t = np.arange(3000) / 50
+    speeds = np.column_stack([3.3 * np.sin(0.2 * t), 0.4 + 0 * t, -0.7 + 0.1 * np.cos(t)])
+    cmds = to_commands(speeds)
+    assert np.abs(cmds - speeds).max() < 1.0  # each command within a unit of its speed
+    # and the error does not add up: plain rounding would be 1200 units off on column 2
+    assert np.abs(np.cumsum(cmds, axis=0) - np.cumsum(speeds, axis=0)).max() <= 0.5
+    assert np.array_equal(to_commands(np.full((4, 1), 300.0)).ravel(), [127] * 4)
+
+
+def test_a_small_level_1_correction_is_predicted_to_land_within_a_tenth_of_a_mm() -> None:
+    """2 mm of sway with Example (b) authority through lagging props, 48 s: the bracket motion
+    is a small difference of large oscillations, so the 8-bit rounding decides how close the
+    vehicle gets (plain rounding: 4.3 mm off)."""
+    from protocol.vehicle import Calibration
+    from station.planning.actuators import PropModel
+    from station.session.leg_planner import plan_leg
+
+    vp = plan_leg(
+        "b",
+        np.array([0, 0, 0, 0, 0.002, 0]),
+        48.0,
+        None,
+        None,
+        True,
+        Authority.parse("b"),
+        PropModel(0.3, 0.1),
+        50.0,
+        Calibration(),
+        True,
+    )
+    assert vp.predicted_error < 1e-4
 
 
 @pytest.mark.parametrize(

@@ -123,8 +123,20 @@ def stretch_to_fit(
 
 
 def to_commands(speeds: Array) -> Array:
-    """Prop speeds as the 8-bit commands that ask for them: rounded, saturated."""
-    return np.clip(np.rint(speeds), COMMAND_MIN, COMMAND_MAX).astype(int)
+    """Prop speeds (rows in time) as the 8-bit commands that ask for them: rounded with
+    error feedback (first-order noise shaping), saturated.
+
+    Each command is the step of the rounded running sum, so the sum of the commands never
+    strays more than half a unit from the sum of the speeds. Plain rounding of a slowly
+    varying speed rounds the same way for seconds on end and the error adds up (a millimetre
+    in a small Level 1 correction); here the error alternates tick to tick, and the props'
+    lag filters it out. Saturation clips each command without winding the error up."""
+    rows = np.asarray(speeds, dtype=float)
+    if rows.ndim < 2:
+        return np.clip(np.rint(rows), COMMAND_MIN, COMMAND_MAX).astype(int)
+    rounded_sum = np.rint(np.cumsum(rows, axis=0))
+    steps = np.diff(rounded_sum, axis=0, prepend=np.zeros((1, *rows.shape[1:])))
+    return np.clip(steps, COMMAND_MIN, COMMAND_MAX).astype(int)
 
 
 def held_speeds_gamma(speeds: Array, dt: float, calibration: Calibration | None = None) -> Array:
