@@ -33,11 +33,15 @@ class LegError(Exception):
 
 
 def best_leg(
-    candidates: tuple[tuple[float, np.ndarray], ...], script: str, *rest: Any
+    candidates: tuple[tuple[float, np.ndarray], ...],
+    good_enough: float,
+    script: str,
+    *rest: Any,
 ) -> VehiclePlan:
-    """plan_leg for each (duration, target) candidate, keeping the plan predicted to land
-    closest: small corrections are at the mercy of the 8-bit rounding, which differs from
-    plan to plan. `rest` is plan_leg's arguments after tf."""
+    """plan_leg for each (duration, target) candidate: the shortest plan predicted to land
+    within good_enough, else the one predicted to land closest (small corrections are at
+    the mercy of the 8-bit rounding, which differs from plan to plan). `rest` is
+    plan_leg's arguments after tf."""
     plans, last = [], None
     for tf, gamma in candidates:
         try:
@@ -47,6 +51,9 @@ def best_leg(
     if not plans:
         assert last is not None
         raise last
+    good = [vp for vp in plans if vp.predicted_error <= good_enough]
+    if good:
+        return min(good, key=lambda vp: vp.script.t_f)
     return min(plans, key=lambda vp: vp.predicted_error)
 
 

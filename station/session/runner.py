@@ -35,6 +35,11 @@ from .poses import errors, pose_matrix, relative_gamma, target_matrix
 from .view import SessionView
 
 SETTLE_TAUS = 5.0
+MIN_LEAD_S = 1.0  # vehicle seconds from a measured pose to the start of a flight, at least
+PLAN_BUDGET_FACTOR = 1.5  # times what the last planning took
+GOOD_ENOUGH_SHARE = (
+    0.2  # of the Level 1 tolerance: a correction predicted this close is short enough
+)
 
 
 class SessionAbort(p.ScampError):
@@ -85,7 +90,12 @@ class SessionRunner:
         # re-plans and corrections use the paper's own script for the authority when the
         # session flies paper scripts (Example (a) -> (9), Example (b) -> (10)), else general
         self.drift = np.zeros(3)  # Level 1's estimate of the water current (world, m/s)
-        self._flown_from = 0.0
+        self._drift_shift = np.zeros(3)  # unforecast displacement, summed over flights (m)
+        self._drift_time = 0.0  # and the vehicle seconds they took
+        self._pose_t = 0.0  # vehicle time of the last measured pose
+        self._planned_from_t = 0.0  # ... of the pose the plan being flown started from
+        self._start_at = 0.0  # vehicle time the next flight is scheduled to start
+        self._plan_s = MIN_LEAD_S  # vehicle seconds the last planning took
         self._switches_seen = 0
         self._paper_form = any(
             m.script not in ("general", "yaw", "experiment") for m in session.maneuvers
@@ -234,6 +244,7 @@ class SessionRunner:
             timeout_s=5 * self.session.pose_ms / 1000 + 1,
         )
         assert isinstance(msg, p.Pose)
+        self._pose_t = msg.time_ms / 1000.0
         return pose_matrix(msg)
 
     async def _inject_faults(self, simulator: bool) -> None:
@@ -267,6 +278,7 @@ class SessionRunner:
             leg_goal = here @ se3.from_gamma(leg_target(relative_gamma(here, target), legs_left))
             script = m.script if first and m.gamma is not None and m.legs == 1 else "general"
             tf = m.tf / m.legs
+            self._schedule()
             aim = (
                 self._upstream(here, leg_goal, tf)
                 if not first or m.target is not None
@@ -281,22 +293,40 @@ class SessionRunner:
             # after a Level 2 switch the same leg is planned again from the measured pose
         await self._correct(target)
 
+    def _schedule(self) -> None:
+        """Fix when the flight planned from the pose just measured will start. Under a
+        current the vehicle drifts while the planner works, so the start is set ahead by
+        what planning last took (and held to): the drift until then is aimed for too."""
+        self._planned_from_t = self._pose_t
+        budget = max(MIN_LEAD_S, PLAN_BUDGET_FACTOR * self._plan_s)
+        self._start_at = self._pose_t + budget if self.drift.any() else 0.0
+
+    def _lead(self) -> float:
+        """Vehicle seconds from the measured pose to the scheduled start of the flight."""
+        return max(0.0, self._start_at - self._planned_from_t)
+
     def _upstream(self, here: np.ndarray, goal: np.ndarray, duration: float) -> np.ndarray:
         """The relative target that lands on `goal` once the estimated water current has
-        carried the vehicle for `duration` (plus the settle time) of vehicle time."""
+        carried the vehicle until the flight starts, through `duration` and the settle time
+        (vehicle seconds)."""
         settle = self.session.delay + SETTLE_TAUS * self.session.lag
         shifted = goal.copy()
-        shifted[:3, 3] -= self.drift * (duration + settle)
+        shifted[:3, 3] -= self.drift * (self._lead() + duration + settle)
         return relative_gamma(here, shifted)
 
     async def _learn_drift(self, before: np.ndarray, pl: VehiclePlan) -> np.ndarray:
-        """Level 1's other half: what the vehicle did beyond the plan's own forecast, per
-        second, is the water current (world frame); the next legs aim upstream of it."""
+        """Level 1's other half: what the vehicle did beyond the plan's own forecast is the
+        water current (world frame) times the time it flew, plus what the flight itself
+        missed by. The current is the fit over every flight so far (all the displacement
+        over all the time), so that one flight's own miss, large against a short correction,
+        averages out; the next legs aim upstream of it."""
         here = await self._fresh_pose()
-        elapsed = self.link.clock.now() - self._flown_from
+        elapsed = self._pose_t - self._planned_from_t  # the forecast is from `before`
         if elapsed > 1.0 and not self.state.switches[self._switches_seen :]:
             forecast = before @ se3.from_gamma(pl.predicted_gamma)
-            self.drift = (here[:3, 3] - forecast[:3, 3]) / elapsed
+            self._drift_shift += here[:3, 3] - forecast[:3, 3]
+            self._drift_time += elapsed
+            self.drift = self._drift_shift / self._drift_time
         self._switches_seen = len(self.state.switches)
         return here
 
@@ -312,16 +342,19 @@ class SessionRunner:
                 return
             self.view.event(f"Level 1: {dp:.2f} mm, {da:.3f} deg off target: correction {n + 1}")
             tf = lv.correction_tf
+            self._schedule()
             # several durations, each aimed upstream of the current for its own length
             candidates = tuple(
                 (d, self._upstream(here, target, d)) for d in (tf, 1.25 * tf, 1.5 * tf, 0.8 * tf)
             )
             gamma = candidates[0][1]
             m = Maneuver(script="general", gamma=tuple(gamma), tf=tf, refine=True)
-            pl = await self._plan(m, "general", gamma, tf, candidates)
+            # the shortest that is predicted to land well inside the tolerance
+            good_enough = GOOD_ENOUGH_SHARE * lv.tolerance_mm / 1000
+            pl = await self._plan(m, "general", gamma, tf, candidates, good_enough)
             landing = here @ se3.from_gamma(pl.predicted_gamma)  # where the props take it
             settle = self.session.delay + SETTLE_TAUS * self.session.lag
-            landing[:3, 3] += self.drift * (pl.script.t_f + settle)  # and the current too
+            landing[:3, 3] += self.drift * (self._lead() + pl.script.t_f + settle)  # the current
             predicted_mm = 1000 * float(np.linalg.norm(landing[:3, 3] - target[:3, 3]))
             if predicted_mm >= dp and da <= lv.tolerance_deg:
                 self.view.event(
@@ -339,6 +372,7 @@ class SessionRunner:
         gamma: np.ndarray,
         tf: float,
         candidates: tuple[tuple[float, np.ndarray], ...] | None = None,
+        good_enough: float = 0.0,
     ) -> VehiclePlan:
         """A script for this leg, fitted to 8 bits and aimed through the station's prop model,
         planned in a worker process while the stream goes on."""
@@ -354,6 +388,7 @@ class SessionRunner:
                 self.pool,
                 best_leg,
                 candidates,
+                good_enough,
                 script,
                 eps,
                 periods,
@@ -366,6 +401,8 @@ class SessionRunner:
             )
         except (PlanningError, LegError) as err:
             raise SessionAbort(f"planning failed: {err}") from err
+        # from the measured pose to a plan in hand: the next flight's start is set by it
+        self._plan_s = self.link.clock.now() - self._planned_from_t
         self.state.plans.append(
             {
                 "t": round(self.link.clock.now() - self.t_start, 3),
@@ -383,7 +420,7 @@ class SessionRunner:
         """Stream one plan; True when it ran to the end, False when Level 2 cut it short."""
         streamer, clock = self.streamer, self.link.clock
         cmds = pl.commands
-        start = streamer.next_deadline(clock.now() + 2 * streamer.period)
+        start = streamer.next_deadline(max(self._start_at, clock.now() + 2 * streamer.period))
         rate, n = streamer.rate_hz, len(cmds)
 
         def source(t: float) -> tuple[int, ...] | None:
@@ -397,7 +434,6 @@ class SessionRunner:
             self.t_start = start
             self.state.first_leg.set()
         self.state.phase = f"{what}: {pl.script.name}"
-        self._flown_from = clock.now()
         self.view.event(
             f"t={start - self.t_start:7.2f}s {what}: {pl.script.name} on "
             f"{self.state.authority}, {pl.script.t_f:.1f} s, commands "
