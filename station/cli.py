@@ -82,6 +82,13 @@ def build_parser() -> argparse.ArgumentParser:
         "watchdog is 500/K ms of wall time, and the machine must keep up with that)",
     )
     demo.add_argument("--out", default="results", help="folder for session folders")
+    demo.add_argument(
+        "--jobs",
+        type=int,
+        default=2,
+        help="sessions run at once, each with its own emulated vehicle (default 2, for "
+        "two cores; 1 runs them one after another)",
+    )
     demo.set_defaults(func=run_cli.cmd_demo)
     conf = sub.add_parser(
         "conformance-demo", help="start the emulated vehicle and run the protocol conformance suite"

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import subprocess
 import sys
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from .session.config import SessionError, load
@@ -13,6 +16,13 @@ from .session.runner import SessionRunner
 
 SESSIONS = Path(__file__).resolve().parent.parent / "sessions"
 DEMO_SESSIONS = ("tank-experiment", "park", "park-yaw-failure", "large-maneuver")
+# wall minutes each took at time scale 4 on the 2-core machine of docs/benchmarks.md
+DEMO_MINUTES_AT_K4 = {
+    "park-yaw-failure": 1.0,
+    "large-maneuver": 0.7,
+    "tank-experiment": 0.3,
+    "park": 0.2,
+}
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
@@ -57,13 +67,36 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    """The bundled sessions, `--jobs` at a time, each `scamp-station run` in its own process
+    with its own scamp-sim; their lines are printed as they come (each names its session)."""
     started = time.monotonic()
-    passed = []
+    # the longest first, so that the lanes finish together
+    order = sorted(DEMO_SESSIONS, key=lambda name: -DEMO_MINUTES_AT_K4.get(name, 0.0))
+    lock = threading.Lock()
+    results: dict[str, int] = {}
+
+    def run_session(name: str) -> None:
+        with lock:
+            print(f"=== {name} (time scale {args.time_scale}) ===", flush=True)
+        cmd = [sys.executable, "-m", "station", "run", name, "--out", args.out]
+        cmd += ["--time-scale", str(args.time_scale)]
+        with subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        ) as proc:
+            assert proc.stdout is not None
+            for line in proc.stdout:
+                with lock:
+                    print(line if line.startswith("[") else f"[{name}] {line}", end="", flush=True)
+        results[name] = proc.returncode
+
+    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        list(pool.map(run_session, order))
+    passed = [name for name in DEMO_SESSIONS if results.get(name) == 0]
     for name in DEMO_SESSIONS:
-        print(f"=== {name} (time scale {args.time_scale}) ===", flush=True)
-        passed.append(run_one(resolve(name), None, args.time_scale, args.out))
+        print(f"{'PASS' if name in passed else 'FAIL'} {name}")
     print(
-        f"demo: {sum(passed)} of {len(passed)} sessions passed in "
-        f"{time.monotonic() - started:.0f} s; results in {Path(args.out).resolve()}"
+        f"demo: {len(passed)} of {len(DEMO_SESSIONS)} sessions passed in "
+        f"{time.monotonic() - started:.0f} s, {args.jobs} at a time; results in "
+        f"{Path(args.out).resolve()}"
     )
-    return 0 if all(passed) else 1
+    return 0 if len(passed) == len(DEMO_SESSIONS) else 1
