@@ -40,6 +40,9 @@ async def test_park_with_a_yaw_failure_parks_and_switches_within_200_ms(tmp_path
     assert t_zero - t_fault <= 0.2
     assert len(result["switches"]) == 1
     assert result["switches"][0]["new"] == "{A1, A2, A4}"  # Example (b) authority
+    # and the emulator's referee saw the station break no rule of the spec, end to end
+    vehicle = json.loads((Path(result["folder"]) / "sim-summary.json").read_text())
+    assert vehicle["violations"] == {}
 
 
 async def test_session_under_link_faults_counts_what_the_emulator_damaged(tmp_path) -> None:

@@ -531,16 +531,19 @@ class SessionRunner:
         if task is not None:
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await asyncio.wait_for(task, 2.0)
+        disarmed = False
         if link.error is None and link.info is not None:
             with contextlib.suppress(p.ScampError, OSError, TimeoutError):
                 link.send(p.MotorCmd((0,) * 6))
                 await link.disarm()
+                disarmed = True
                 await link.expect_ok(p.SetRate(p.MsgType.STATUS, 0))
                 await link.expect_ok(p.SetRate(p.MsgType.POSE, 0))
                 await link.clock.sleep(0.3)
                 await link.handshake()  # the last frame the vehicle sends: all before it counted
         self.lost_between_hellos = link.stream.decoder.lost - getattr(self, "hello_lost", 0)
-        await link.close(zero_motors=link.error is None)
+        # a disarmed vehicle takes no MOTOR_CMD (SPEC: NOT_ARMED); zero it only if need be
+        await link.close(zero_motors=link.error is None and not disarmed)
 
     def _report(
         self, streamer: CommandStreamer | None, sim: SimProcess | None
