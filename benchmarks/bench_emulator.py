@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import contextlib
 
 import protocol as p
-from benchmarks.machine import describe
+from benchmarks.machine import describe, format_lateness, wakeup_lateness_ms
 from firmware_sim import Emulator, EmulatorConfig
 
 
@@ -49,21 +49,21 @@ def virtual_speed(vehicle_seconds: float) -> float:
     return vehicle_seconds / wall
 
 
-def pty_jitter(seconds: float, spin_ms: float) -> dict[str, float]:
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a running process, from /proc (Linux)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def pty_jitter(seconds: float, spin_ms: float | None) -> dict[str, float]:
     """Tick lateness of scamp-sim (its own process) at time scale 1 while this process
-    streams MOTOR_CMD at 50 Hz into its pty, as a station would."""
+    streams MOTOR_CMD at 50 Hz into its pty, as a station would; and the share of one core
+    scamp-sim used meanwhile."""
+    spin = [] if spin_ms is None else ["--spin-ms", str(spin_ms)]
     with tempfile.TemporaryDirectory() as tmp:
         summary = Path(tmp) / "summary.json"
         proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "firmware_sim",
-                "--summary-json",
-                str(summary),
-                "--spin-ms",
-                str(spin_ms),
-            ],
+            [sys.executable, "-m", "firmware_sim", "--summary-json", str(summary), *spin],
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
             text=True,
@@ -74,6 +74,7 @@ def pty_jitter(seconds: float, spin_ms: float) -> dict[str, float]:
         seq = p.SeqCounter()
         os.write(fd, seq.frame(p.Arm(True))[1])
         start = time.monotonic()
+        cpu_start = cpu_seconds(proc.pid)
         k = 0
         while time.monotonic() - start < seconds:
             os.write(fd, seq.frame(p.MotorCmd((30, -30, 20, 20, -10, 10)))[1])
@@ -81,17 +82,21 @@ def pty_jitter(seconds: float, spin_ms: float) -> dict[str, float]:
                 os.read(fd, 4096)
             k += 1
             time.sleep(max(0.0, start + k / 50 - time.monotonic()))
+        cpu = (cpu_seconds(proc.pid) - cpu_start) / (time.monotonic() - start)
         proc.send_signal(signal.SIGINT)
         proc.wait(10)
         os.close(fd)
-        return json.loads(summary.read_text())["tick_jitter_ms"]
+        return {**json.loads(summary.read_text())["tick_jitter_ms"], "cpu": cpu}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vehicle-seconds", type=float, default=600.0)
     ap.add_argument("--pty-seconds", type=float, default=20.0)
-    ap.add_argument("--spin-ms", type=float, default=6.0, help="passed to scamp-sim")
+    ap.add_argument(
+        "--spin-ms", type=float, default=None, help="passed to scamp-sim (default: its own)"
+    )
+    ap.add_argument("--runs", type=int, default=3, help="jitter runs (the VM varies a lot)")
     args = ap.parse_args()
     print(f"machine: {describe()}")
     factor = virtual_speed(args.vehicle_seconds)
@@ -99,11 +104,23 @@ def main() -> None:
         f"virtual clock, six props, 50 Hz tick: {factor:,.0f}x real time "
         f"({factor * 50:,.0f} ticks/s; goal > 500x: {'met' if factor > 500 else 'NOT met'})"
     )
-    j = pty_jitter(args.pty_seconds, args.spin_ms)
+    spin = "default" if args.spin_ms is None else f"{args.spin_ms:g} ms"
+    p99s = []
+    for run in range(1, args.runs + 1):
+        j = pty_jitter(args.pty_seconds, args.spin_ms)
+        p99s.append(j["p99"])
+        print(
+            f"pty tick jitter at time scale 1, spin {spin}, run {run}, over {j['n']} ticks: "
+            f"p50 {j['p50']:.3f} ms, p99 {j['p99']:.3f} ms, max {j['max']:.3f} ms "
+            f"(scamp-sim used {100 * j['cpu']:.0f}% of a core)"
+        )
+    for label, poll in (("sleeping, polling the last 6 ms", 0.006), ("polling all the time", 0.02)):
+        floor = wakeup_lateness_ms(args.pty_seconds / 2, 0.02, poll)
+        print(f"machine floor, a bare 50 Hz loop {label}: {format_lateness(floor)} deadlines")
+    met = sum(x < 2 for x in p99s)
     print(
-        f"pty tick jitter at time scale 1, --spin-ms {args.spin_ms:g}, over {j['n']} ticks: "
-        f"p50 {j['p50']:.3f} ms, p99 {j['p99']:.3f} ms, max {j['max']:.3f} ms "
-        f"(goal p99 < 2 ms: {'met' if j['p99'] < 2 else 'NOT met'})"
+        f"p99 < 2 ms in {met} of {len(p99s)} runs (goal p99 < 2 ms: "
+        f"{'met' if met == len(p99s) else 'NOT met'})"
     )
 
 

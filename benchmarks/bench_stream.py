@@ -28,14 +28,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np
 
 import protocol as p
-from benchmarks.machine import describe
+from benchmarks.machine import describe, format_lateness, wakeup_lateness_ms
 from station.runtime.link import VehicleLink
-from station.runtime.streamer import MOTOR_CMD_FRAME, CommandStreamer, max_stream_rate
+from station.runtime.streamer import MOTOR_CMD_FRAME, SPIN_S, CommandStreamer, max_stream_rate
 
 
 def vehicle_side(master: int, stop: Any, out: Any) -> None:
     """A stand-in vehicle in its own process: answers HELLO, sends STATUS at 10 Hz, and
-    timestamps every MOTOR_CMD as it arrives (sent back through `out` at the end)."""
+    timestamps every MOTOR_CMD as it arrives (sent back through `out` at the end). It polls
+    the pty, never sleeps, so that its own wake-ups stay out of the figure."""
     arrivals: list[float] = []
     decoder = p.Decoder()
     seq = p.SeqCounter()
@@ -45,7 +46,7 @@ def vehicle_side(master: int, stop: Any, out: Any) -> None:
     import select
 
     while not stop.is_set():
-        ready, _, _ = select.select([master], [], [], 0.001)
+        ready, _, _ = select.select([master], [], [], 0)  # poll: exact timestamps
         now = time.monotonic()
         if ready:
             try:
@@ -96,7 +97,13 @@ def measure(rate: float, seconds: float) -> dict[str, float]:
     os.close(slave)
     a = np.array(arrivals[5:])
     dev = np.abs(np.diff(a) - 1.0 / rate) * 1000
+    # against the schedule itself: each arrival's offset from its slot on the best grid
+    # (a late frame counts once here, twice in the intervals)
+    slot = np.round((a - a[0]) * rate)
+    offset = a - slot / rate
+    sched = np.abs(offset - np.median(offset)) * 1000
     return {
+        "sched_p99": float(np.percentile(sched, 99)),
         "rate": len(a) / (a[-1] - a[0]) if len(a) > 1 else 0.0,
         "p50": float(np.median(dev)),
         "p99": float(np.percentile(dev, 99)),
@@ -117,9 +124,15 @@ def main() -> None:
         r = measure(rate, args.seconds)
         print(
             f"{label:>24}: achieved {r['rate']:.2f} Hz, arrival jitter p50 {r['p50']:.3f} ms, "
-            f"p99 {r['p99']:.3f} ms, max {r['max']:.3f} ms over {r['n']} intervals "
+            f"p99 {r['p99']:.3f} ms, max {r['max']:.3f} ms over {r['n']} intervals; "
+            f"off schedule p99 {r['sched_p99']:.3f} ms "
             f"(station-side p99 {r['station_p99']:.3f} ms)"
         )
+    floor = wakeup_lateness_ms(args.seconds / 2, 0.02, SPIN_S)
+    print(
+        f"machine floor, a bare 50 Hz loop polling the last {SPIN_S * 1000:g} ms as the "
+        f"station does: {format_lateness(floor)} deadlines"
+    )
     print(
         f"maximum rate {top:.2f} Hz = {100 * top / limit:.1f}% of baud/10/frame = {limit:.2f} Hz "
         f"(goal within 5%: {'met' if top >= 0.95 * limit else 'NOT met'})"

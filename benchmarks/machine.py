@@ -20,3 +20,36 @@ def describe() -> str:
         f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
         f"{platform.system()} {platform.release()}"
     )
+
+
+def wakeup_lateness_ms(seconds: float, period: float = 0.02, poll_s: float = 0.004) -> dict:
+    """The machine's own floor for a timed loop: how late a process that does nothing else
+    wakes for deadlines every `period`, sleeping until `poll_s` before each and polling the
+    rest (poll_s = period: never sleeps). Run beside a jitter figure in the same run, it
+    tells the machine's share of it from the program's."""
+    import time
+
+    late: list[float] = []
+    start = time.monotonic()
+    k = 0
+    while (k + 1) * period <= seconds:
+        k += 1
+        deadline = start + k * period
+        left = deadline - time.monotonic() - poll_s
+        if left > 0:
+            time.sleep(left)
+        while time.monotonic() < deadline:
+            pass
+        late.append(time.monotonic() - deadline)
+    late.sort()
+    n = len(late)
+    return {
+        "p50": 1000 * late[n // 2],
+        "p99": 1000 * late[min(n - 1, int(0.99 * n))],
+        "max": 1000 * late[-1],
+        "n": n,
+    }
+
+
+def format_lateness(r: dict) -> str:
+    return f"p50 {r['p50']:.3f} ms, p99 {r['p99']:.3f} ms, max {r['max']:.3f} ms over {r['n']}"

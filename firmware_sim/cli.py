@@ -84,9 +84,12 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--spin-ms",
         type=float,
-        default=6.0,
-        help="poll instead of sleeping for the last MS before each tick, at most 30%% of "
-        "the tick (lower tick jitter for some CPU; 0: always sleep)",
+        default=None,
+        help="poll instead of sleeping for the last MS of wall time before each tick: a "
+        "sleeping process can wake tens of ms late. Default: the whole tick at time scale 1 "
+        "or below, as the firmware's own loop runs (tick within a fraction of a ms, for one "
+        "core); above it 6 ms, at most 30%% of the wall-clock tick, leaving the CPU to the "
+        "station. 0: always sleep",
     )
     ap.add_argument(
         "--strict", action="store_true", help="exit 1 if the station committed any spec violation"
@@ -126,7 +129,11 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         emulator = Emulator(config, truth_log=truth)
         emulator.referee.sink = log
-        server = PtyServer(emulator, link_path=args.link, spin_s=max(0.0, args.spin_ms) / 1000)
+        server = PtyServer(
+            emulator,
+            link_path=args.link,
+            spin_s=None if args.spin_ms is None else max(0.0, args.spin_ms) / 1000,
+        )
         stack.callback(server.close)
         server.install_signal_handlers()
         print(f"scamp-sim: seed {config.seed}, time scale {config.time_scale}", file=log)

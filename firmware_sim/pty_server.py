@@ -17,7 +17,17 @@ from typing import TextIO
 from .clock import ScaledClock
 from .emulator import Emulator
 
-MAX_SPIN_FRACTION = 0.3
+DEFAULT_SPIN_S = 0.006  # above time scale 1
+MAX_SPIN_FRACTION = 0.3  # of the wall-clock tick, above time scale 1
+
+
+def default_spin_s(wall_tick: float, time_scale: float) -> float:
+    """Wall seconds polled before each tick: the whole tick in real time (the firmware's own
+    loop never sleeps), a bounded share of it on a faster clock, where the station and its
+    planner need the CPU more than the tick needs sub-ms precision."""
+    if time_scale <= 1:
+        return wall_tick
+    return min(DEFAULT_SPIN_S, MAX_SPIN_FRACTION * wall_tick)
 
 
 @dataclass(slots=True)
@@ -48,14 +58,15 @@ class PtyServer:
     """Owns the pty pair and the real-time loop; `serve()` returns when stop() is called."""
 
     def __init__(
-        self, emulator: Emulator, link_path: str | None = None, spin_s: float = 0.006
+        self, emulator: Emulator, link_path: str | None = None, spin_s: float | None = None
     ) -> None:
         self.emulator = emulator
         # the last spin_s before a deadline is spent polling, not sleeping: a sleeping
-        # process can wake tens of ms late on a loaded or virtual machine. Capped at 30% of
-        # the wall-clock tick, so a high time scale never spins a whole core.
+        # process can wake tens of ms late on a loaded or virtual machine
         wall_tick = emulator.config.tick_s / emulator.config.time_scale
-        self.spin_s = min(spin_s, MAX_SPIN_FRACTION * wall_tick)
+        if spin_s is None:
+            spin_s = default_spin_s(wall_tick, emulator.config.time_scale)
+        self.spin_s = min(spin_s, wall_tick)
         self.master, self._slave = pty.openpty()
         tty.setraw(self._slave)
         self.path = os.ttyname(self._slave)
