@@ -29,6 +29,8 @@ def wakeup_lateness_ms(seconds: float, period: float = 0.02, poll_s: float = 0.0
     tells the machine's share of it from the program's."""
     import time
 
+    from firmware_sim.pty_server import TickJitter  # the same percentiles as scamp-sim's
+
     late: list[float] = []
     start = time.monotonic()
     k = 0
@@ -41,14 +43,7 @@ def wakeup_lateness_ms(seconds: float, period: float = 0.02, poll_s: float = 0.0
         while time.monotonic() < deadline:
             pass
         late.append(time.monotonic() - deadline)
-    late.sort()
-    n = len(late)
-    return {
-        "p50": 1000 * late[n // 2],
-        "p99": 1000 * late[min(n - 1, int(0.99 * n))],
-        "max": 1000 * late[-1],
-        "n": n,
-    }
+    return TickJitter(lateness=late).percentiles_ms()
 
 
 def format_lateness(r: dict) -> str:
