@@ -37,9 +37,8 @@ from .view import SessionView
 SETTLE_TAUS = 5.0
 MIN_LEAD_S = 1.0  # vehicle seconds from a measured pose to the start of a flight, at least
 PLAN_BUDGET_FACTOR = 1.5  # times what the last planning took
-GOOD_ENOUGH_SHARE = (
-    0.2  # of the Level 1 tolerance: a correction predicted this close is short enough
-)
+# of the Level 1 tolerance: the shortest correction predicted to land this close is taken
+GOOD_ENOUGH_SHARE = 0.2
 
 
 class SessionAbort(p.ScampError):
