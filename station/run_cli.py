@@ -11,6 +11,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from .lifetime import end_with_parent
 from .session.config import SessionError, load
 from .session.runner import SessionRunner
 
@@ -81,7 +82,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
         cmd = [sys.executable, "-m", "station", "run", name, "--out", args.out]
         cmd += ["--time-scale", str(args.time_scale)]
         with subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            preexec_fn=end_with_parent,  # a killed demo leaves no session running
         ) as proc:
             assert proc.stdout is not None
             for line in proc.stdout:

@@ -14,6 +14,8 @@ from types import TracebackType
 
 from protocol import LinkError
 
+from .lifetime import end_with_parent
+
 
 def sim_command() -> list[str]:
     exe = shutil.which("scamp-sim")
@@ -38,6 +40,7 @@ class SimProcess:
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
                 text=True,
+                preexec_fn=end_with_parent,  # a killed station leaves no vehicle behind
             )
         except OSError as err:
             raise LinkError(f"cannot start scamp-sim: {err}") from err

@@ -18,6 +18,7 @@ import numpy as np
 
 import protocol as p
 
+from ..lifetime import planning_worker_init
 from ..planning import se3
 from ..planning.actuators import PropModel, VehiclePlan
 from ..planning.authority import Authority, controllability
@@ -106,7 +107,10 @@ class SessionRunner:
         # planning bursts must not take the CPU from the stream (or the emulator): the worker
         # runs at a lower priority
         self.pool = ProcessPoolExecutor(
-            max_workers=1, mp_context=mp.get_context("spawn"), initializer=os.nice, initargs=(10,)
+            max_workers=1,
+            mp_context=mp.get_context("spawn"),
+            initializer=planning_worker_init,
+            initargs=(os.getpid(), 10),
         )
         # start the worker now (it imports the planner), not when the first leg needs it
         warm = asyncio.get_running_loop().run_in_executor(
