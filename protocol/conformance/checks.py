@@ -293,7 +293,14 @@ def check_garbage_and_crc(s: Suite) -> None:
     bad = bytearray(encode(s.link.seq.take(), MsgType.HELLO, b"\x01"))
     bad[-1] ^= 0xFF
     s.link.write(bytes(bad))
-    after = s.next_status(3 * DEFAULT_STATUS_PERIOD_MS + s.answer_ms + s.line_ms(80))
+    # the bytes take a while to cross the line and a STATUS may already be on its way:
+    # wait for the counter to move (or the time it may take), then judge by how much
+    wait = s.wall(3 * DEFAULT_STATUS_PERIOD_MS + s.answer_ms + s.line_ms(80))
+    after = None
+    if before is not None:
+        base = before.rx_crc_errors
+        after = s.link.wait_status(wait, mark, lambda st: st.rx_crc_errors != base)
+        after = after or next(reversed(s.link.statuses(mark)), None)
     answers = [r.message for r in s.link.inbox[mark:] if not isinstance(r.message, (Status, Pose))]
     s.add(
         "garbage_and_bad_crc.no_answer",

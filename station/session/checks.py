@@ -30,6 +30,8 @@ def evaluate(checks: tuple[Check, ...], result: dict[str, Any]) -> list[dict[str
             )
         elif c.kind == "switches":
             observed = float(len(switches))
+        elif c.kind == "watchdog_trips":  # each one re-armed by the station
+            observed = float(len(result.get("watchdog_trips", [])))
         else:  # switch_latency_ms: from the fault the station injected to its switch
             lat = [
                 1000 * (s["time_s"] - s["fault_time_s"])

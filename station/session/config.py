@@ -56,6 +56,7 @@ CHECK_KINDS = {
     "yaw_vs_prediction_deg": "expected",
     "switch_latency_ms": "max",
     "switches": "expected",
+    "watchdog_trips": "max",
 }
 
 

@@ -84,6 +84,10 @@ class SessionOutputs:
             lines.append(
                 f"Level 2 at t={s['time_s']:.3f} s: {s['reason']}: {s['old']} -> {s['new']}"
             )
+        trips = result.get("watchdog_trips") or []
+        if trips:
+            at = ", ".join(f"t={t:.2f} s" for t in trips)
+            lines.append(f"watchdog tripped {len(trips)} time(s), each re-armed: {at}")
         link = result.get("link", {})
         lines.append("link: " + ", ".join(f"{k} {v}" for k, v in link.items()))
         j = result.get("jitter_ms", {})

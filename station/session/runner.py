@@ -38,6 +38,7 @@ from .view import SessionView
 SETTLE_TAUS = 5.0
 MIN_LEAD_S = 1.0  # vehicle seconds from a measured pose to the start of a flight, at least
 PLAN_BUDGET_FACTOR = 1.5  # times what the last planning took
+MAX_WATCHDOG_REARMS = 3  # a fourth trip in one session stops it
 # of the Level 1 tolerance: the shortest correction predicted to land this close is taken
 GOOD_ENOUGH_SHARE = 0.2
 
@@ -66,7 +67,11 @@ class RunState:
     target: np.ndarray | None = None
     phase: str = "starting"
     plans: list[dict[str, object]] = field(default_factory=list)
-    failsafe: float | None = None  # vehicle time the vehicle was seen in FAILSAFE
+    failsafe: float | None = (
+        None  # vehicle time the vehicle was seen in FAILSAFE (not yet re-armed)
+    )
+    watchdog_trips: list[float] = field(default_factory=list)  # session times, each re-armed
+    rearmed_at: float = -1.0  # vehicle time of the last re-ARM: older FAILSAFE reports are stale
     planned_ok: int = 0b111111  # the prop health the current authority was derived from
     first_leg: asyncio.Event = field(default_factory=asyncio.Event)
 
@@ -97,6 +102,7 @@ class SessionRunner:
         self._start_at = 0.0  # vehicle time the next flight is scheduled to start
         self._plan_s = MIN_LEAD_S  # vehicle seconds the last planning took
         self._switches_seen = 0
+        self._flight_broken = False  # the flight just flown was cut short by a watchdog trip
         self._paper_form = any(
             m.script not in ("general", "yaw", "experiment") for m in session.maneuvers
         )
@@ -220,9 +226,14 @@ class SessionRunner:
 
     def _on_message(self, msg: p.Message, vt: float) -> None:
         if isinstance(msg, p.Status):
-            if msg.mode is p.Mode.FAILSAFE and self.state.failsafe is None:
-                self.state.failsafe = msg.time_ms / 1000.0
-                self.state.health_changed.set()  # wakes the maneuver, which then stops
+            t = msg.time_ms / 1000.0
+            if (
+                msg.mode is p.Mode.FAILSAFE
+                and self.state.failsafe is None
+                and t > self.state.rearmed_at
+            ):
+                self.state.failsafe = t
+                self.state.health_changed.set()  # wakes the flight, which re-arms
             if msg.prop_ok != self.state.prop_ok:
                 old = self.state.prop_ok
                 self.state.prop_ok = msg.prop_ok
@@ -325,7 +336,11 @@ class SessionRunner:
         averages out; the next legs aim upstream of it."""
         here = await self._fresh_pose()
         elapsed = self._pose_t - self._planned_from_t  # the forecast is from `before`
-        if elapsed > 1.0 and not self.state.switches[self._switches_seen :]:
+        if (
+            elapsed > 1.0
+            and not self._flight_broken
+            and not self.state.switches[self._switches_seen :]
+        ):
             forecast = before @ se3.from_gamma(pl.predicted_gamma)
             self._drift_shift += here[:3, 3] - forecast[:3, 3]
             self._drift_time += elapsed
@@ -430,9 +445,12 @@ class SessionRunner:
             k = round((t - start) * rate)
             return tuple(cmds[k].tolist()) if 0 <= k < n else (0,) * 6
 
+        if self.state.failsafe is not None:  # tripped while this was planned: props at 0
+            await self._rearm()
         if self.state.prop_ok != self.state.planned_ok:  # changed while this was planned
             await self._level2()
             return False
+        self._flight_broken = False
         if not self.state.first_leg.is_set():
             self.t_start = start
             self.state.first_leg.set()
@@ -455,15 +473,40 @@ class SessionRunner:
         if self.link.error is not None:
             raise SessionAbort(f"link lost: {self.link.error}")
         if self.state.failsafe is not None:
-            raise SessionAbort(
-                f"the vehicle's watchdog tripped (FAILSAFE at t={self.state.failsafe:.2f} s): "
-                "the command stream stopped; session stopped"
-            )
+            await self._rearm()
+            self._flight_broken = True
+            return False
         if self.state.health_changed.is_set() and self.state.prop_ok != self.state.planned_ok:
             await self._level2()
             return False
         streamer.source = self._hold
         return True
+
+    async def _rearm(self) -> None:
+        """The vehicle's watchdog tripped: the stream stalled past watchdog_ms (a loaded
+        machine at a high time scale, say) and the vehicle went to FAILSAFE with its props
+        stopped. ARM again, as an operator would, let the props spin down, and go on: the
+        flight it cut short is planned again from the measured pose."""
+        t = self.state.failsafe
+        assert t is not None
+        self.streamer.source = self._hold
+        watchdog = self.link.info.watchdog_ms if self.link.info else "?"
+        if len(self.state.watchdog_trips) >= MAX_WATCHDOG_REARMS:
+            raise SessionAbort(
+                f"the vehicle's watchdog tripped {len(self.state.watchdog_trips) + 1} times "
+                f"(FAILSAFE at t={t - self.t_start:.2f} s): the command stream keeps stalling "
+                f"past {watchdog} ms; session stopped"
+            )
+        self.state.watchdog_trips.append(t - self.t_start)
+        self.view.event(
+            f"t={t - self.t_start:7.2f}s the vehicle's watchdog tripped (no command for "
+            f"{watchdog} ms): re-arming, and planning again from the measured pose"
+        )
+        await self.link.arm()
+        self.state.rearmed_at = self.link.clock.now()
+        self.state.failsafe = None
+        self.state.health_changed.clear()  # a change of prop health shows as prop_ok
+        await self.link.clock.sleep(self.session.delay + SETTLE_TAUS * self.session.lag)
 
     async def _level2(self) -> None:
         """A prop's health changed: zero everything, derive the authority, carry on."""
@@ -559,6 +602,7 @@ class SessionRunner:
             "link": link_stats,
             "jitter_ms": streamer.jitter_ms() if streamer else {},
             "switches": [s.__dict__ for s in self.state.switches],
+            "watchdog_trips": [round(t, 3) for t in self.state.watchdog_trips],
             "faults": [
                 {"t": t - getattr(self, "t_start", 0.0), "prop": pr, "kind": k}
                 for t, pr, k in self.state.fault_times
