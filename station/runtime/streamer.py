@@ -11,6 +11,7 @@ from collections.abc import Callable
 import numpy as np
 
 import protocol as p
+from protocol.vehicle import COMMAND_MAX, COMMAND_MIN
 
 from .link import VehicleLink
 
@@ -19,6 +20,7 @@ LINK_SHARE = 0.97  # of the line the stream may take: room for the occasional re
 HEARTBEAT_HZ = 5.0
 SPIN_S = 0.004  # wall seconds before a deadline spent polling instead of sleeping
 ARRIVAL_MARGIN = 0.15  # of a tick: a command should reach the vehicle this long after a tick
+CUTOFF_SHARE = 0.75  # of a tick: later than this after its deadline, a command misses its tick
 
 CommandSource = Callable[[float], tuple[int, ...] | None]
 
@@ -45,13 +47,15 @@ class CommandStreamer:
         self.source: CommandSource = lambda t: None
         self.last_command: tuple[int, ...] = (0,) * 6
         self.lateness: list[float] = []  # vehicle seconds each frame left after its deadline
-        self.missed = 0
+        self.missed = 0  # deadlines skipped because the station woke more than a period late
+        self.too_late = 0  # commands not sent because they would reach the vehicle after its tick
         self.sent = 0
         self._stop = asyncio.Event()
         self.t0 = 0.0
-        # at time scale 1, poll the last few ms before each deadline (30% of the period at
-        # most); faster vehicle clocks need the CPU for the vehicle and the planner more
-        self.spin_s = min(SPIN_S, 0.3 * self.period) if link.clock.time_scale <= 1 else 0.0
+        # poll the last few ms before each deadline instead of sleeping (at most 30% of the
+        # wall-clock period): a sleeping process can wake tens of ms late
+        self.spin_s = min(SPIN_S, 0.3 * self.period / link.clock.time_scale)
+        self._carry = [0] * 6
 
     def next_deadline(self, after: float) -> float:
         """The first deadline of the stream's grid at or after vehicle time `after`."""
@@ -74,32 +78,76 @@ class CommandStreamer:
         now = clock.now()
         return math.ceil((now + lead) / tick) * tick - lead
 
+    def cutoff(self) -> float:
+        """Vehicle seconds after its deadline past which a command would reach the vehicle
+        after the tick it was meant for (only when one command serves each tick)."""
+        info = self.link.info
+        if info is None or not info.tick_hz or self.period > 1.01 / info.tick_hz:
+            return math.inf
+        return CUTOFF_SHARE / info.tick_hz
+
     async def run(self) -> None:
+        """Stream until stopped. A command the vehicle will not get in time (the station
+        woke too late for its tick, or more than a period late) is not sent: the vehicle
+        holds the last one instead, and what that holding gives too much or too little is
+        carried into the next command sent, so that the sum of the commands, which the
+        props' lag turns into motion, stays what the script asks (until the source changes:
+        a Level 2 switch zeroes at once)."""
         clock = self.link.clock
         self.t0 = self.tick_aligned_start()
+        cutoff = self.cutoff()
         k = 0
         beat_every = max(1, round(self.rate_hz / HEARTBEAT_HZ))
         idle = 0
+        source_seen = self.source
+        carry = self._carry
         while not self._stop.is_set() and self.link.error is None:
             deadline = self.t0 + k * self.period
             await clock.sleep_until(deadline, self.spin_s)
-            now = clock.now()
-            self.lateness.append(now - deadline)
-            command = self.source(deadline)
+            late = clock.now() - deadline
+            self.lateness.append(late)
+            source = self.source
+            if source is not source_seen:
+                source_seen = source
+                carry[:] = [0] * 6
+            command = source(deadline)
             if command is None:
+                carry[:] = [0] * 6
                 if idle % beat_every == 0:
                     self.link.send(p.Heartbeat())
                 idle += 1
+            elif late > cutoff and k > 0:
+                self.too_late += 1
+                self._hold_instead(command)
             else:
                 idle = 0
-                self.link.send(p.MotorCmd(command))
-                self.last_command = command
-                self.sent += 1
+                self._send(command)
             k += 1
             behind = int((clock.now() - self.t0) / self.period) - k
             if behind > 0:  # fell more than a period behind: skip, never burst
+                if command is not None:
+                    for j in range(k, k + behind):
+                        skipped = source(self.t0 + j * self.period)
+                        if skipped is not None:
+                            self._hold_instead(skipped)
                 self.missed += behind
                 k += behind
+
+    def _send(self, command: tuple[int, ...]) -> None:
+        carry = self._carry
+        want = [c + e for c, e in zip(command, carry, strict=True)]
+        sent = tuple(
+            COMMAND_MIN if w < COMMAND_MIN else COMMAND_MAX if w > COMMAND_MAX else w for w in want
+        )
+        carry[:] = [w - s for w, s in zip(want, sent, strict=True)]
+        self.link.send(p.MotorCmd(sent))
+        self.last_command = sent
+        self.sent += 1
+
+    def _hold_instead(self, command: tuple[int, ...]) -> None:
+        """The vehicle holds the last command where `command` was meant: carry the difference."""
+        carry = self._carry
+        carry[:] = [e + c - h for e, c, h in zip(carry, command, self.last_command, strict=True)]
 
     def jitter_ms(self) -> dict[str, float]:
         if not self.lateness:
@@ -111,4 +159,5 @@ class CommandStreamer:
             "max": float(x.max()),
             "n": len(x),
             "missed": self.missed,
+            "too_late": self.too_late,
         }

@@ -1,0 +1,141 @@
+"""The command stream on a real asyncio link over a pty: what a command the vehicle never
+got would have done is carried into the next one sent."""
+
+import asyncio
+import itertools
+import os
+import pty
+import tty
+
+import pytest
+
+import protocol as p
+from station.runtime.link import VehicleLink
+from station.runtime.streamer import CommandStreamer
+
+pytestmark = pytest.mark.asyncio
+
+
+async def _sent_commands(master: int, n: int) -> list[tuple[int, ...]]:
+    decoder = p.MessageDecoder()
+    got: list[tuple[int, ...]] = []
+    for _ in range(500):
+        try:
+            data = os.read(master, 4096)
+        except BlockingIOError:
+            data = b""
+        got += [m.commands for m in decoder.feed(data) if isinstance(m, p.MotorCmd)]
+        if len(got) >= n:
+            return got
+        await asyncio.sleep(0.01)
+    return got
+
+
+async def test_a_held_command_is_carried_into_the_next_and_saturation_carries_on() -> None:
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    link = VehicleLink(os.ttyname(slave), 9600)
+    await link.open()
+    try:
+        streamer = CommandStreamer(link, 50.0)
+        streamer._send((10,) * 6)
+        streamer._hold_instead((20,) * 6)  # the vehicle held 10 where 20 was meant: 10 short
+        streamer._send((30,) * 6)  # so 40 goes out
+        streamer._hold_instead((100,) * 6)  # held 40 where 100 was meant: 60 short
+        streamer._send((120,) * 6)  # 180 wanted: 127 goes out, 53 still owed
+        streamer._send((0,) * 6)
+        sent = await _sent_commands(master, 4)
+    finally:
+        await link.close(zero_motors=False)
+        os.close(master)
+        os.close(slave)
+    assert [c[0] for c in sent[:4]] == [10, 40, 127, 53]
+    # what the vehicle applied, slot by slot, adds up to what was meant
+    applied = [10, 10, 40, 40, 127, 53]
+    assert sum(applied) == sum([10, 20, 30, 100, 120, 0])
+
+
+async def test_a_stall_is_carried_but_a_new_source_starts_from_zero() -> None:
+    """The station stalls once mid-flight (its source blocks for 3.5 periods): the commands it
+    skipped are owed to the next one. Then the source changes (a Level 2 switch zeroes the
+    props): what was owed is dropped, and zeros go out at once."""
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    link = VehicleLink(os.ttyname(slave), 9600)
+    await link.open()
+    try:
+        streamer = CommandStreamer(link, 10.0)  # 100 ms slots: only the stall skips
+        stalled = []
+
+        def flight(t: float) -> tuple[int, ...]:
+            if not stalled and t > streamer.t0 + 0.25:
+                stalled.append(t)
+                import time
+
+                time.sleep(0.35)  # the stall itself; nothing is timed against it
+            return (round((t - streamer.t0) * 10),) * 6  # the slot number: a ramp
+
+        streamer.source = flight
+        task = asyncio.create_task(streamer.run())
+        sent = await _sent_commands(master, 8)
+        streamer.source = lambda t: (0,) * 6
+        await asyncio.sleep(0)
+        after = await _sent_commands(master, 3)
+        streamer.stop()
+        await task
+    finally:
+        await link.close(zero_motors=False)
+        os.close(master)
+        os.close(slave)
+    m = streamer.missed
+    assert m >= 2
+    firsts = [c[0] for c in sent]
+    # the vehicle held h through the m skipped slots meant to be h+1..h+m: it is owed
+    # 1+2+...+m, which the next command (h+m+1) carries
+    owed = m * (m + 1) // 2
+    jumps = [b - a for a, b in itertools.pairwise(firsts)]
+    at = jumps.index(max(jumps))
+    assert jumps[at] == m + 1 + owed
+    assert jumps[at + 1] == 1 - owed  # paid: the ramp goes on from its own value
+    assert set(jumps[:at] + jumps[at + 2 :]) == {1}
+    zeros_from = next(i for i, c in enumerate(after) if c[0] == 0)
+    assert all(c == (0,) * 6 for c in after[zeros_from:])
+
+
+async def test_zeroing_mid_stall_drops_what_was_owed() -> None:
+    """A Level 2 switch arrives during the stall: the props are zeroed at once, with nothing
+    of the interrupted script's debt sent after it."""
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    link = VehicleLink(os.ttyname(slave), 9600)
+    await link.open()
+    try:
+        streamer = CommandStreamer(link, 10.0)
+
+        def zeros(t: float) -> tuple[int, ...]:
+            return (0,) * 6
+
+        def flight(t: float) -> tuple[int, ...]:
+            slot = round((t - streamer.t0) * 10)
+            if slot == 3:
+                import time
+
+                time.sleep(0.35)  # slots 4 and 5 are skipped: 1 + 2 owed ...
+                streamer.source = zeros  # ... when the switch comes
+            return (slot,) * 6
+
+        streamer.source = flight
+        task = asyncio.create_task(streamer.run())
+        sent = await _sent_commands(master, 7)
+        streamer.stop()
+        await task
+    finally:
+        await link.close(zero_motors=False)
+        os.close(master)
+        os.close(slave)
+    firsts = [c[0] for c in sent]
+    assert firsts[:4] == [0, 1, 2, 3]
+    assert firsts[4:] == [0] * len(firsts[4:])
