@@ -52,9 +52,10 @@ class CommandStreamer:
         self.sent = 0
         self._stop = asyncio.Event()
         self.t0 = 0.0
-        # poll the last few ms before each deadline instead of sleeping (at most 30% of the
-        # wall-clock period): a sleeping process can wake tens of ms late
-        self.spin_s = min(SPIN_S, 0.3 * self.period / link.clock.time_scale)
+        # at time scale 1, poll the last few ms before each deadline instead of sleeping (a
+        # sleeping process can wake tens of ms late; 30% of the period at most); on a faster
+        # vehicle clock the vehicle, the planner (and other sessions) need the CPU more
+        self.spin_s = min(SPIN_S, 0.3 * self.period) if link.clock.time_scale <= 1 else 0.0
         self._carry = [0] * 6
 
     def next_deadline(self, after: float) -> float:
