@@ -2,10 +2,12 @@
 got would have done is carried into the next one sent."""
 
 import asyncio
+import contextlib
 import itertools
 import os
 import pty
 import tty
+from collections.abc import AsyncIterator
 
 import pytest
 
@@ -14,6 +16,22 @@ from station.runtime.link import VehicleLink
 from station.runtime.streamer import CommandStreamer
 
 pytestmark = pytest.mark.asyncio
+
+
+@contextlib.asynccontextmanager
+async def station_link() -> AsyncIterator[tuple[VehicleLink, int]]:
+    """The station's link on one end of a pty; the other end (returned) reads what it sends."""
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    link = VehicleLink(os.ttyname(slave), 9600)
+    await link.open()
+    try:
+        yield link, master
+    finally:
+        await link.close(zero_motors=False)
+        os.close(master)
+        os.close(slave)
 
 
 async def _sent_commands(master: int, n: int) -> list[tuple[int, ...]]:
@@ -32,12 +50,7 @@ async def _sent_commands(master: int, n: int) -> list[tuple[int, ...]]:
 
 
 async def test_a_held_command_is_carried_into_the_next_and_saturation_carries_on() -> None:
-    master, slave = pty.openpty()
-    tty.setraw(slave)
-    os.set_blocking(master, False)
-    link = VehicleLink(os.ttyname(slave), 9600)
-    await link.open()
-    try:
+    async with station_link() as (link, master):
         streamer = CommandStreamer(link, 50.0)
         streamer._send((10,) * 6)
         streamer._hold_instead((20,) * 6)  # the vehicle held 10 where 20 was meant: 10 short
@@ -46,10 +59,6 @@ async def test_a_held_command_is_carried_into_the_next_and_saturation_carries_on
         streamer._send((120,) * 6)  # 180 wanted: 127 goes out, 53 still owed
         streamer._send((0,) * 6)
         sent = await _sent_commands(master, 4)
-    finally:
-        await link.close(zero_motors=False)
-        os.close(master)
-        os.close(slave)
     assert [c[0] for c in sent[:4]] == [10, 40, 127, 53]
     # what the vehicle applied, slot by slot, adds up to what was meant
     applied = [10, 10, 40, 40, 127, 53]
@@ -60,12 +69,7 @@ async def test_a_stall_is_carried_but_a_new_source_starts_from_zero() -> None:
     """The station stalls once mid-flight (its source blocks for 3.5 periods): the commands it
     skipped are owed to the next one. Then the source changes (a Level 2 switch zeroes the
     props): what was owed is dropped, and zeros go out at once."""
-    master, slave = pty.openpty()
-    tty.setraw(slave)
-    os.set_blocking(master, False)
-    link = VehicleLink(os.ttyname(slave), 9600)
-    await link.open()
-    try:
+    async with station_link() as (link, master):
         streamer = CommandStreamer(link, 10.0)  # 100 ms slots: only the stall skips
         stalled = []
 
@@ -85,10 +89,6 @@ async def test_a_stall_is_carried_but_a_new_source_starts_from_zero() -> None:
         after = await _sent_commands(master, 3)
         streamer.stop()
         await task
-    finally:
-        await link.close(zero_motors=False)
-        os.close(master)
-        os.close(slave)
     m = streamer.missed
     assert m >= 2
     firsts = [c[0] for c in sent]
@@ -107,12 +107,7 @@ async def test_a_stall_is_carried_but_a_new_source_starts_from_zero() -> None:
 async def test_zeroing_mid_stall_drops_what_was_owed() -> None:
     """A Level 2 switch arrives during the stall: the props are zeroed at once, with nothing
     of the interrupted script's debt sent after it."""
-    master, slave = pty.openpty()
-    tty.setraw(slave)
-    os.set_blocking(master, False)
-    link = VehicleLink(os.ttyname(slave), 9600)
-    await link.open()
-    try:
+    async with station_link() as (link, master):
         streamer = CommandStreamer(link, 10.0)
 
         def zeros(t: float) -> tuple[int, ...]:
@@ -132,10 +127,6 @@ async def test_zeroing_mid_stall_drops_what_was_owed() -> None:
         sent = await _sent_commands(master, 7)
         streamer.stop()
         await task
-    finally:
-        await link.close(zero_motors=False)
-        os.close(master)
-        os.close(slave)
     firsts = [c[0] for c in sent]
     assert firsts[:4] == [0, 1, 2, 3]
     assert firsts[4:] == [0] * len(firsts[4:])
