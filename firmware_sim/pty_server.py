@@ -54,6 +54,35 @@ class TickJitter:
         }
 
 
+@dataclass(slots=True)
+class LateBytes:
+    """Bytes the loop found only after a tick's deadline had passed: it was stalled, so they
+    arrived at unknown times since it last looked. Presumed to have arrived evenly over that
+    span, they are handed to the firmware tick by tick as their estimated arrival passes, so
+    that a tick run late sees what had come by its own time, not what came after it (a
+    station's next commands, which would otherwise take effect a tick or more early)."""
+
+    data: bytes
+    since: float  # wall time the pty was last seen empty
+    read_at: float  # wall time these bytes were read
+    given: int = 0
+
+    def due(self, deadline: float) -> bytes:
+        """The bytes estimated to have arrived by `deadline` and not handed over yet."""
+        span = self.read_at - self.since
+        if deadline >= self.read_at or span <= 0:
+            n = len(self.data)
+        else:
+            n = int(len(self.data) * max(0.0, deadline - self.since) / span)
+        out = self.data[self.given : max(self.given, n)]
+        self.given = max(self.given, n)
+        return out
+
+    @property
+    def done(self) -> bool:
+        return self.given >= len(self.data)
+
+
 class PtyServer:
     """Owns the pty pair and the real-time loop; `serve()` returns when stop() is called."""
 
@@ -80,6 +109,8 @@ class PtyServer:
         self.clock = ScaledClock(emulator.config.time_scale)
         self.jitter = TickJitter()
         self.bytes_unread = 0  # output dropped because nobody read the pty
+        self._late: list[LateBytes] = []
+        self._seen_empty = time.monotonic()  # when the pty was last found empty (or drained)
         self._stop = False
 
     def stop(self, *_: object) -> None:
@@ -99,6 +130,7 @@ class PtyServer:
             if self._stop:
                 break
             self.jitter.add(time.monotonic() - deadline)
+            self._hand_over_late(deadline)
             emu.tick()
             out = emu.take_output()
             if out:
@@ -118,7 +150,9 @@ class PtyServer:
                 ready, _, _ = select.select([self.master], [], [], wait)
             except InterruptedError:
                 continue
-            if ready:
+            if not ready:
+                self._seen_empty = time.monotonic()
+            else:
                 try:
                     data = os.read(self.master, 4096)
                 except BlockingIOError:
@@ -129,7 +163,23 @@ class PtyServer:
                     time.sleep(min(0.001, max(0.0, deadline - time.monotonic() - self.spin_s)))
                     continue
                 if data:
-                    self.emulator.receive(data)
+                    read_at = time.monotonic()
+                    if read_at > deadline or self._late:
+                        self._late.append(LateBytes(data, self._seen_empty, read_at))
+                    else:
+                        self.emulator.receive(data)
+                    self._seen_empty = read_at
+
+    def _hand_over_late(self, deadline: float) -> None:
+        """Give the firmware the late-read bytes that had arrived by this tick's deadline."""
+        while self._late:
+            late = self._late[0]
+            data = late.due(deadline)
+            if data:
+                self.emulator.receive(data)
+            if not late.done:
+                return
+            self._late.pop(0)
 
     def _write(self, data: bytes) -> None:
         try:
