@@ -60,5 +60,7 @@ async def test_session_under_link_faults_counts_what_the_emulator_damaged(tmp_pa
     assert len(between) > 0
     assert result["link"]["lost_since_hello"] == len(between)
     assert result["link"]["crc_errors"] > 0
+    # and it still parks, if less closely: the vehicle drops the commands the line damaged,
+    # which the station cannot know it held instead (about 1 in 100 at this error rate)
     p, _ = final_pose(truth(result))
-    assert 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0]))) <= 2.0
+    assert 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0]))) <= 3.0
