@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 
 import protocol as p
-from protocol.vehicle import COMMAND_MAX, COMMAND_MIN
+from protocol.vehicle import clamp_command
 
 from .link import VehicleLink
 
@@ -137,9 +137,7 @@ class CommandStreamer:
     def _send(self, command: tuple[int, ...]) -> None:
         carry = self._carry
         want = [c + e for c, e in zip(command, carry, strict=True)]
-        sent = tuple(
-            COMMAND_MIN if w < COMMAND_MIN else COMMAND_MAX if w > COMMAND_MAX else w for w in want
-        )
+        sent = tuple(clamp_command(w) for w in want)
         carry[:] = [w - s for w, s in zip(want, sent, strict=True)]
         self.link.send(p.MotorCmd(sent))
         self.last_command = sent

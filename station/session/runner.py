@@ -67,9 +67,8 @@ class RunState:
     target: np.ndarray | None = None
     phase: str = "starting"
     plans: list[dict[str, object]] = field(default_factory=list)
-    failsafe: float | None = (
-        None  # vehicle time the vehicle was seen in FAILSAFE (not yet re-armed)
-    )
+    # vehicle time the vehicle was seen in FAILSAFE (not yet re-armed)
+    failsafe: float | None = None
     watchdog_trips: list[float] = field(default_factory=list)  # session times, each re-armed
     rearmed_at: float = -1.0  # vehicle time of the last re-ARM: older FAILSAFE reports are stale
     planned_ok: int = 0b111111  # the prop health the current authority was derived from
@@ -307,6 +306,11 @@ class SessionRunner:
             # after a Level 2 switch the same leg is planned again from the measured pose
         await self._correct(target)
 
+    @property
+    def settle_s(self) -> float:
+        """Vehicle seconds for the props to spin down once the commands stop."""
+        return self.session.delay + SETTLE_TAUS * self.session.lag
+
     def _schedule(self) -> None:
         """Fix when the flight planned from the pose just measured will start. Under a
         current the vehicle drifts while the planner works, so the start is set ahead by
@@ -323,9 +327,8 @@ class SessionRunner:
         """The relative target that lands on `goal` once the estimated water current has
         carried the vehicle until the flight starts, through `duration` and the settle time
         (vehicle seconds)."""
-        settle = self.session.delay + SETTLE_TAUS * self.session.lag
         shifted = goal.copy()
-        shifted[:3, 3] -= self.drift * (self._lead() + duration + settle)
+        shifted[:3, 3] -= self.drift * (self._lead() + duration + self.settle_s)
         return relative_gamma(here, shifted)
 
     async def _learn_drift(self, before: np.ndarray, pl: VehiclePlan) -> np.ndarray:
@@ -371,8 +374,9 @@ class SessionRunner:
             good_enough = GOOD_ENOUGH_SHARE * lv.tolerance_mm / 1000
             pl = await self._plan(m, "general", gamma, tf, candidates, good_enough)
             landing = here @ se3.from_gamma(pl.predicted_gamma)  # where the props take it
-            settle = self.session.delay + SETTLE_TAUS * self.session.lag
-            landing[:3, 3] += self.drift * (self._lead() + pl.script.t_f + settle)  # the current
+            landing[:3, 3] += self.drift * (
+                self._lead() + pl.script.t_f + self.settle_s
+            )  # the current
             predicted_mm = 1000 * float(np.linalg.norm(landing[:3, 3] - target[:3, 3]))
             if predicted_mm >= dp and da <= lv.tolerance_deg:
                 self.view.event(
@@ -462,7 +466,7 @@ class SessionRunner:
             f"{pl.predicted_error:.2e}"
         )
         streamer.source = source
-        settle = self.session.delay + SETTLE_TAUS * self.session.lag + 2 * streamer.period
+        settle = self.settle_s + 2 * streamer.period
         self.state.health_changed.clear()
         finished = asyncio.create_task(clock.sleep_until(start + pl.script.t_f + settle))
         changed = asyncio.create_task(self.state.health_changed.wait())
@@ -506,7 +510,7 @@ class SessionRunner:
         self.state.rearmed_at = self.link.clock.now()
         self.state.failsafe = None
         self.state.health_changed.clear()  # a change of prop health shows as prop_ok
-        await self.link.clock.sleep(self.session.delay + SETTLE_TAUS * self.session.lag)
+        await self.link.clock.sleep(self.settle_s)
 
     async def _level2(self) -> None:
         """A prop's health changed: zero everything, derive the authority, carry on."""
@@ -524,11 +528,11 @@ class SessionRunner:
         self._adopt(switch, before, ok, f"t={t - self.t_start:7.2f}s Level 2")
         # let the props spin down before measuring where the vehicle is; a further change of
         # health meanwhile (the second prop of a pair, say) joins the same switch
-        await self.link.clock.sleep(self.session.delay + SETTLE_TAUS * self.session.lag)
+        await self.link.clock.sleep(self.settle_s)
         while self.state.prop_ok != ok:
             ok = self.state.prop_ok
             self._adopt(switch, before, ok, "Level 2")
-            await self.link.clock.sleep(self.session.delay + SETTLE_TAUS * self.session.lag)
+            await self.link.clock.sleep(self.settle_s)
 
     def _adopt(self, switch: Switch, before: int, ok: int, label: str) -> None:
         """The authority for prop health `ok`, checked and taken; the switch says why."""
