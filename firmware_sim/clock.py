@@ -25,6 +25,10 @@ class ScaledClock:
         """Vehicle seconds since start."""
         return (time.monotonic() - self._origin) * self.time_scale
 
+    def at(self, wall: float) -> float:
+        """Vehicle time at the time.monotonic() reading `wall`."""
+        return (wall - self._origin) * self.time_scale
+
     def wall_time_of(self, vehicle_t: float) -> float:
         """The time.monotonic() reading at which vehicle time reaches vehicle_t."""
         return self._origin + vehicle_t / self.time_scale

@@ -119,7 +119,6 @@ class Emulator:
         self.counters = _Counters()
         self.truth = TruthLog(truth_log, cfg) if truth_log is not None else None
         self.tick_index = 0
-        self._pending_output = bytearray()
         self._reported_crc_errors = 0
         # what the downlink noise did, frame by frame: (first byte, last byte + 1, index)
         self._in_flight: deque[tuple[int, int, int]] = deque()
@@ -150,19 +149,29 @@ class Emulator:
         return self.tick_index * self.config.tick_s
 
     # the line ----------------------------------------------------------------
-    def receive(self, data: bytes) -> None:
-        """Bytes from the station reach the vehicle's port (through the line's noise)."""
+    def receive(self, data: bytes, at: float | None = None) -> None:
+        """Bytes the station wrote at vehicle time `at` (through the line's noise); they reach
+        the firmware as they cross the line. By default they were written just after the
+        last tick ran (a station on the virtual clock writes between ticks)."""
+        if at is None:
+            at = self.time_s - self.config.tick_s
         data = self.uplink_noise.apply(data)
-        lost = self.uart.arrive(data)
+        lost = self.uart.arrive(data, at)
         if lost:
             self.referee.record(
                 self.time_s, "uart_overrun", f"{lost} bytes lost: the station outran the line"
             )
 
-    def take_output(self) -> bytes:
-        """Bytes that left the vehicle's port since the last call (through the line's noise)."""
-        out = bytes(self._pending_output)
-        self._pending_output.clear()
+    def next_output_due(self) -> float | None:
+        """Vehicle time the next frame the vehicle sends is whole on the line, if any."""
+        return self.uart.next_frame_out()
+
+    def take_output(self, until: float | None = None) -> bytes:
+        """Bytes that had left the vehicle's port by vehicle time `until` (by default, the
+        start of the next tick) and were not taken before, through the line's noise."""
+        out = self.uart.transmit(self.time_s if until is None else until)
+        if not out:
+            return out
         noisy, damaged = self.downlink_noise.apply_tracked(out)
         base = self._sent_bytes
         self._sent_bytes += len(out)
@@ -184,7 +193,7 @@ class Emulator:
     def _send(self, message: p.Message) -> None:
         # SEQ counts frames sent: one the full UART queue refuses does not take a number
         wire = message.to_frame(self.seq.next_seq)
-        if self.uart.queue_frame(wire):
+        if self.uart.queue_frame(wire, self.time_s):
             self.seq.take()
             index = self.counters.frames_sent
             self.counters.frames_sent += 1
@@ -209,7 +218,7 @@ class Emulator:
         cfg = self.config
         dt = cfg.tick_s
         now = self.time_s
-        data = self.uart.drain(dt)
+        data = self.uart.drain(now)
         if data:
             for frame in self.decoder.feed(data):
                 self._handle(frame, now)
@@ -222,7 +231,6 @@ class Emulator:
         mean_speeds = self.props.advance(self.commands)
         self._move(mean_speeds, dt)
         self._streams(now)
-        self._pending_output += self.uart.transmit(dt)
         if self.truth is not None:
             self.truth.write(self, now)
         self.tick_index += 1

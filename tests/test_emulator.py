@@ -148,6 +148,35 @@ def test_water_current_drifts_the_vehicle_in_the_world_frame() -> None:
     assert st.emu.body.position == (0.0, 0.0, 0.0) and st.emu.current == (0.0, 0.0, 0.0)
 
 
+def test_a_frame_reaches_the_firmware_once_it_has_crossed_the_line() -> None:
+    # 13 bytes at 960 B/s take 13.5 ms: written 14 ms before a tick, a MOTOR_CMD is whole
+    # in time for it; written 10 ms before, only for the next one
+    for before_tick, ticks_later in ((0.014, 0), (0.010, 1)):
+        st = VirtualStation(**IDEAL)
+        st.arm()
+        t0 = st.emu.time_s  # the next tick
+        st.emu.receive(st.seq.frame(p.MotorCmd((50,) * 6))[1], at=t0 - before_tick)
+        seen = []
+        for _ in range(3):
+            st.emu.tick()
+            seen.append(st.emu.commands[0])
+        assert seen.index(50) == ticks_later
+
+
+def test_a_frame_the_vehicle_sends_is_whole_at_the_station_its_length_later() -> None:
+    emu = Emulator(EmulatorConfig(**IDEAL))  # STATUS every 100 ms
+    emu.run_until(0.1)
+    emu.take_output()
+    emu.tick()  # the tick at 0.1 s queues a STATUS: 25 bytes, 26 ms on the line
+    due = emu.next_output_due()
+    assert due == pytest.approx(0.1 + 25 / 960)
+    part = emu.take_output(0.12)
+    assert len(part) == 19  # what the line carried in 20 ms
+    assert p.Decoder().feed(part) == []
+    (frame,) = p.Decoder().feed(part + emu.take_output(due))
+    assert isinstance(p.decode(frame), p.Status)
+
+
 def test_uart_paces_output_and_counts_overruns() -> None:
     st = VirtualStation(**IDEAL)
     st.send(p.SetRate(p.MsgType.POSE, 20))
