@@ -3,16 +3,12 @@
 from __future__ import annotations
 
 import contextlib
-import errno
-import math
 import os
 import pty
-import select
 import signal
 import sys
 import time
 import tty
-from collections import deque
 from dataclasses import dataclass, field
 from typing import TextIO
 
@@ -20,6 +16,7 @@ from protocol.vehicle import line_rate_bytes_per_s
 
 from .clock import ScaledClock
 from .emulator import Emulator
+from .pty_reader import PtyReader
 
 DEFAULT_SPIN_S = 0.006  # above time scale 1
 MAX_SPIN_FRACTION = 0.3  # of the wall-clock tick, above time scale 1
@@ -58,71 +55,6 @@ class TickJitter:
         }
 
 
-@dataclass(slots=True)
-class LateBytes:
-    """Bytes the loop found only after a tick's deadline had passed: it was stalled, so they
-    arrived at unknown times since it last looked. They are presumed to have come at the
-    writer's recent pace and to end when they were read: a station streaming through the
-    stall wrote them one by one all along, while a station stalled with the emulator (a
-    machine that stalls both) wrote only the few it sent on waking, just before they were
-    read. They are handed to the firmware tick by tick as their presumed arrival passes, so
-    that a tick run late sees what had come by its own time, not what came after it."""
-
-    data: bytes
-    since: float  # wall time the pty was last seen empty
-    read_at: float  # wall time these bytes were read
-    rate: float = math.inf  # the writer's recent pace, bytes per wall second
-    given: int = 0
-
-    @property
-    def start(self) -> float:
-        """Presumed arrival of the first byte: the writer's pace back from the read, but not
-        before the pty was last seen empty."""
-        return max(self.since, self.read_at - len(self.data) / self.rate)
-
-    def written_at(self, i: int) -> float:
-        """Presumed wall time byte i was written."""
-        return self.start + (self.read_at - self.start) * i / len(self.data)
-
-    def due(self, deadline: float) -> bytes:
-        """The bytes presumed to have arrived by `deadline` and not handed over yet."""
-        start = self.start
-        span = self.read_at - start
-        if deadline >= self.read_at or span <= 0:
-            n = len(self.data)
-        else:
-            n = int(len(self.data) * max(0.0, deadline - start) / span)
-        out = self.data[self.given : max(self.given, n)]
-        self.given = max(self.given, n)
-        return out
-
-    @property
-    def done(self) -> bool:
-        return self.given >= len(self.data)
-
-
-class WriterPace:
-    """The pace at which the peer's bytes arrived in the loop's recent on-time reads, bounded
-    by the line rate (a real line carries no more)."""
-
-    def __init__(self, line_rate: float, reads: int = 32) -> None:
-        self.line_rate = line_rate
-        self._reads: deque[tuple[float, int]] = deque(maxlen=reads)
-
-    def add(self, at: float, n: int) -> None:
-        self._reads.append((at, n))
-
-    def rate(self) -> float:
-        """Bytes per wall second; the line rate until a few reads have been seen."""
-        if len(self._reads) < 4:
-            return self.line_rate
-        span = self._reads[-1][0] - self._reads[0][0]
-        carried = sum(n for _, n in list(self._reads)[1:])
-        if span <= 0 or carried <= 0:
-            return self.line_rate
-        return min(self.line_rate, carried / span)
-
-
 class PtyServer:
     """Owns the pty pair and the real-time loop; `serve()` returns when stop() is called."""
 
@@ -149,10 +81,8 @@ class PtyServer:
         self.clock = ScaledClock(emulator.config.time_scale)
         self.jitter = TickJitter()
         self.bytes_unread = 0  # output dropped because nobody read the pty
-        self._late: list[LateBytes] = []
         cfg = emulator.config
-        self._pace = WriterPace(line_rate_bytes_per_s(cfg.baud) * cfg.time_scale)
-        self._seen_empty = time.monotonic()  # when the pty was last found empty (or drained)
+        self.reader = PtyReader(self.master, line_rate_bytes_per_s(cfg.baud) * cfg.time_scale)
         self._stop = False
 
     def stop(self, *_: object) -> None:
@@ -166,66 +96,34 @@ class PtyServer:
         emu = self.emulator
         tick_s = emu.config.tick_s
         clock = self.clock
-        while not self._stop:
-            deadline = clock.wall_time_of(emu.tick_index * tick_s)
-            self._read_until(deadline)
-            if self._stop:
-                break
-            self.jitter.add(time.monotonic() - deadline)
-            self._hand_over_late(deadline)
-            emu.tick()
+        self.reader.start()
+        try:
+            while not self._stop:
+                deadline = clock.wall_time_of(emu.tick_index * tick_s)
+                self._wait_until(deadline)
+                if self._stop:
+                    break
+                self.jitter.add(time.monotonic() - deadline)
+                for written, data in self.reader.arrived(by=deadline):
+                    emu.receive(data, clock.at(written))
+                emu.tick()
+        finally:
+            self.reader.stop()
+            self.reader.join(timeout=1.0)
 
-    def _read_until(self, deadline: float) -> None:
-        """Read what arrives until the deadline; at least look once, even when the deadline
-        has passed (a tick run late must still see the bytes that came in time)."""
-        first = True
+    def _wait_until(self, deadline: float) -> None:
+        """Until the deadline, write what the vehicle's port puts on the line as it goes:
+        sleep, then poll the last spin_s (yielding, so that the reader gets the CPU)."""
         while not self._stop:
             now = time.monotonic()
             due = self._write_due(now)
-            timeout = deadline - now
-            if timeout <= 0 and not first:
+            left = deadline - now
+            if left <= 0:
                 return
-            first = False
-            wait = max(0.0, timeout - self.spin_s) if timeout > self.spin_s else 0.0
+            wait = left - self.spin_s
             if due is not None:  # wake when the next frame out is whole on the line
-                wait = min(wait, max(0.0, due - now))
-            try:
-                ready, _, _ = select.select([self.master], [], [], wait)
-            except InterruptedError:
-                continue
-            if not ready:
-                self._seen_empty = time.monotonic()
-            else:
-                try:
-                    data = os.read(self.master, 4096)
-                except BlockingIOError:
-                    continue
-                except OSError as err:  # EIO: no process has the slave open right now
-                    if err.errno != errno.EIO:
-                        raise
-                    time.sleep(min(0.001, max(0.0, deadline - time.monotonic() - self.spin_s)))
-                    continue
-                if data:
-                    read_at = time.monotonic()
-                    if read_at > deadline or self._late:
-                        rate = self._pace.rate()
-                        self._late.append(LateBytes(data, self._seen_empty, read_at, rate))
-                    else:
-                        self._pace.add(read_at, len(data))
-                        self.emulator.receive(data, self.clock.at(read_at))
-                    self._seen_empty = read_at
-
-    def _hand_over_late(self, deadline: float) -> None:
-        """Give the firmware the late-read bytes that had arrived by this tick's deadline."""
-        while self._late:
-            late = self._late[0]
-            first = late.given
-            data = late.due(deadline)
-            if data:
-                self.emulator.receive(data, self.clock.at(late.written_at(first)))
-            if not late.done:
-                return
-            self._late.pop(0)
+                wait = min(wait, due - now)
+            time.sleep(wait if wait > 0 else 0)
 
     def _write_due(self, now: float) -> float | None:
         """Write what the vehicle's port has put on the line by wall time `now`, byte by byte

@@ -1,6 +1,6 @@
-"""The emulator's pty loop: bytes it could only read late (it was stalled) reach the firmware
-tick by tick, as they are presumed to have arrived, not all at the first late tick, and not
-before the station can have sent them."""
+"""The emulator's pty loop: what the station writes reaches the firmware as it was written,
+also when the machine stalls scamp-sim (SIGSTOP here): not all at the first late tick, and
+never before the station can have sent it."""
 
 import json
 import os
@@ -10,34 +10,32 @@ import time
 import pytest
 
 import protocol as p
-from firmware_sim.pty_server import LateBytes, WriterPace
+from firmware_sim.pty_reader import WriterPace, presumed_writes
 from station.sim_process import SimProcess
 
 
-def test_late_bytes_are_handed_over_as_their_estimated_arrival_passes() -> None:
-    # the writer's pace (100 bytes/s) fills the whole span since the pty was last seen empty
-    late = LateBytes(bytes(range(100)), since=10.0, read_at=11.0, rate=100.0)
-    assert late.due(9.0) == b""  # nothing had come before the pty was last seen empty
-    assert late.due(10.25) == bytes(range(25))
-    assert late.due(10.25) == b""  # handed over once
-    assert late.due(10.5) == bytes(range(25, 50))
-    assert not late.done
-    assert late.due(12.0) == bytes(range(50, 100))  # all of it once it was read
-    assert late.done
+def _frame(value: int, seq: int = 0) -> bytes:
+    return p.MotorCmd((value,) * 6).to_frame(seq)
 
 
-def test_bytes_read_at_once_are_all_due() -> None:
-    late = LateBytes(b"abc", since=5.0, read_at=5.0, rate=100.0)
-    assert late.due(4.0) == b"abc"
+def test_one_read_of_one_frame_was_written_just_before_it() -> None:
+    frame = _frame(5)
+    assert presumed_writes(frame, read_at=11.0, since=10.0, rate=650.0) == [(11.0, frame)]
 
 
-def test_few_late_bytes_are_presumed_to_have_come_just_before_they_were_read() -> None:
-    # a writer stalled with the emulator sent one frame on waking: at its pace of 8
-    # bytes/s, 8 bytes took 1 s, not the 2 s since the pty was last seen empty
-    late = LateBytes(bytes(range(8)), since=10.0, read_at=12.0, rate=8.0)
-    assert late.due(10.9) == b""
-    assert late.due(11.5) == bytes(range(4))
-    assert late.due(12.0) == bytes(range(4, 8))
+def test_frames_read_at_once_were_written_at_the_writers_pace() -> None:
+    # the reader was held up while the station wrote three frames, 13 bytes each, at
+    # 650 bytes/s (50 Hz): the last just before the read, each earlier one 20 ms earlier
+    frames = [_frame(v, s) for s, v in enumerate((1, 2, 3))]
+    pieces = presumed_writes(b"".join(frames), read_at=11.0, since=10.0, rate=650.0)
+    assert [data for _, data in pieces] == frames
+    assert [t for t, _ in pieces] == pytest.approx([10.96, 10.98, 11.0])
+
+
+def test_no_write_is_presumed_before_the_reader_last_looked() -> None:
+    frames = b"".join(_frame(v, s) for s, v in enumerate(range(10)))
+    pieces = presumed_writes(frames, read_at=11.0, since=10.95, rate=650.0)
+    assert min(t for t, _ in pieces) == 10.95 and pieces[-1][0] == 11.0
 
 
 def test_the_writers_pace_is_bounded_by_the_line() -> None:
@@ -95,10 +93,14 @@ def test_a_stalled_emulator_applies_no_command_before_it_was_sent(tmp_path) -> N
     ticks = _ticks(truth_file)
     offset = _vehicle_to_wall(statuses)
     sent_at = dict(sent)
+    # scamp-sim presumes the commands it finds after the stall were written at the station's
+    # pace: as far as this loop wrote them off its own schedule, they may be placed early
+    off_schedule = max(abs(t - (start + 0.02 * k)) for k, (_, t) in enumerate(sent))
+    slack = 0.02 + off_schedule  # a tick, and that
     early = [
         (r["t"], r["cmd"][0], round(1000 * (sent_at[r["cmd"][0]] - (r["t"] + offset))))
         for r in ticks
-        if r["cmd"][0] in sent_at and sent_at[r["cmd"][0]] > r["t"] + offset + 0.02
+        if r["cmd"][0] in sent_at and sent_at[r["cmd"][0]] > r["t"] + offset + slack
     ]
     assert not early, f"ticks that applied a command sent after them (t, value, ms): {early[:5]}"
 
@@ -146,3 +148,30 @@ def test_a_command_sent_as_a_stall_ends_is_not_applied_during_it(tmp_path) -> No
     assert early_ms <= 40, f"applied {early_ms:.0f} ms before it was sent"
     held = [r for r in ticks if sent_at - 0.28 < r["t"] + offset < sent_at - 0.04]
     assert len(held) >= 10 and all(r["cmd"][0] == 10 for r in held)
+
+
+def test_the_reader_stamps_bytes_when_they_come_not_when_the_loop_takes_them() -> None:
+    import pty
+    import tty
+
+    from firmware_sim.pty_reader import PtyReader
+
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    reader = PtyReader(master, line_rate=960.0)
+    reader.start()
+    try:
+        frame = _frame(7)
+        written = time.monotonic()
+        os.write(slave, frame)
+        time.sleep(0.3)  # the firmware loop, stalled
+        taken = time.monotonic()
+        pieces = reader.arrived(by=taken)
+        assert [data for _, data in pieces] == [frame]
+        assert pieces[0][0] - written < 0.1 < taken - pieces[0][0]
+        assert reader.arrived(by=taken) == []  # given once
+    finally:
+        reader.stop()
+        reader.join(timeout=1.0)
+        os.close(master)
+        os.close(slave)
