@@ -130,3 +130,55 @@ async def test_zeroing_mid_stall_drops_what_was_owed() -> None:
     firsts = [c[0] for c in sent]
     assert firsts[:4] == [0, 1, 2, 3]
     assert firsts[4:] == [0] * len(firsts[4:])
+
+
+async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_shows(
+    tmp_path,
+) -> None:
+    """scamp-sim is stopped (SIGSTOP) just before the station sends the first command of a
+    step from 0 to 60; the station then stalls 0.3 s itself and scamp-sim runs again as it
+    wakes, as a machine stalls both. The vehicle reads the command only then, and sat on 0
+    through ticks the station believed at 60 (about 15 of them: 900 short). STATUS shows which
+    command it was on (last_cmd_seq): the stream pays the difference back, and over the flight
+    the vehicle applies what the script asked, to within a few ticks of the step."""
+    import json
+    import signal
+    import time
+
+    from station.sim_process import SimProcess
+
+    truth = tmp_path / "truth.jsonl"
+    with SimProcess("--truth-log", str(truth), "--lag", "0", "--delay", "0") as sim:
+        assert sim._proc is not None
+        pid = sim._proc.pid
+        link = VehicleLink(sim.port, 9600)
+        await link.open()
+        await link.handshake()
+        await link.expect_ok(p.SetRate(p.MsgType.STATUS, 40))
+        await link.arm()
+        streamer = CommandStreamer(link, 50.0)
+        stalls: list[int] = []
+
+        def step(t: float) -> tuple[int, ...]:
+            k = round((t - streamer.t0) * 50)
+            if k >= 10 and not stalls:
+                stalls.append(k)
+                os.kill(pid, signal.SIGSTOP)  # the command for slot 10 waits in the pty
+            elif k >= 11 and len(stalls) == 1:
+                stalls.append(k)
+                time.sleep(0.3)  # the station stalled too; nothing is timed against it
+                os.kill(pid, signal.SIGCONT)
+            return (60 if 10 <= k < 60 else 0,) * 6
+
+        streamer.source = step
+        task = asyncio.create_task(streamer.run())
+        await link.clock.sleep(0.2)
+        await link.clock.sleep_until(streamer.t0 + 2.5)
+        streamer.stop()
+        await task
+        await link.disarm()
+        await link.close(zero_motors=False)
+    ticks = [json.loads(line) for line in truth.read_text().splitlines()[1:]]
+    applied = sum(r["cmd"][0] for r in ticks)
+    assert streamer.ledger is not None and streamer.ledger.mismatches > 0
+    assert abs(applied - 50 * 60) <= 3 * 60, f"applied {applied}, the script asked 3000"

@@ -13,6 +13,7 @@ import numpy as np
 import protocol as p
 from protocol.vehicle import clamp_command
 
+from .ledger import CommandLedger
 from .link import VehicleLink
 
 MOTOR_CMD_FRAME = p.OVERHEAD + 6
@@ -57,6 +58,7 @@ class CommandStreamer:
         # vehicle clock the vehicle, the planner (and other sessions) need the CPU more
         self.spin_s = min(SPIN_S, 0.3 * self.period) if link.clock.time_scale <= 1 else 0.0
         self._carry = [0] * 6
+        self.ledger: CommandLedger | None = None  # what the vehicle should be applying, per tick
 
     def next_deadline(self, after: float) -> float:
         """The first deadline of the stream's grid at or after vehicle time `after`."""
@@ -101,19 +103,20 @@ class CommandStreamer:
         beat_every = max(1, round(self.rate_hz / HEARTBEAT_HZ))
         idle = 0
         source_seen = self.source
-        carry = self._carry
         while not self._stop.is_set() and self.link.error is None:
             deadline = self.t0 + k * self.period
             await clock.sleep_until(deadline, self.spin_s)
+            if self.ledger is None:
+                self._open_ledger()
             late = clock.now() - deadline
             self.lateness.append(late)
             source = self.source
             if source is not source_seen:
                 source_seen = source
-                carry[:] = [0] * 6
+                self._owe_nothing()
             command = source(deadline)
             if command is None:
-                carry[:] = [0] * 6
+                self._owe_nothing()
                 if idle % beat_every == 0:
                     self.link.send(p.Heartbeat())
                 idle += 1
@@ -134,14 +137,38 @@ class CommandStreamer:
                 self.missed += behind
                 k += behind
 
+    def _open_ledger(self) -> None:
+        """Once the vehicle's tick and clock are known, keep a ledger of what it applies."""
+        info = self.link.info
+        if info is not None and info.tick_hz and self.link.clock.synced:
+            self.ledger = CommandLedger(1.0 / info.tick_hz)
+            self.link.add_listener(self._on_message)
+
+    def _owe_nothing(self) -> None:
+        self._carry[:] = [0] * 6
+        if self.ledger is not None:
+            self.ledger.reset()
+
     def _send(self, command: tuple[int, ...]) -> None:
         carry = self._carry
         want = [c + e for c, e in zip(command, carry, strict=True)]
         sent = tuple(clamp_command(w) for w in want)
         carry[:] = [w - s for w, s in zip(want, sent, strict=True)]
-        self.link.send(p.MotorCmd(sent))
+        seq = self.link.send(p.MotorCmd(sent))
+        if self.ledger is not None:
+            transit = MOTOR_CMD_FRAME / self.link.line_rate
+            self.ledger.record(self.link.clock.now() + transit, seq, sent)
         self.last_command = sent
         self.sent += 1
+
+    def _on_message(self, msg: p.Message, vt: float) -> None:
+        """STATUS tells which command the vehicle was applying: what it applied beyond what
+        the stream believed (a frame late or lost) is taken off what the next ones carry."""
+        if self.ledger is None or not isinstance(msg, p.Status) or msg.mode is not p.Mode.ARMED:
+            return
+        extra = self.ledger.reconcile(msg.time_ms, msg.last_cmd_seq)
+        if any(extra):
+            self._carry[:] = [e - x for e, x in zip(self._carry, extra, strict=True)]
 
     def _hold_instead(self, command: tuple[int, ...]) -> None:
         """The vehicle holds the last command where `command` was meant: carry the difference."""
@@ -159,4 +186,5 @@ class CommandStreamer:
             "n": len(x),
             "missed": self.missed,
             "too_late": self.too_late,
+            "vehicle_off_stream": 0 if self.ledger is None else self.ledger.mismatches,
         }
