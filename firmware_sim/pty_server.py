@@ -19,6 +19,7 @@ from .emulator import Emulator
 from .pty_reader import PtyReader
 
 DEFAULT_SPIN_S = 0.006  # above time scale 1
+SWITCH_INTERVAL_S = 0.0002
 MAX_SPIN_FRACTION = 0.3  # of the wall-clock tick, above time scale 1
 
 
@@ -96,6 +97,9 @@ class PtyServer:
         emu = self.emulator
         tick_s = emu.config.tick_s
         clock = self.clock
+        # the reader stamps bytes as they come; while the loop polls it must not wait the
+        # interpreter's default 5 ms for its turn
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         self.reader.start()
         try:
             while not self._stop:
@@ -113,7 +117,9 @@ class PtyServer:
 
     def _wait_until(self, deadline: float) -> None:
         """Until the deadline, write what the vehicle's port puts on the line as it goes:
-        sleep, then poll the last spin_s (yielding, so that the reader gets the CPU)."""
+        sleep, then poll the last spin_s. Polling never sleeps (a sleeping process on a
+        virtual machine can wake tens of ms late, even for a sleep of 0) but yields, so
+        that the reader thread gets the interpreter when bytes come."""
         while not self._stop:
             now = time.monotonic()
             due = self._write_due(now)
@@ -123,7 +129,10 @@ class PtyServer:
             wait = left - self.spin_s
             if due is not None:  # wake when the next frame out is whole on the line
                 wait = min(wait, due - now)
-            time.sleep(wait if wait > 0 else 0)
+            if wait > 0:
+                time.sleep(wait)
+            else:
+                os.sched_yield()
 
     def _write_due(self, now: float) -> float | None:
         """Write what the vehicle's port has put on the line by wall time `now`, byte by byte
