@@ -49,6 +49,34 @@ def test_the_writers_pace_is_bounded_by_the_line() -> None:
     assert pace.rate() == 960.0
 
 
+class _BareStation:
+    """Writes frames straight to scamp-sim's pty and keeps each STATUS with the wall time it
+    was read: the tests time what scamp-sim did against what they wrote."""
+
+    def __init__(self, port: str) -> None:
+        self.fd = os.open(port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        self.seq = p.SeqCounter()
+        self.decoder = p.MessageDecoder()
+        self.statuses: list[tuple[int, float]] = []  # (time_ms, wall time read)
+
+    def send(self, message: p.Message) -> float:
+        os.write(self.fd, self.seq.frame(message)[1])
+        return time.monotonic()
+
+    def read(self) -> None:
+        try:
+            data = os.read(self.fd, 4096)
+        except BlockingIOError:
+            return
+        now = time.monotonic()
+        self.statuses += [
+            (m.time_ms, now) for m in self.decoder.feed(data) if isinstance(m, p.Status)
+        ]
+
+    def close(self) -> None:
+        os.close(self.fd)
+
+
 def _ticks(truth_file) -> list[dict]:
     return [json.loads(line) for line in truth_file.read_text().splitlines()[1:]]
 
@@ -66,32 +94,23 @@ def test_a_stalled_emulator_applies_no_command_before_it_was_sent(tmp_path) -> N
     not one that came after it (as reading everything at the first late tick would)."""
     truth_file = tmp_path / "truth.jsonl"
     sent: list[tuple[int, float]] = []  # (ramp value, wall time sent)
-    statuses: list[tuple[int, float]] = []  # (time_ms, wall time received)
-    decoder = p.MessageDecoder()
     with SimProcess("--truth-log", str(truth_file), "--lag", "0", "--delay", "0") as sim:
         assert sim._proc is not None
-        fd = os.open(sim.port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-        seq = p.SeqCounter()
-        os.write(fd, seq.frame(p.Arm(True))[1])
+        station = _BareStation(sim.port)
+        station.send(p.Arm(True))
         start = time.monotonic()
         for k in range(1, 101):
             value = k % 100 + 1
-            os.write(fd, seq.frame(p.MotorCmd((value,) * 6))[1])
-            sent.append((value, time.monotonic()))
+            sent.append((value, station.send(p.MotorCmd((value,) * 6))))
             if k == 50:
                 os.kill(sim._proc.pid, signal.SIGSTOP)
             if k == 60:
                 os.kill(sim._proc.pid, signal.SIGCONT)
-            try:
-                data = os.read(fd, 4096)
-            except BlockingIOError:
-                data = b""
-            now = time.monotonic()
-            statuses += [(m.time_ms, now) for m in decoder.feed(data) if isinstance(m, p.Status)]
+            station.read()
             time.sleep(max(0.0, start + k * 0.02 - time.monotonic()))
-        os.close(fd)
+        station.close()
     ticks = _ticks(truth_file)
-    offset = _vehicle_to_wall(statuses)
+    offset = _vehicle_to_wall(station.statuses)
     sent_at = dict(sent)
     # scamp-sim presumes the commands it finds after the stall were written at the station's
     # pace: as far as this loop wrote them off its own schedule, they may be placed early
@@ -112,35 +131,26 @@ def test_a_command_sent_as_a_stall_ends_is_not_applied_during_it(tmp_path) -> No
     since the new one was sent only at its end (presuming it had come at any time since the
     pty was last seen empty applied it up to 0.3 s before it was sent)."""
     truth_file = tmp_path / "truth.jsonl"
-    statuses: list[tuple[int, float]] = []
-    decoder = p.MessageDecoder()
     with SimProcess("--truth-log", str(truth_file), "--lag", "0", "--delay", "0") as sim:
         assert sim._proc is not None
-        fd = os.open(sim.port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-        seq = p.SeqCounter()
-        os.write(fd, seq.frame(p.Arm(True))[1])
+        station = _BareStation(sim.port)
+        station.send(p.Arm(True))
         start = time.monotonic()
         for k in range(1, 51):
-            os.write(fd, seq.frame(p.MotorCmd((10,) * 6))[1])
-            try:
-                data = os.read(fd, 4096)
-            except BlockingIOError:
-                data = b""
-            now = time.monotonic()
-            statuses += [(m.time_ms, now) for m in decoder.feed(data) if isinstance(m, p.Status)]
+            station.send(p.MotorCmd((10,) * 6))
+            station.read()
             time.sleep(max(0.0, start + k * 0.02 - time.monotonic()))
         os.kill(sim._proc.pid, signal.SIGSTOP)
         time.sleep(0.3)
-        os.write(fd, seq.frame(p.MotorCmd((99,) * 6))[1])
-        sent_at = time.monotonic()
+        sent_at = station.send(p.MotorCmd((99,) * 6))
         os.kill(sim._proc.pid, signal.SIGCONT)
         end = time.monotonic() + 0.3
-        while time.monotonic() < end:  # keep feeding the watchdog, and read STATUS
-            os.write(fd, seq.frame(p.MotorCmd((99,) * 6))[1])
+        while time.monotonic() < end:  # keep feeding the watchdog
+            station.send(p.MotorCmd((99,) * 6))
             time.sleep(0.02)
-        os.close(fd)
+        station.close()
     ticks = _ticks(truth_file)
-    offset = _vehicle_to_wall(statuses)
+    offset = _vehicle_to_wall(station.statuses)
     first = next(r for r in ticks if r["cmd"][0] == 99)
     early_ms = 1000 * (sent_at - (first["t"] + offset))
     # a tick, and as much again for reading vehicle time off STATUS (presuming it had come
