@@ -30,14 +30,17 @@ from ..runtime.streamer import CommandStreamer
 from ..sim_process import SimProcess
 from .checks import evaluate
 from .config import Maneuver, Session
+from .current import StillWaterCurrent
 from .leg_planner import LegError, best_leg, preferred_script
 from .outputs import SessionOutputs
 from .poses import errors, pose_matrix, relative_gamma, target_matrix
 from .view import SessionView
 
 SETTLE_TAUS = 5.0
+CURRENT_SETTLE_TAUS = 3.0  # lag time constants after the props read 0 before drift is measured
 MIN_LEAD_S = 1.0  # vehicle seconds from a measured pose to the start of a flight, at least
 PLAN_BUDGET_FACTOR = 1.5  # times what the last planning took
+FINAL_HELLO_TIMEOUT_S = 0.3  # wall seconds a try of the closing handshake waits
 MAX_WATCHDOG_REARMS = 3  # a fourth trip in one session stops it
 # of the Level 1 tolerance: the shortest correction predicted to land this close is taken
 GOOD_ENOUGH_SHARE = 0.2
@@ -93,15 +96,12 @@ class SessionRunner:
         self.props = PropModel(session.lag, session.delay)
         # re-plans and corrections use the paper's own script for the authority when the
         # session flies paper scripts (Example (a) -> (9), Example (b) -> (10)), else general
-        self.drift = np.zeros(3)  # Level 1's estimate of the water current (world, m/s)
-        self._drift_shift = np.zeros(3)  # unforecast displacement, summed over flights (m)
-        self._drift_time = 0.0  # and the vehicle seconds they took
+        # Level 1's estimate of the water current, from the vehicle's drift with props still
+        self.current = StillWaterCurrent(session.delay + CURRENT_SETTLE_TAUS * session.lag)
         self._pose_t = 0.0  # vehicle time of the last measured pose
         self._planned_from_t = 0.0  # ... of the pose the plan being flown started from
         self._start_at = 0.0  # vehicle time the next flight is scheduled to start
         self._plan_s = MIN_LEAD_S  # vehicle seconds the last planning took
-        self._switches_seen = 0
-        self._flight_broken = False  # the flight just flown was cut short by a watchdog trip
         self._paper_form = any(
             m.script not in ("general", "yaw", "experiment") for m in session.maneuvers
         )
@@ -233,6 +233,7 @@ class SessionRunner:
             ):
                 self.state.failsafe = t
                 self.state.health_changed.set()  # wakes the flight, which re-arms
+            self.current.status(t, msg.prop_speeds)
             if msg.prop_ok != self.state.prop_ok:
                 old = self.state.prop_ok
                 self.state.prop_ok = msg.prop_ok
@@ -240,6 +241,7 @@ class SessionRunner:
                 self.state.health_changed.set()
             self.view.status(msg, self.link.counters(), self.state)
         elif isinstance(msg, p.Pose):
+            self.current.pose(msg.time_ms / 1000.0, np.array(msg.position_m))
             self.outputs.pose(
                 msg,
                 self.state,
@@ -300,7 +302,7 @@ class SessionRunner:
             pl = await self._plan(m, script, aim, tf)
             done = await self._fly(pl, "leg")
             first = False
-            here = await self._learn_drift(here, pl)
+            here = await self._fresh_pose()
             if done:
                 legs_left -= 1
             # after a Level 2 switch the same leg is planned again from the measured pose
@@ -323,33 +325,33 @@ class SessionRunner:
         """Vehicle seconds from the measured pose to the scheduled start of the flight."""
         return max(0.0, self._start_at - self._planned_from_t)
 
+    def _drift_span(self, duration: float) -> float:
+        """Vehicle seconds the water carries the vehicle from the measured pose to the pose
+        that will measure the landing: the lead, half a stream period on average to the
+        flight's first deadline, the flight, its settling (and the two periods `_fly` adds),
+        and half a POSE period on average to the next POSE."""
+        period = 1.0 / self.session.stream_hz
+        return (
+            self._lead()
+            + 0.5 * period
+            + duration
+            + self.settle_s
+            + 2 * period
+            + 0.5 * self.session.pose_ms / 1000
+        )
+
     def _upstream(self, here: np.ndarray, goal: np.ndarray, duration: float) -> np.ndarray:
         """The relative target that lands on `goal` once the estimated water current has
         carried the vehicle until the flight starts, through `duration` and the settle time
         (vehicle seconds)."""
         shifted = goal.copy()
-        shifted[:3, 3] -= self.drift * (self._lead() + duration + self.settle_s)
+        shifted[:3, 3] -= self.drift * self._drift_span(duration)
         return relative_gamma(here, shifted)
 
-    async def _learn_drift(self, before: np.ndarray, pl: VehiclePlan) -> np.ndarray:
-        """Level 1's other half: what the vehicle did beyond the plan's own forecast is the
-        water current (world frame) times the time it flew, plus what the flight itself
-        missed by. The current is the fit over every flight so far (all the displacement
-        over all the time), so that one flight's own miss, large against a short correction,
-        averages out; the next legs aim upstream of it."""
-        here = await self._fresh_pose()
-        elapsed = self._pose_t - self._planned_from_t  # the forecast is from `before`
-        if (
-            elapsed > 1.0
-            and not self._flight_broken
-            and not self.state.switches[self._switches_seen :]
-        ):
-            forecast = before @ se3.from_gamma(pl.predicted_gamma)
-            self._drift_shift += here[:3, 3] - forecast[:3, 3]
-            self._drift_time += elapsed
-            self.drift = self._drift_shift / self._drift_time
-        self._switches_seen = len(self.state.switches)
-        return here
+    @property
+    def drift(self) -> np.ndarray:
+        """The water current as measured so far (world frame, m/s)."""
+        return self.current.velocity()
 
     async def _correct(self, target: np.ndarray) -> None:
         """Level 1 at the end: measure, re-plan from there, until within tolerance."""
@@ -374,9 +376,7 @@ class SessionRunner:
             good_enough = GOOD_ENOUGH_SHARE * lv.tolerance_mm / 1000
             pl = await self._plan(m, "general", gamma, tf, candidates, good_enough)
             landing = here @ se3.from_gamma(pl.predicted_gamma)  # where the props take it
-            landing[:3, 3] += self.drift * (
-                self._lead() + pl.script.t_f + self.settle_s
-            )  # the current
+            landing[:3, 3] += self.drift * self._drift_span(pl.script.t_f)  # the current
             predicted_mm = 1000 * float(np.linalg.norm(landing[:3, 3] - target[:3, 3]))
             if predicted_mm >= dp and da <= lv.tolerance_deg:
                 self.view.event(
@@ -385,7 +385,7 @@ class SessionRunner:
                 )
                 return
             await self._fly(pl, "correction")
-            here = await self._learn_drift(here, pl)
+            here = await self._fresh_pose()
 
     async def _plan(
         self,
@@ -454,7 +454,6 @@ class SessionRunner:
         if self.state.prop_ok != self.state.planned_ok:  # changed while this was planned
             await self._level2()
             return False
-        self._flight_broken = False
         if not self.state.first_leg.is_set():
             self.t_start = start
             self.state.first_leg.set()
@@ -478,7 +477,6 @@ class SessionRunner:
             raise SessionAbort(f"link lost: {self.link.error}")
         if self.state.failsafe is not None:
             await self._rearm()
-            self._flight_broken = True
             return False
         if self.state.health_changed.is_set() and self.state.prop_ok != self.state.planned_ok:
             await self._level2()
@@ -590,7 +588,10 @@ class SessionRunner:
                 await link.expect_ok(p.SetRate(p.MsgType.STATUS, 0))
                 await link.expect_ok(p.SetRate(p.MsgType.POSE, 0))
                 await link.clock.sleep(0.3)
-                await link.handshake()  # the last frame the vehicle sends: all before it counted
+                # the last frame the vehicle sends: all before it counted. With the streams off
+                # the link's silence watchdog is running: a HELLO the line damaged must be sent
+                # again well before it fires (0.9 s of wall time in all)
+                await link.handshake(timeout_s=FINAL_HELLO_TIMEOUT_S)
         self.lost_between_hellos = link.stream.decoder.lost - getattr(self, "hello_lost", 0)
         # a disarmed vehicle takes no MOTOR_CMD (SPEC: NOT_ARMED); zero it only if need be
         await link.close(zero_motors=link.error is None and not disarmed)

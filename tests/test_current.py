@@ -1,0 +1,52 @@
+"""Level 1's water current: measured from the vehicle's drift while its props are still,
+never from what a flight missed by."""
+
+import numpy as np
+import pytest
+
+from station.session.current import StillWaterCurrent
+
+CURRENT = np.array([0.02, -0.01, 0.0])  # m/s
+
+
+def _still_spell(est: StillWaterCurrent, t0: float, t1: float, p0: np.ndarray) -> np.ndarray:
+    """STATUS at 50 ms with every prop at 0, POSE at 100 ms, the water carrying the vehicle."""
+    p = p0
+    for k in range(round((t1 - t0) / 0.05)):
+        t = t0 + 0.05 * k
+        est.status(t, (0,) * 6)
+        if k % 2 == 0:
+            p = p0 + CURRENT * (t - t0)
+            est.pose(t, p)
+    return p
+
+
+def test_the_current_is_the_drift_while_the_props_are_still() -> None:
+    est = StillWaterCurrent(settle_s=1.0)
+    assert not est.velocity().any()  # nothing measured yet
+    _still_spell(est, 0.0, 3.0, np.zeros(3))
+    assert est.velocity() == pytest.approx(CURRENT, abs=1e-9)
+
+
+def test_a_flight_and_the_props_spinning_down_are_not_taken_for_water() -> None:
+    est = StillWaterCurrent(settle_s=1.0)
+    p = _still_spell(est, 0.0, 2.0, np.zeros(3))
+    # a flight: the props turn, and the vehicle ends 18 mm from where the water alone
+    # would have carried it (a command it got late, say)
+    for k in range(200):
+        t = 2.0 + 0.05 * k
+        est.status(t, (0, 0, 40, 40, 0, 0) if k < 180 else (0,) * 6)
+        if k % 2 == 0:
+            est.pose(t, p + CURRENT * (t - 2.0) + np.array([0.018, 0, 0]) * k / 200)
+    p = p + CURRENT * 10.0 + np.array([0.018, 0, 0])
+    # spinning down: 1 s after the last STATUS with a prop turning, the spell counts again
+    _still_spell(est, 12.0, 14.0, p)
+    assert est.velocity() == pytest.approx(CURRENT, abs=1e-9)
+
+
+def test_still_water_reads_as_still() -> None:
+    est = StillWaterCurrent(settle_s=0.0)
+    est.status(0.0, (0,) * 6)
+    est.pose(0.0, np.zeros(3))
+    est.pose(2.0, np.array([1e-5, 0.0, 0.0]))  # 5 um/s: the lag's tail, not water
+    assert not est.velocity().any()
