@@ -12,13 +12,18 @@ from pathlib import Path
 
 import numpy as np
 
-from tests.session_helpers import TIME_SCALE, final_pose
+from tests.session_helpers import TIME_SCALE, final_pose, gamma3_deg
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def test_a_stalled_station_re_arms_after_the_watchdog_and_still_parks(tmp_path) -> None:
-    cmd = [sys.executable, "-m", "station", "run", "park", "--out", str(tmp_path)]
+def _run_stalled(
+    tmp_path, session: str, stall_after_s: float
+) -> tuple[dict, list[dict], list[str]]:
+    """Run `session` as its own process at the tests' time scale and stop it (SIGSTOP) for
+    1 s of wall time `stall_after_s` into its first leg: at time scale 2 that is 2 s of
+    vehicle time without a command, four times the 500 ms watchdog."""
+    cmd = [sys.executable, "-m", "station", "run", session, "--out", str(tmp_path)]
     station = subprocess.Popen(
         [*cmd, "--time-scale", str(TIME_SCALE)],
         cwd=ROOT,
@@ -32,23 +37,42 @@ def test_a_stalled_station_re_arms_after_the_watchdog_and_still_parks(tmp_path) 
         lines.append(line)
         if " leg: " in line:
             break
-    # a second of wall time into the 16 s leg, stop the station for 1 s: at time scale 2
-    # that is 2 s of vehicle time without a command, four times the 500 ms watchdog
-    time.sleep(1.0)
+    time.sleep(stall_after_s)
     os.kill(station.pid, signal.SIGSTOP)
     time.sleep(1.0)
     os.kill(station.pid, signal.SIGCONT)
     lines += station.stdout.readlines()
-    assert station.wait(120) == 0, "".join(lines)
+    assert station.wait(180) == 0, "".join(lines)
     folder = Path(
         next(ln for ln in lines if ln.startswith("session folder:")).split(": ", 1)[1].strip()
     )
     summary = json.loads((folder / "summary.json").read_text())
+    records = [json.loads(x) for x in (folder / "truth.jsonl").read_text().splitlines()[1:]]
+    return summary, records, lines
+
+
+def test_a_stalled_station_re_arms_after_the_watchdog_and_still_parks(tmp_path) -> None:
+    summary, records, lines = _run_stalled(tmp_path, "park", 1.0)
     assert len(summary["watchdog_trips"]) == 1
     assert any("watchdog tripped" in ln and "re-arming" in ln for ln in lines)
-    records = [json.loads(x) for x in (folder / "truth.jsonl").read_text().splitlines()[1:]]
     modes = [r["mode"] for r in records]
     tripped = modes.index("FAILSAFE")
     assert "ARMED" in modes[tripped:]  # armed again after the trip
     p, _ = final_pose(records)
     assert 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0]))) <= 2.0
+
+
+def test_the_tank_experiment_goes_on_from_where_the_watchdog_cut_it(tmp_path) -> None:
+    """Roll and pitch pairs reach rotations only: the station cannot plan the cut flight
+    again from the measured pose, so it flies the rest of the script from where the trip cut
+    it, and the vehicle still yaws most of the way round (the pause, with the props' lag,
+    costs a little of it)."""
+    summary, records, lines = _run_stalled(tmp_path, "tank-experiment", 5.0)
+    assert len(summary["watchdog_trips"]) == 1, "".join(lines)
+    assert any("goes on from where the watchdog cut it" in ln for ln in lines)
+    _, r = final_pose(records)
+    predicted = float(np.degrees(summary["plans"][0]["predicted_gamma"][2]))
+    print(
+        f"\ntank experiment cut by the watchdog: yaw {gamma3_deg(r):.1f}, forecast {predicted:.1f}"
+    )
+    assert abs(gamma3_deg(r) - predicted) <= 15

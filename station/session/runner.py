@@ -11,7 +11,7 @@ import multiprocessing as mp
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -102,6 +102,7 @@ class SessionRunner:
         self._planned_from_t = 0.0  # ... of the pose the plan being flown started from
         self._start_at = 0.0  # vehicle time the next flight is scheduled to start
         self._plan_s = MIN_LEAD_S  # vehicle seconds the last planning took
+        self._cut: VehiclePlan | None = None  # what a watchdog trip left of the last flight
         self._paper_form = any(
             m.script not in ("general", "yaw", "experiment") for m in session.maneuvers
         )
@@ -279,6 +280,7 @@ class SessionRunner:
 
     # --------------------------------------------------------------------------------- flying
     async def _maneuver(self, m: Maneuver) -> None:
+        self._cut = None
         here = await self._fresh_pose()
         if m.target is not None:
             target = target_matrix(*m.target)
@@ -299,7 +301,7 @@ class SessionRunner:
                 if not first or m.target is not None
                 else (relative_gamma(here, leg_goal))
             )
-            pl = await self._plan(m, script, aim, tf)
+            pl = await self._plan_or_resume(m, script, aim, tf)
             done = await self._fly(pl, "leg")
             first = False
             here = await self._fresh_pose()
@@ -386,6 +388,25 @@ class SessionRunner:
                 return
             await self._fly(pl, "correction")
             here = await self._fresh_pose()
+
+    async def _plan_or_resume(
+        self, m: Maneuver, script: str, gamma: np.ndarray, tf: float
+    ) -> VehiclePlan:
+        """A plan for the leg, from the measured pose. After a watchdog trip on an authority
+        that cannot be planned for from anywhere (the tank experiment's roll and pitch pairs
+        reach rotations only), the cut script goes on from where the trip cut it instead."""
+        cut, self._cut = self._cut, None
+        if (
+            cut is not None
+            and len(cut.commands)
+            and not controllability(self.state.authority).controllable
+        ):
+            self.view.event(
+                f"{self.state.authority} cannot be planned for from the measured pose: "
+                f"{cut.script.name} goes on from where the watchdog cut it"
+            )
+            return cut
+        return await self._plan(m, script, gamma, tf)
 
     async def _plan(
         self,
@@ -476,6 +497,12 @@ class SessionRunner:
         if self.link.error is not None:
             raise SessionAbort(f"link lost: {self.link.error}")
         if self.state.failsafe is not None:
+            cut = min(n, max(0, round((self.state.failsafe - start) * rate)))
+            self._cut = replace(
+                pl,
+                script=replace(pl.script, t_f=(n - cut) / rate),
+                commands=cmds[cut:],
+            )
             await self._rearm()
             return False
         if self.state.health_changed.is_set() and self.state.prop_ok != self.state.planned_ok:
