@@ -2,10 +2,12 @@
 also when the machine stalls scamp-sim (SIGSTOP here): not all at the first late tick, and
 never before the station can have sent it."""
 
+import contextlib
 import json
 import os
 import signal
 import time
+from collections.abc import Iterator
 
 import pytest
 
@@ -77,6 +79,20 @@ class _BareStation:
         os.close(self.fd)
 
 
+@contextlib.contextmanager
+def _armed_sim(truth_file) -> Iterator[tuple[int, _BareStation]]:
+    """scamp-sim (no lag, no delay, its truth log in truth_file) and a bare station on its
+    pty that has armed it: (scamp-sim's pid, the station)."""
+    with SimProcess("--truth-log", str(truth_file), "--lag", "0", "--delay", "0") as sim:
+        assert sim._proc is not None
+        station = _BareStation(sim.port)
+        station.send(p.Arm(True))
+        try:
+            yield sim._proc.pid, station
+        finally:
+            station.close()
+
+
 def _ticks(truth_file) -> list[dict]:
     return [json.loads(line) for line in truth_file.read_text().splitlines()[1:]]
 
@@ -94,21 +110,17 @@ def test_a_stalled_emulator_applies_no_command_before_it_was_sent(tmp_path) -> N
     not one that came after it (as reading everything at the first late tick would)."""
     truth_file = tmp_path / "truth.jsonl"
     sent: list[tuple[int, float]] = []  # (ramp value, wall time sent)
-    with SimProcess("--truth-log", str(truth_file), "--lag", "0", "--delay", "0") as sim:
-        assert sim._proc is not None
-        station = _BareStation(sim.port)
-        station.send(p.Arm(True))
+    with _armed_sim(truth_file) as (pid, station):
         start = time.monotonic()
         for k in range(1, 101):
             value = k % 100 + 1
             sent.append((value, station.send(p.MotorCmd((value,) * 6))))
             if k == 50:
-                os.kill(sim._proc.pid, signal.SIGSTOP)
+                os.kill(pid, signal.SIGSTOP)
             if k == 60:
-                os.kill(sim._proc.pid, signal.SIGCONT)
+                os.kill(pid, signal.SIGCONT)
             station.read()
             time.sleep(max(0.0, start + k * 0.02 - time.monotonic()))
-        station.close()
     ticks = _ticks(truth_file)
     offset = _vehicle_to_wall(station.statuses)
     sent_at = dict(sent)
@@ -131,24 +143,20 @@ def test_a_command_sent_as_a_stall_ends_is_not_applied_during_it(tmp_path) -> No
     since the new one was sent only at its end (presuming it had come at any time since the
     pty was last seen empty applied it up to 0.3 s before it was sent)."""
     truth_file = tmp_path / "truth.jsonl"
-    with SimProcess("--truth-log", str(truth_file), "--lag", "0", "--delay", "0") as sim:
-        assert sim._proc is not None
-        station = _BareStation(sim.port)
-        station.send(p.Arm(True))
+    with _armed_sim(truth_file) as (pid, station):
         start = time.monotonic()
         for k in range(1, 51):
             station.send(p.MotorCmd((10,) * 6))
             station.read()
             time.sleep(max(0.0, start + k * 0.02 - time.monotonic()))
-        os.kill(sim._proc.pid, signal.SIGSTOP)
+        os.kill(pid, signal.SIGSTOP)
         time.sleep(0.3)
         sent_at = station.send(p.MotorCmd((99,) * 6))
-        os.kill(sim._proc.pid, signal.SIGCONT)
+        os.kill(pid, signal.SIGCONT)
         end = time.monotonic() + 0.3
         while time.monotonic() < end:  # keep feeding the watchdog
             station.send(p.MotorCmd((99,) * 6))
             time.sleep(0.02)
-        station.close()
     ticks = _ticks(truth_file)
     offset = _vehicle_to_wall(station.statuses)
     first = next(r for r in ticks if r["cmd"][0] == 99)
