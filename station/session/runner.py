@@ -593,6 +593,7 @@ class SessionRunner:
                 "attitude_error_deg": da,
                 "position_m": [float(v) for v in final[:3, 3]],
                 "target_m": [float(v) for v in target[:3, 3]],
+                "pose_time_s": self._pose_t,  # vehicle time of the POSE measured
                 "net_gamma": [float(v) for v in net],
                 "net_yaw_deg": math.degrees(float(net[2])),
             }
