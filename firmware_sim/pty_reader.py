@@ -107,11 +107,11 @@ class PtyReader(threading.Thread):
                 data = os.read(self.fd, 4096)
             except BlockingIOError:
                 continue
-            except OSError as err:  # EIO: no process has the slave open right now
-                if err.errno not in (errno.EIO, errno.EBADF):
-                    raise
-                if err.errno == errno.EBADF:
+            except OSError as err:
+                if err.errno == errno.EBADF:  # closed under us: the server is stopping
                     return
+                if err.errno != errno.EIO:  # EIO: no process has the slave open right now
+                    raise
                 time.sleep(0.001)
                 since = time.monotonic()
                 continue

@@ -60,6 +60,11 @@ class CommandStreamer:
         self._carry = [0] * 6
         self.ledger: CommandLedger | None = None  # what the vehicle should be applying, per tick
 
+    @property
+    def transit_s(self) -> float:
+        """Vehicle seconds a MOTOR_CMD takes on the line."""
+        return MOTOR_CMD_FRAME / self.link.line_rate
+
     def next_deadline(self, after: float) -> float:
         """The first deadline of the stream's grid at or after vehicle time `after`."""
         return self.t0 + math.ceil((after - self.t0) / self.period - 1e-9) * self.period
@@ -76,8 +81,7 @@ class CommandStreamer:
         if info is None or not clock.synced or not info.tick_hz:
             return clock.now()
         tick = 1.0 / info.tick_hz
-        transit = MOTOR_CMD_FRAME / self.link.line_rate
-        lead = transit + tick - ARRIVAL_MARGIN * tick
+        lead = self.transit_s + tick - ARRIVAL_MARGIN * tick
         now = clock.now()
         return math.ceil((now + lead) / tick) * tick - lead
 
@@ -156,8 +160,7 @@ class CommandStreamer:
         carry[:] = [w - s for w, s in zip(want, sent, strict=True)]
         seq = self.link.send(p.MotorCmd(sent))
         if self.ledger is not None:
-            transit = MOTOR_CMD_FRAME / self.link.line_rate
-            self.ledger.record(self.link.clock.now() + transit, seq, sent)
+            self.ledger.record(self.link.clock.now() + self.transit_s, seq, sent)
         self.last_command = sent
         self.sent += 1
 

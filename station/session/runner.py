@@ -315,6 +315,12 @@ class SessionRunner:
         """Vehicle seconds for the props to spin down once the commands stop."""
         return self.session.delay + SETTLE_TAUS * self.session.lag
 
+    @property
+    def flight_settle_s(self) -> float:
+        """Vehicle seconds a flight waits after its last command: the props' settling and two
+        stream periods, for the last command to reach the vehicle and take effect."""
+        return self.settle_s + 2 / self.session.stream_hz
+
     def _schedule(self) -> None:
         """Fix when the flight planned from the pose just measured will start. Under a
         current the vehicle drifts while the planner works, so the start is set ahead by
@@ -330,15 +336,13 @@ class SessionRunner:
     def _drift_span(self, duration: float) -> float:
         """Vehicle seconds the water carries the vehicle from the measured pose to the pose
         that will measure the landing: the lead, half a stream period on average to the
-        flight's first deadline, the flight, its settling (and the two periods `_fly` adds),
-        and half a POSE period on average to the next POSE."""
-        period = 1.0 / self.session.stream_hz
+        flight's first deadline, the flight, its settling, and half a POSE period on average
+        to the next POSE."""
         return (
             self._lead()
-            + 0.5 * period
+            + 0.5 / self.session.stream_hz
             + duration
-            + self.settle_s
-            + 2 * period
+            + self.flight_settle_s
             + 0.5 * self.session.pose_ms / 1000
         )
 
@@ -486,7 +490,7 @@ class SessionRunner:
             f"{pl.predicted_error:.2e}"
         )
         streamer.source = source
-        settle = self.settle_s + 2 * streamer.period
+        settle = self.flight_settle_s
         self.state.health_changed.clear()
         finished = asyncio.create_task(clock.sleep_until(start + pl.script.t_f + settle))
         changed = asyncio.create_task(self.state.health_changed.wait())
