@@ -26,6 +26,7 @@ from .clock import VehicleClock
 from .frame_log import FrameLog
 
 Listener = Callable[[p.Message, float], None]
+Received = p.Message | p.Undecodable  # what a waiter may be handed
 
 DEFAULT_SILENCE_S = 1.5  # vehicle seconds without a frame before the link is declared lost
 ANSWER_TIMEOUT_S = 1.0  # vehicle seconds to wait for an ACK
@@ -54,6 +55,13 @@ class LinkStats:
         }
 
 
+def _is_hello_ack(m: Received) -> bool:
+    """A HELLO_ACK, or a frame of that type the decoder could not read."""
+    return isinstance(m, p.HelloAck) or (
+        isinstance(m, p.Undecodable) and m.frame.type == p.MsgType.HELLO_ACK
+    )
+
+
 class VehicleLink:
     def __init__(
         self,
@@ -77,7 +85,7 @@ class VehicleLink:
         self.pose: p.Pose | None = None
         self.error: p.LinkError | None = None
         self._listeners: list[Listener] = []
-        self._waiters: list[tuple[Callable[[p.Message], bool], asyncio.Future[p.Message]]] = []
+        self._waiters: list[tuple[Callable[[Received], bool], asyncio.Future[Received]]] = []
         self._reader: asyncio.StreamReader | None = None
         self._writer: asyncio.StreamWriter | None = None
         self._tasks: list[asyncio.Task[None]] = []
@@ -104,11 +112,16 @@ class VehicleLink:
         """HELLO; check the version; adopt tick rate, calibration, watchdog and time scale."""
         for _attempt in range(3):
             try:
-                msg = await self.send_and_wait(
-                    p.Hello(), lambda m: isinstance(m, p.HelloAck), timeout_s, wall=True
-                )
+                msg = await self.send_and_wait(p.Hello(), _is_hello_ack, timeout_s, wall=True)
             except p.LinkTimeoutError:
+                if self.error is not None:  # the link failed meanwhile: that is the error
+                    raise self.error from None
                 continue
+            if isinstance(msg, p.Undecodable):
+                raise p.LinkError(
+                    f"vehicle's HELLO_ACK cannot be read ({msg.error}): "
+                    f"it may speak another protocol version than {p.PROTOCOL_VERSION}"
+                )
             assert isinstance(msg, p.HelloAck)
             if msg.protocol_version != p.PROTOCOL_VERSION:
                 raise p.LinkError(
@@ -125,6 +138,9 @@ class VehicleLink:
     def send(self, message: p.Message) -> int:
         if self.error is not None:
             raise self.error
+        return self._write(message)
+
+    def _write(self, message: p.Message) -> int:
         if self._writer is None or self._writer.is_closing():
             raise p.LinkError(f"{self.port} is closed")
         seq, wire = self.seq.frame(message)
@@ -136,18 +152,20 @@ class VehicleLink:
     async def send_and_wait(
         self,
         message: p.Message,
-        match: Callable[[p.Message], bool],
+        match: Callable[[Received], bool],
         timeout_s: float = ANSWER_TIMEOUT_S,
         wall: bool = False,
-    ) -> p.Message:
+    ) -> Received:
         """Send, then wait for the first message `match` accepts (timeout in vehicle s)."""
-        future: asyncio.Future[p.Message] = asyncio.get_running_loop().create_future()
+        future: asyncio.Future[Received] = asyncio.get_running_loop().create_future()
         entry = (match, future)
         self._waiters.append(entry)
         try:
             self.send(message)
             delay = timeout_s if wall else self.clock.wall_delay(timeout_s) + 0.2
             return await asyncio.wait_for(future, delay)
+        except p.LinkError:  # the link failed (silence, port closed): that error, as it is
+            raise
         except TimeoutError:
             raise p.LinkTimeoutError(
                 f"no answer to {message.TYPE.name} within {timeout_s:g} s"
@@ -175,7 +193,9 @@ class VehicleLink:
                     timeout_s,
                 )
             except p.LinkTimeoutError:
-                if attempt == attempts or self.error is not None:
+                if self.error is not None:  # the link failed meanwhile: that is the error
+                    raise self.error from None
+                if attempt == attempts:
                     raise
                 continue
             assert isinstance(ack, p.Ack)
@@ -217,6 +237,7 @@ class VehicleLink:
         if isinstance(msg, p.Undecodable):  # counted and survived, never fatal
             self.stats.undecodable += 1
             self.log.write("rx", msg.frame.seq, msg, self.clock.now())
+            self._answer_waiters(msg)  # the handshake names a HELLO_ACK it cannot read
             return
         self.stats.frames_received += 1
         if isinstance(msg, (p.Status, p.Pose)):
@@ -229,11 +250,14 @@ class VehicleLink:
                 self.pose = msg
         vt = self.clock.now()
         self.log.write("rx", None, msg, vt)
+        self._answer_waiters(msg)
+        for listener in self._listeners:
+            listener(msg, vt)
+
+    def _answer_waiters(self, msg: Received) -> None:
         for match, future in list(self._waiters):
             if not future.done() and match(msg):
                 future.set_result(msg)
-        for listener in self._listeners:
-            listener(msg, vt)
 
     async def _silence_watch(self) -> None:
         while self.error is None:
@@ -262,10 +286,8 @@ class VehicleLink:
 
     async def close(self, zero_motors: bool = True) -> None:
         """Zero the props and disarm while the link allows it, then close port and log."""
-        if zero_motors and self.error is None and self._writer is not None:
-            with contextlib.suppress(p.LinkError, OSError):
-                self.send(p.MotorCmd((0,) * 6))
-                await asyncio.wait_for(self.request(p.Arm(False)), self.clock.wall_delay(1) + 0.5)
+        if zero_motors:
+            await self._zero_motors()
         for task in self._tasks:
             task.cancel()
         for task in self._tasks:
@@ -277,3 +299,18 @@ class VehicleLink:
             self._writer.close()
         self.log.close()
         self.closed.set()
+
+    async def _zero_motors(self) -> None:
+        """MOTOR_CMD zero, then disarm, awaiting the ACK. A vehicle that fell silent (stalled,
+        or a link that carries one way only) may still hear: then both are sent anyway, as
+        long as the port takes them, without waiting for an answer that will not come."""
+        if self._writer is None or self._writer.is_closing():
+            return
+        with contextlib.suppress(p.LinkError, OSError):
+            if self.error is None:
+                self.send(p.MotorCmd((0,) * 6))
+                await asyncio.wait_for(self.request(p.Arm(False)), self.clock.wall_delay(1) + 0.5)
+                return
+            self._write(p.MotorCmd((0,) * 6))
+            self._write(p.Arm(False))
+            await asyncio.wait_for(self._writer.drain(), 1.0)

@@ -625,8 +625,9 @@ class SessionRunner:
                 # again well before it fires (0.9 s of wall time in all)
                 await link.handshake(timeout_s=FINAL_HELLO_TIMEOUT_S)
         self.lost_between_hellos = link.stream.decoder.lost - getattr(self, "hello_lost", 0)
-        # a disarmed vehicle takes no MOTOR_CMD (SPEC: NOT_ARMED); zero it only if need be
-        await link.close(zero_motors=link.error is None and not disarmed)
+        # a disarmed vehicle takes no MOTOR_CMD (SPEC: NOT_ARMED); zero it only if need be,
+        # also when the link failed: a vehicle that fell silent may still hear
+        await link.close(zero_motors=not disarmed)
 
     def _report(
         self, streamer: CommandStreamer | None, sim: SimProcess | None

@@ -1,0 +1,174 @@
+"""The station's link against a vehicle that misbehaves on purpose: each failure is one clear
+LinkError that names it, a malformed frame is counted and survived, the motors are commanded
+to zero while the port still takes it, and the frame log stays whole."""
+
+import asyncio
+import json
+import os
+
+import pytest
+
+import protocol as p
+from station.runtime.frame_log import FrameLog
+from station.runtime.link import VehicleLink
+from station.session.runner import FINAL_HELLO_TIMEOUT_S
+from tests.scripted_vehicle import scripted_vehicle
+
+pytestmark = pytest.mark.asyncio
+
+FAST = p.HelloAck(time_scale=4, firmware_id="SCRIPTED")  # timeouts a quarter as long
+
+
+async def _open(port: str, log: FrameLog | None = None) -> VehicleLink:
+    link = VehicleLink(port, 9600, log)
+    await link.open()
+    return link
+
+
+async def _until(condition, wall_s: float = 5.0) -> None:
+    for _ in range(int(wall_s / 0.01)):
+        if condition():
+            return
+        await asyncio.sleep(0.01)
+    raise AssertionError("condition not reached")
+
+
+async def test_the_handshake_adopts_what_the_vehicle_reports() -> None:
+    ack = p.HelloAck(
+        tick_hz=25,
+        rot_units_per_rad_s=150,
+        trans_units_per_m_s=400,
+        watchdog_ms=300,
+        time_scale=3,
+        firmware_id="SCRIPTED",
+    )
+    async with scripted_vehicle(hello_ack=ack) as (_vehicle, port):
+        link = await _open(port)
+        info = await link.handshake()
+        assert info == ack
+        assert link.clock.time_scale == 3.0
+        assert (link.calibration.rot_units_per_rad_s, link.calibration.trans_units_per_m_s) == (
+            150,
+            400,
+        )
+        await link.close(zero_motors=False)
+
+
+async def test_a_vehicle_of_another_protocol_version_is_refused_by_name() -> None:
+    async with scripted_vehicle(hello_ack=p.HelloAck(protocol_version=2)) as (_vehicle, port):
+        link = await _open(port)
+        with pytest.raises(p.LinkError, match="protocol version 2, this station 1"):
+            await link.handshake()
+        await link.close(zero_motors=False)
+
+
+async def test_a_hello_ack_laid_out_otherwise_is_named_not_waited_out() -> None:
+    async with scripted_vehicle(ignore_hellos=1) as (vehicle, port):
+        link = await _open(port)
+        task = asyncio.create_task(link.handshake(timeout_s=5.0))
+        await _until(lambda: vehicle.heard_of(p.Hello))
+        # a good CRC, but 22 payload bytes where version 1 has 20
+        vehicle.send_raw(p.encode(0, int(p.MsgType.HELLO_ACK), bytes(22)))
+        with pytest.raises(p.LinkError, match=r"HELLO_ACK cannot be read.*another protocol"):
+            await asyncio.wait_for(task, 2.0)
+        assert link.counters()["undecodable"] == 1
+        await link.close(zero_motors=False)
+
+
+async def test_a_hello_the_line_lost_is_sent_again() -> None:
+    async with scripted_vehicle(ignore_hellos=1) as (vehicle, port):
+        link = await _open(port)
+        assert await link.handshake(timeout_s=0.3) == vehicle.hello_ack
+        assert len(vehicle.heard_of(p.Hello)) == 2
+        await link.close(zero_motors=False)
+
+
+@pytest.mark.parametrize(
+    ("timeout_s", "outlasts"), [(FINAL_HELLO_TIMEOUT_S, True), (2.0, False)], ids=["final", "2s"]
+)
+async def test_the_closing_handshake_retries_before_the_silence_watchdog_fires(
+    timeout_s: float, outlasts: bool
+) -> None:
+    """At the end of a session the streams are off, so the vehicle is silent but for its
+    answers: a closing HELLO the line damaged must be sent again before the link's silence
+    limit (1.375 s of wall time at time scale 4). The session's closing try does; the
+    handshake's 2 s default would not."""
+    async with scripted_vehicle(hello_ack=FAST, ignore_hellos=1, ignore_hellos_after=1) as (
+        _vehicle,
+        port,
+    ):
+        link = await _open(port)
+        await link.handshake()
+        if outlasts:
+            await link.handshake(timeout_s=timeout_s)
+            assert link.error is None
+        else:
+            with pytest.raises(p.LinkTimeoutError, match="vehicle silent"):
+                await link.handshake(timeout_s=timeout_s)
+        await link.close(zero_motors=False)
+
+
+async def test_an_arm_never_answered_is_asked_three_times_then_named() -> None:
+    async with scripted_vehicle(hello_ack=FAST, answer_arm=False) as (vehicle, port):
+        link = await _open(port)
+        await link.handshake()
+        task = asyncio.create_task(link.arm())
+        # the silence watchdog must not be what ends it: the vehicle speaks meanwhile
+        while not task.done():
+            vehicle.send(p.Status(time_ms=0))
+            await asyncio.sleep(0.1)
+        with pytest.raises(p.LinkTimeoutError, match="no answer to ARM within 1 s"):
+            await task
+        assert len(vehicle.heard_of(p.Arm)) == 3
+        await link.close(zero_motors=False)
+
+
+async def test_garbage_and_damaged_frames_are_counted_and_survived() -> None:
+    async with scripted_vehicle() as (vehicle, port):
+        link = await _open(port)
+        await link.handshake()
+        damaged = bytearray(vehicle.seq.frame(p.Status(time_ms=100))[1])
+        damaged[-1] ^= 0xFF  # its CRC
+        vehicle.send_raw(b"\x00garbage\xa5" + bytes(damaged))
+        vehicle.send_raw(p.encode(vehicle.seq.next_seq, int(p.MsgType.STATUS), bytes(3)))
+        vehicle.seq.next_seq = (vehicle.seq.next_seq + 1) % 256
+        vehicle.send(p.Status(time_ms=140, last_cmd_seq=7))
+        await _until(lambda: link.status is not None)
+        assert link.status == p.Status(time_ms=140, last_cmd_seq=7)
+        counters = link.counters()
+        assert counters["crc_errors"] == 1
+        assert counters["undecodable"] == 1
+        assert counters["dropped_bytes"] > 0
+        assert link.error is None
+        await link.close(zero_motors=False)
+
+
+async def test_a_silent_vehicle_is_one_error_and_still_hears_the_motors_zeroed(tmp_path) -> None:
+    log_path = tmp_path / "frames.jsonl"
+    async with scripted_vehicle(hello_ack=FAST) as (vehicle, port):
+        link = await _open(port, FrameLog(log_path))
+        await link.handshake()
+        await link.arm()
+        link.send(p.MotorCmd((40, 40, 0, 0, -20, 20)))
+        await link.closed.wait()  # nothing more comes from the vehicle
+        assert isinstance(link.error, p.LinkTimeoutError)
+        assert "vehicle silent for more than 1.5 s" in str(link.error)
+        with pytest.raises(p.LinkTimeoutError):
+            link.send(p.Heartbeat())  # the error, not a write into a dead link
+        await link.close()
+        await _until(lambda: len(vehicle.heard_of(p.Arm)) == 2)
+        assert vehicle.heard_of(p.MotorCmd)[-1] == p.MotorCmd((0,) * 6)
+        assert vehicle.heard_of(p.Arm)[-1] == p.Arm(False)
+    records = [json.loads(line) for line in log_path.read_text().splitlines()]
+    assert [r["msg"] for r in records if r["dir"] == "tx"][-2:] == ["MOTOR_CMD", "ARM"]
+
+
+async def test_a_port_the_vehicle_closed_is_one_error() -> None:
+    async with scripted_vehicle() as (vehicle, port):
+        link = await _open(port)
+        await link.handshake()
+        os.close(vehicle.master)
+        await asyncio.wait_for(link.closed.wait(), 3.0)
+        assert isinstance(link.error, p.LinkError)
+        assert port in str(link.error)
+        await asyncio.wait_for(link.close(), 3.0)  # zeroing what cannot be written: no hang

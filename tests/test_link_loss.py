@@ -1,0 +1,63 @@
+"""A vehicle that falls silent mid-session (scamp-sim stopped with SIGSTOP, as a dead uplink
+looks to a station): the session stops with one line that names it, keeps what it recorded,
+and its parting zero and disarm reach the vehicle once it hears again."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from station.sim_process import SimProcess
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_a_vehicle_silent_mid_session_stops_it_by_name_and_is_disarmed(tmp_path) -> None:
+    truth_file = tmp_path / "truth.jsonl"
+    with SimProcess("--time-scale", "2", "--truth-log", str(truth_file)) as sim:
+        assert sim._proc is not None
+        run = ["run", "park", "--port", sim.port, "--out", str(tmp_path)]
+        station = subprocess.Popen(
+            [sys.executable, "-m", "station", *run],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        assert station.stdout is not None
+        lines = []
+        for line in station.stdout:
+            lines.append(line)
+            if " leg: " in line:
+                break
+        time.sleep(0.5)
+        os.kill(sim._proc.pid, signal.SIGSTOP)
+        try:
+            lines += station.stdout.readlines()
+            code = station.wait(60)
+        finally:
+            os.kill(sim._proc.pid, signal.SIGCONT)
+        time.sleep(0.5)  # the vehicle reads what was said to it meanwhile
+    text = "".join(lines)
+    assert code == 1, text
+    assert "Traceback" not in text
+    stopped = [ln for ln in lines if "session stopped:" in ln]
+    assert len(stopped) == 1 and "vehicle silent for more than 1.5 s" in stopped[0], text
+
+    folder = Path(
+        next(ln for ln in lines if ln.startswith("session folder:")).split(": ")[1].strip()
+    )
+    summary = json.loads((folder / "summary.json").read_text())
+    assert "vehicle silent" in summary["error"] and not summary["passed"]
+    frames = [json.loads(ln) for ln in (folder / "frames.jsonl").read_text().splitlines()]
+    sent = [f for f in frames if f["dir"] == "tx"]
+    assert len(sent) > 100  # the leg streamed before the silence, and all of it was kept
+    assert [f["msg"] for f in sent[-2:]] == ["MOTOR_CMD", "ARM"]
+    assert sent[-2]["commands"] == [0] * 6 and sent[-1]["arm"] is False
+
+    ticks = [json.loads(ln) for ln in truth_file.read_text().splitlines()[1:]]
+    assert ticks[-1]["mode"] == "DISARMED"
+    assert ticks[-1]["cmd"] == [0] * 6
