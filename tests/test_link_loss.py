@@ -3,14 +3,13 @@ looks to a station): the session stops with one line that names it, keeps what i
 and its parting zero and disarm reach the vehicle once it hears again."""
 
 import json
-import os
-import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 from station.sim_process import SimProcess
+from tests.processes import resume, stop
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -34,12 +33,12 @@ def test_a_vehicle_silent_mid_session_stops_it_by_name_and_is_disarmed(tmp_path)
             if " leg: " in line:
                 break
         time.sleep(0.5)
-        os.kill(sim._proc.pid, signal.SIGSTOP)
+        stop(sim._proc.pid)
         try:
             lines += station.stdout.readlines()
             code = station.wait(60)
         finally:
-            os.kill(sim._proc.pid, signal.SIGCONT)
+            resume(sim._proc.pid)
         time.sleep(0.5)  # the vehicle reads what was said to it meanwhile
     text = "".join(lines)
     assert code == 1, text

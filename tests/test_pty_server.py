@@ -5,7 +5,6 @@ never before the station can have sent it."""
 import contextlib
 import json
 import os
-import signal
 import time
 from collections.abc import Iterator
 
@@ -14,6 +13,7 @@ import pytest
 import protocol as p
 from firmware_sim.pty_reader import WriterPace, presumed_writes
 from station.sim_process import SimProcess
+from tests.processes import resume, stop
 
 
 def _frame(value: int, seq: int = 0) -> bytes:
@@ -116,9 +116,9 @@ def test_a_stalled_emulator_applies_no_command_before_it_was_sent(tmp_path) -> N
             value = k % 100 + 1
             sent.append((value, station.send(p.MotorCmd((value,) * 6))))
             if k == 50:
-                os.kill(pid, signal.SIGSTOP)
+                stop(pid)
             if k == 60:
-                os.kill(pid, signal.SIGCONT)
+                resume(pid)
             station.read()
             time.sleep(max(0.0, start + k * 0.02 - time.monotonic()))
     ticks = _ticks(truth_file)
@@ -149,10 +149,10 @@ def test_a_command_sent_as_a_stall_ends_is_not_applied_during_it(tmp_path) -> No
             station.send(p.MotorCmd((10,) * 6))
             station.read()
             time.sleep(max(0.0, start + k * 0.02 - time.monotonic()))
-        os.kill(pid, signal.SIGSTOP)
+        stop(pid)
         time.sleep(0.3)
         sent_at = station.send(p.MotorCmd((99,) * 6))
-        os.kill(pid, signal.SIGCONT)
+        resume(pid)
         end = time.monotonic() + 0.3
         while time.monotonic() < end:  # keep feeding the watchdog
             station.send(p.MotorCmd((99,) * 6))

@@ -14,6 +14,7 @@ import pytest
 import protocol as p
 from station.runtime.link import VehicleLink
 from station.runtime.streamer import CommandStreamer
+from tests.processes import resume, stop
 
 pytestmark = pytest.mark.asyncio
 
@@ -142,7 +143,6 @@ async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_sho
     command it was on (last_cmd_seq): the stream pays the difference back, and over the flight
     the vehicle applies what the script asked, to within a few ticks of the step."""
     import json
-    import signal
     import time
 
     from station.sim_process import SimProcess
@@ -163,11 +163,11 @@ async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_sho
             k = round((t - streamer.t0) * 50)
             if k >= 10 and not stalls:
                 stalls.append(k)
-                os.kill(pid, signal.SIGSTOP)  # the command for slot 10 waits in the pty
+                stop(pid)  # the command for slot 10 waits in the pty
             elif k >= 11 and len(stalls) == 1:
                 stalls.append(k)
                 time.sleep(0.3)  # the station stalled too; nothing is timed against it
-                os.kill(pid, signal.SIGCONT)
+                resume(pid)
             return (60 if 10 <= k < 60 else 0,) * 6
 
         streamer.source = step
@@ -182,3 +182,51 @@ async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_sho
     applied = sum(r["cmd"][0] for r in ticks)
     assert streamer.ledger is not None and streamer.ledger.mismatches > 0
     assert abs(applied - 50 * 60) <= 3 * 60, f"applied {applied}, the script asked 3000"
+
+
+@pytest.mark.parametrize(("baud", "limit_hz"), [(9600, 71.6), (19200, 143.3)])
+async def test_a_rate_the_line_cannot_carry_is_refused_with_the_budget(
+    baud: int, limit_hz: float
+) -> None:
+    """MOTOR_CMD is 13 bytes; 9600 baud carries 960 bytes/s, of which the stream may take
+    97%: 71.6 Hz at most. One over is refused, naming the bytes it needs and the limit."""
+    link = VehicleLink("/dev/null-never-opened", baud)
+    CommandStreamer(link, limit_hz - 0.05)
+    with pytest.raises(p.LinkError, match=rf"at {baud} baud .* at most {limit_hz} Hz"):
+        CommandStreamer(link, limit_hz + 0.1)
+    with pytest.raises(p.LinkError, match="stream rate 0 Hz"):
+        CommandStreamer(link, 0)
+
+
+async def test_with_nothing_to_command_it_sends_heartbeats_at_5_hz() -> None:
+    async with station_link() as (link, master):
+        streamer = CommandStreamer(link, 50.0)
+        task = asyncio.create_task(streamer.run())  # its default source commands nothing
+        decoder = p.MessageDecoder()
+        got: list[p.Message] = []
+        while len(got) < 4:
+            await asyncio.sleep(0.05)
+            with contextlib.suppress(BlockingIOError):
+                got += [m for m in decoder.feed(os.read(master, 4096)) if isinstance(m, p.Message)]
+        streamer.stop()
+        await task
+    assert all(isinstance(m, p.Heartbeat) for m in got)
+    # one in every ten 20 ms deadlines: the deadlines passed tell, whatever the wall clock did
+    assert len(streamer.lateness) >= 10 * (len(got) - 1)
+
+
+async def test_deadlines_are_absolute_so_lateness_does_not_add_up() -> None:
+    """However late each frame left, the next deadline is t0 + k * period on the vehicle
+    clock: k frames after the start the stream is on frame k (or skipped to it), not behind
+    by the sum of its lateness."""
+    async with station_link() as (link, _master):
+        streamer = CommandStreamer(link, 50.0)
+        streamer.source = lambda t: (1,) * 6
+        task = asyncio.create_task(streamer.run())
+        await asyncio.sleep(1.0)
+        streamer.stop()
+        await task
+        elapsed = link.clock.now() - streamer.t0
+    deadlines = streamer.sent + streamer.missed + streamer.too_late
+    assert abs(deadlines - elapsed * 50) <= 2
+    assert sum(streamer.lateness) > 0  # some lateness there was, and it did not accumulate

@@ -3,8 +3,6 @@ trips the vehicle's watchdog; it re-arms, plans the rest from the measured pose,
 parks. Asserted on the emulator's ground truth."""
 
 import json
-import os
-import signal
 import subprocess
 import sys
 import time
@@ -12,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tests.processes import resume, stop
 from tests.session_helpers import TIME_SCALE, final_pose, gamma3_deg
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -38,9 +37,9 @@ def _run_stalled(
         if " leg: " in line:
             break
     time.sleep(stall_after_s)
-    os.kill(station.pid, signal.SIGSTOP)
+    stop(station.pid)
     time.sleep(1.0)
-    os.kill(station.pid, signal.SIGCONT)
+    resume(station.pid)
     lines += station.stdout.readlines()
     assert station.wait(180) == 0, "".join(lines)
     folder = Path(

@@ -69,6 +69,8 @@ class RunState:
     maneuver_index: int = 0
     target: np.ndarray | None = None
     phase: str = "starting"
+    maneuvers: int = 0  # in the session
+    flight: tuple[float, float] | None = None  # (vehicle start, t_f) of the flight under way
     plans: list[dict[str, object]] = field(default_factory=list)
     # vehicle time the vehicle was seen in FAILSAFE (not yet re-armed)
     failsafe: float | None = None
@@ -145,7 +147,7 @@ class SessionRunner:
             "folder": str(self.folder),
             "ok": False,
         }
-        self.state = RunState(self._initial_authority())
+        self.state = RunState(self._initial_authority(), maneuvers=len(self.session.maneuvers))
         streamer: CommandStreamer | None = None
         stream_task: asyncio.Task[None] | None = None
         try:
@@ -240,7 +242,8 @@ class SessionRunner:
                 self.state.prop_ok = msg.prop_ok
                 self.health_old = old
                 self.state.health_changed.set()
-            self.view.status(msg, self.link.counters(), self.state)
+            sent = self.streamer.last_command if hasattr(self, "streamer") else None
+            self.view.status(msg, self.link.counters(), self.state, sent)
         elif isinstance(msg, p.Pose):
             self.current.pose(msg.time_ms / 1000.0, np.array(msg.position_m))
             self.outputs.pose(
@@ -483,6 +486,7 @@ class SessionRunner:
             self.t_start = start
             self.state.first_leg.set()
         self.state.phase = f"{what}: {pl.script.name}"
+        self.state.flight = (start, pl.script.t_f)
         self.view.event(
             f"t={start - self.t_start:7.2f}s {what}: {pl.script.name} on "
             f"{self.state.authority}, {pl.script.t_f:.1f} s, commands "
@@ -498,6 +502,7 @@ class SessionRunner:
         await asyncio.wait({finished, changed, lost}, return_when=asyncio.FIRST_COMPLETED)
         for task in (finished, changed, lost):
             task.cancel()
+        self.state.flight = None
         if self.link.error is not None:
             raise SessionAbort(f"link lost: {self.link.error}")
         if self.state.failsafe is not None:

@@ -9,12 +9,26 @@ from typing import TYPE_CHECKING, Any
 
 import protocol as p
 
+from .poses import errors, pose_matrix
+
 if TYPE_CHECKING:
     from .runner import RunState
 
 
+def health_text(prop_ok: int) -> str:
+    """Each prop by number, a failed one marked: '1 2 3 4 5x 6x'."""
+    return " ".join(f"{i + 1}" if prop_ok >> i & 1 else f"{i + 1}x" for i in range(6))
+
+
+def progress_text(now: float, start: float, t_f: float, width: int = 20) -> str:
+    """'[#######.............] 35% of 16.0 s' for a flight of t_f seconds begun at `start`."""
+    share = min(1.0, max(0.0, (now - start) / t_f)) if t_f > 0 else 1.0
+    filled = round(share * width)
+    return f"[{'#' * filled}{'.' * (width - filled)}] {100 * share:3.0f}% of {t_f:.1f} s"
+
+
 class SessionView:
-    def __init__(self, name: str, live: bool | None = None) -> None:
+    def __init__(self, name: str, live: bool | None = None, console: Any = None) -> None:
         self.name = name
         self.live_mode = sys.stdout.isatty() if live is None else live
         self._live: Any = None
@@ -22,13 +36,16 @@ class SessionView:
         self._pose: p.Pose | None = None
         self._link: dict[str, object] = {}
         self._state: RunState | None = None
+        self._commands: tuple[int, ...] = (0,) * 6
         self._events: list[str] = []
         self._last = 0.0
         if self.live_mode:
             try:
                 from rich.live import Live
 
-                self._live = Live(self._render(), refresh_per_second=4, transient=False)
+                self._live = Live(
+                    self._render(), refresh_per_second=4, transient=False, console=console
+                )
                 self._live.start()
             except ImportError:
                 self.live_mode = False
@@ -40,8 +57,16 @@ class SessionView:
         else:
             self._live.update(self._render())
 
-    def status(self, msg: p.Status, link: dict[str, object], state: RunState) -> None:
+    def status(
+        self,
+        msg: p.Status,
+        link: dict[str, object],
+        state: RunState,
+        commands: tuple[int, ...] | None = None,
+    ) -> None:
         self._status, self._link, self._state = msg, link, state
+        if commands is not None:
+            self._commands = commands
         self._refresh()
 
     def pose(self, msg: p.Pose, state: RunState) -> None:
@@ -60,7 +85,11 @@ class SessionView:
         table = Table.grid(padding=(0, 2))
         st, po, state = self._status, self._pose, self._state
         if state is not None:
-            table.add_row("maneuver", f"{state.maneuver_index}: {state.phase}")
+            of = f" of {state.maneuvers}" if state.maneuvers else ""
+            table.add_row("maneuver", f"{state.maneuver_index}{of}: {state.phase}")
+            if state.flight is not None and st is not None:
+                start, t_f = state.flight
+                table.add_row("progress", progress_text(st.time_ms / 1000, start, t_f))
             table.add_row("authority", str(state.authority))
         if po is not None:
             x, y, z = po.position_m
@@ -69,10 +98,15 @@ class SessionView:
             )
             if state is not None and state.target is not None:
                 tx, ty, tz = state.target[:3, 3]
-                table.add_row("target", f"x {tx:+.4f}  y {ty:+.4f}  z {tz:+.4f} m")
+                dp, da = errors(pose_matrix(po), state.target)
+                table.add_row(
+                    "target",
+                    f"x {tx:+.4f}  y {ty:+.4f}  z {tz:+.4f} m   off by {dp:.1f} mm, {da:.2f} deg",
+                )
+        table.add_row("commands", " ".join(f"{c:+4d}" for c in self._commands))
         if st is not None:
-            health = "".join("ok "[0] if st.prop_ok >> i & 1 else "X" for i in range(6))
-            table.add_row("props", f"speeds {st.prop_speeds}  health {health}  mode {st.mode.name}")
+            table.add_row("speeds", " ".join(f"{c:+4d}" for c in st.prop_speeds))
+            table.add_row("health", f"{health_text(st.prop_ok)}   mode {st.mode.name}")
         if self._link:
             table.add_row("link", ", ".join(f"{k} {v}" for k, v in self._link.items()))
         for e in self._events[-6:]:
