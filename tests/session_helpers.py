@@ -49,3 +49,30 @@ def gamma3_deg(r: np.ndarray) -> float:
 
 def angle_deg(r: np.ndarray) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(r) - 1) / 2))))
+
+
+def assert_session_folder(result: dict) -> None:
+    """What a session leaves behind, as an engineer opens it: every frame sent and received
+    in frames.jsonl, a CSV row per POSE with the commands and prop health, the plot, and the
+    summary in both forms."""
+    import csv
+
+    folder = Path(result["folder"])
+    frames = [json.loads(line) for line in (folder / "frames.jsonl").read_text().splitlines()]
+    link = result["link"]
+    assert sum(f["dir"] == "tx" for f in frames) == link["frames_sent"]
+    assert sum(f["dir"] == "rx" for f in frames) == link["frames_received"] + link["undecodable"]
+    assert all("wall" in f and "vehicle_t" in f for f in frames)
+    with open(folder / "telemetry.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert rows and {"vehicle_t", "x", "y", "gamma3", "cmd1", "cmd6", "prop_ok"} <= set(rows[0])
+    times = [float(r["vehicle_t"]) for r in rows]
+    assert times == sorted(times)
+    png = (folder / "session.png").read_bytes()
+    assert png.startswith(b"\x89PNG") and len(png) > 10_000
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["passed"] == result["passed"] and summary["checks"] == result["checks"]
+    text = (folder / "summary.txt").read_text()
+    assert text.startswith(f"session {result['session']}: ")
+    for s in result["switches"]:
+        assert f"Level 2 at t={s['time_s']:.3f} s: {s['reason']}" in text

@@ -7,7 +7,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.session_helpers import angle_deg, final_pose, gamma3_deg, run_session, truth
+from tests.session_helpers import (
+    angle_deg,
+    assert_session_folder,
+    final_pose,
+    gamma3_deg,
+    run_session,
+    truth,
+)
 
 pytestmark = pytest.mark.asyncio
 
@@ -43,6 +50,9 @@ async def test_park_with_a_yaw_failure_parks_and_switches_within_200_ms(tmp_path
     # and the emulator's referee saw the station break no rule of the spec, end to end
     vehicle = json.loads((Path(result["folder"]) / "sim-summary.json").read_text())
     assert vehicle["violations"] == {}
+    assert_session_folder(result)
+    rows = (Path(result["folder"]) / "telemetry.csv").read_text().splitlines()
+    assert rows[-1].endswith(",15")  # props 5 and 6 failed: prop_ok 0b001111 to the end
 
 
 async def test_session_under_link_faults_counts_what_the_emulator_damaged(tmp_path) -> None:
