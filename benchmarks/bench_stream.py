@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import json
 import multiprocessing as mp
 import os
 import pty
 import sys
+import tempfile
 import time
 import tty
 from pathlib import Path
@@ -29,6 +31,7 @@ import numpy as np
 
 import protocol as p
 from benchmarks.machine import describe, format_lateness, wakeup_lateness_ms
+from station.runtime.frame_log import FrameLog
 from station.runtime.link import VehicleLink
 from station.runtime.streamer import MOTOR_CMD_FRAME, SPIN_S, CommandStreamer, max_stream_rate
 
@@ -41,13 +44,13 @@ def vehicle_side(master: int, stop: Any, out: Any) -> None:
     decoder = p.Decoder()
     seq = p.SeqCounter()
     os.set_blocking(master, False)
-    next_status = time.monotonic()
-    t0 = time.monotonic()
+    next_status = time.time()
+    t0 = time.time()
     import select
 
     while not stop.is_set():
         ready, _, _ = select.select([master], [], [], 0)  # poll: exact timestamps
-        now = time.monotonic()
+        now = time.time()  # the station's frame log stamps its writes on this clock
         if ready:
             try:
                 data = os.read(master, 4096)
@@ -65,8 +68,8 @@ def vehicle_side(master: int, stop: Any, out: Any) -> None:
     out.send(arrivals)
 
 
-async def stream_for(path: str, rate: float, seconds: float) -> CommandStreamer:
-    link = VehicleLink(path, 9600)
+async def stream_for(path: str, rate: float, seconds: float, log: Path) -> CommandStreamer:
+    link = VehicleLink(path, 9600, FrameLog(log))
     await link.open()
     await link.handshake()
     await asyncio.sleep(0.3)  # a few STATUS to sync the clock
@@ -89,12 +92,23 @@ def measure(rate: float, seconds: float) -> dict[str, float]:
     receive, send = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=vehicle_side, args=(master, stop, send), daemon=True)
     proc.start()
-    streamer = asyncio.run(stream_for(path, rate, seconds))
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "frames.jsonl"
+        streamer = asyncio.run(stream_for(path, rate, seconds, log))
+        written = [
+            r["wall"]
+            for r in map(json.loads, log.read_text().splitlines())
+            if r["dir"] == "tx" and r["msg"] == "MOTOR_CMD"
+        ]
     stop.set()
     arrivals = receive.recv()
     proc.join(5)
     os.close(master)
     os.close(slave)
+    # the pty's own share: from the station's write to the vehicle side's read (the kernel
+    # hands pty bytes over in a worker thread of its own, which a virtual CPU can hold up)
+    n = min(len(written), len(arrivals))
+    delivery = (np.array(arrivals[:n]) - np.array(written[:n])) * 1000
     a = np.array(arrivals[5:])
     dev = np.abs(np.diff(a) - 1.0 / rate) * 1000
     # against the schedule itself: each arrival's offset from its slot on the best grid
@@ -110,6 +124,8 @@ def measure(rate: float, seconds: float) -> dict[str, float]:
         "max": float(dev.max()),
         "n": len(dev),
         "station_p99": streamer.jitter_ms()["p99"],
+        "delivery_p50": float(np.median(delivery)),
+        "delivery_p99": float(np.percentile(delivery, 99)),
     }
 
 
@@ -126,7 +142,8 @@ def main() -> None:
             f"{label:>24}: achieved {r['rate']:.2f} Hz, arrival jitter p50 {r['p50']:.3f} ms, "
             f"p99 {r['p99']:.3f} ms, max {r['max']:.3f} ms over {r['n']} intervals; "
             f"off schedule p99 {r['sched_p99']:.3f} ms "
-            f"(station-side p99 {r['station_p99']:.3f} ms)"
+            f"(station-side p99 {r['station_p99']:.3f} ms; pty delivery p50 "
+            f"{r['delivery_p50']:.3f} ms, p99 {r['delivery_p99']:.3f} ms)"
         )
     floor = wakeup_lateness_ms(args.seconds / 2, 0.02, SPIN_S)
     print(
