@@ -49,6 +49,7 @@ def vehicle_side(master: int, stop: Any, out: Any) -> None:
     import select
 
     while not stop.is_set():
+        os.sched_yield()  # as scamp-sim polls: a CPU it shares with the station is given up
         ready, _, _ = select.select([master], [], [], 0)  # poll: exact timestamps
         now = time.time()  # the station's frame log stamps its writes on this clock
         if ready:

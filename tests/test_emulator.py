@@ -25,6 +25,27 @@ def test_yaw_rate_follows_the_calibration() -> None:
     assert st.emu.body.yaw() - yaw0 == pytest.approx(0.5 + 254 / 326, abs=1e-9)
 
 
+def test_163_units_each_way_on_the_yaw_pair_give_1_rad_s_once_settled() -> None:
+    """The issue's check, read with SPEC's mixing: a differential command of 163 units on the
+    yaw pair (+163 and -163, s_a - s_b = 326) gives 1.00 rad/s once the props have settled
+    through the default delay and lag. An i8 MOTOR_CMD cannot carry 163, so the command is
+    put in the firmware's own register; HEARTBEAT keeps the watchdog fed."""
+    st = VirtualStation(pendulum_tau_s=0.0)  # default lag 0.3 s and delay 0.1 s
+    st.arm()
+    st.emu.commands = (0, 0, 0, 0, 163, -163)
+
+    def hold(seconds: float) -> None:
+        for _ in range(round(seconds * 50)):
+            st.send(p.Heartbeat())
+            st.emu.run_until(st.emu.time_s + 0.02)
+
+    hold(0.1 + 8 * 0.3)  # the delay, then eight lag time constants
+    yaw0 = st.emu.body.yaw()
+    hold(0.5)
+    assert st.emu.mode is p.Mode.ARMED
+    assert (st.emu.body.yaw() - yaw0) / 0.5 == pytest.approx(1.00, abs=1e-3)
+
+
 def test_surge_follows_the_calibration_and_stays_on_the_group() -> None:
     st = VirtualStation(**IDEAL)
     st.arm()
