@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -76,3 +78,29 @@ def assert_session_folder(result: dict) -> None:
     assert text.startswith(f"session {result['session']}: ")
     for s in result["switches"]:
         assert f"Level 2 at t={s['time_s']:.3f} s: {s['reason']}" in text
+
+
+def station_run_to_first_leg(*args: str) -> tuple[subprocess.Popen[str], list[str]]:
+    """`scamp-station run ARGS` as its own process, and its output up to the line that
+    starts the first leg (the station is then streaming)."""
+    station = subprocess.Popen(
+        [sys.executable, "-m", "station", "run", *args],
+        cwd=SESSIONS.parent,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert station.stdout is not None
+    lines = []
+    for line in station.stdout:
+        lines.append(line)
+        if " leg: " in line:
+            break
+    return station, lines
+
+
+def session_folder(lines: list[str]) -> Path:
+    """The folder a `scamp-station run` said it wrote."""
+    return Path(
+        next(ln for ln in lines if ln.startswith("session folder:")).split(": ", 1)[1].strip()
+    )

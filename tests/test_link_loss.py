@@ -3,35 +3,20 @@ looks to a station): the session stops with one line that names it, keeps what i
 and its parting zero and disarm reach the vehicle once it hears again."""
 
 import json
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 from station.sim_process import SimProcess
 from tests.processes import resume, stop
-
-ROOT = Path(__file__).resolve().parent.parent
+from tests.session_helpers import session_folder, station_run_to_first_leg
 
 
 def test_a_vehicle_silent_mid_session_stops_it_by_name_and_is_disarmed(tmp_path) -> None:
     truth_file = tmp_path / "truth.jsonl"
     with SimProcess("--time-scale", "2", "--truth-log", str(truth_file)) as sim:
         assert sim._proc is not None
-        run = ["run", "park", "--port", sim.port, "--out", str(tmp_path)]
-        station = subprocess.Popen(
-            [sys.executable, "-m", "station", *run],
-            cwd=ROOT,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
+        station, lines = station_run_to_first_leg(
+            "park", "--port", sim.port, "--out", str(tmp_path)
         )
-        assert station.stdout is not None
-        lines = []
-        for line in station.stdout:
-            lines.append(line)
-            if " leg: " in line:
-                break
         time.sleep(0.5)
         stop(sim._proc.pid)
         try:
@@ -46,9 +31,7 @@ def test_a_vehicle_silent_mid_session_stops_it_by_name_and_is_disarmed(tmp_path)
     stopped = [ln for ln in lines if "session stopped:" in ln]
     assert len(stopped) == 1 and "vehicle silent for more than 1.5 s" in stopped[0], text
 
-    folder = Path(
-        next(ln for ln in lines if ln.startswith("session folder:")).split(": ")[1].strip()
-    )
+    folder = session_folder(lines)
     summary = json.loads((folder / "summary.json").read_text())
     assert "vehicle silent" in summary["error"] and not summary["passed"]
     frames = [json.loads(ln) for ln in (folder / "frames.jsonl").read_text().splitlines()]

@@ -3,17 +3,18 @@ trips the vehicle's watchdog; it re-arms, plans the rest from the measured pose,
 parks. Asserted on the emulator's ground truth."""
 
 import json
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from tests.processes import resume, stop
-from tests.session_helpers import TIME_SCALE, final_pose, gamma3_deg
-
-ROOT = Path(__file__).resolve().parent.parent
+from tests.session_helpers import (
+    TIME_SCALE,
+    final_pose,
+    gamma3_deg,
+    session_folder,
+    station_run_to_first_leg,
+)
 
 
 def _run_stalled(
@@ -22,29 +23,17 @@ def _run_stalled(
     """Run `session` as its own process at the tests' time scale and stop it (SIGSTOP) for
     1 s of wall time `stall_after_s` into its first leg: at time scale 2 that is 2 s of
     vehicle time without a command, four times the 500 ms watchdog."""
-    cmd = [sys.executable, "-m", "station", "run", session, "--out", str(tmp_path)]
-    station = subprocess.Popen(
-        [*cmd, "--time-scale", str(TIME_SCALE)],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
+    station, lines = station_run_to_first_leg(
+        session, "--out", str(tmp_path), "--time-scale", str(TIME_SCALE)
     )
     assert station.stdout is not None
-    lines = []
-    for line in station.stdout:
-        lines.append(line)
-        if " leg: " in line:
-            break
     time.sleep(stall_after_s)
     stop(station.pid)
     time.sleep(1.0)
     resume(station.pid)
     lines += station.stdout.readlines()
     assert station.wait(180) == 0, "".join(lines)
-    folder = Path(
-        next(ln for ln in lines if ln.startswith("session folder:")).split(": ", 1)[1].strip()
-    )
+    folder = session_folder(lines)
     summary = json.loads((folder / "summary.json").read_text())
     records = [json.loads(x) for x in (folder / "truth.jsonl").read_text().splitlines()[1:]]
     return summary, records, lines
