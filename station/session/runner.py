@@ -34,6 +34,7 @@ from .current import StillWaterCurrent
 from .leg_planner import LegError, best_leg, preferred_script
 from .outputs import SessionOutputs
 from .poses import errors, pose_matrix, relative_gamma, target_matrix
+from .stuck import stuck_push
 from .view import SessionView
 
 SETTLE_TAUS = 5.0
@@ -567,6 +568,23 @@ class SessionRunner:
             ok = self.state.prop_ok
             self._adopt(switch, before, ok, "Level 2")
             await self.link.clock.sleep(self.settle_s)
+        self._refuse_a_stuck_prop(ok)
+
+    def _refuse_a_stuck_prop(self, ok: int) -> None:
+        """Once the healthy props have spun down, a failed prop that still spins is a push
+        no drift-free script can be planned around: stop, and say what it pushes."""
+        status = self.link.status
+        failed = [i + 1 for i in range(6) if not ok >> i & 1]
+        push = (
+            None
+            if status is None
+            else stuck_push(status.prop_speeds, failed, self.link.calibration)
+        )
+        if push is not None:
+            raise SessionAbort(
+                f"{push}, which no motion script of {self.state.authority} can be planned "
+                "around (the planner's scripts assume no drift): session stopped"
+            )
 
     def _adopt(self, switch: Switch, before: int, ok: int, label: str) -> None:
         """The authority for prop health `ok`, checked and taken; the switch says why."""
