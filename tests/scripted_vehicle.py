@@ -47,7 +47,9 @@ class ScriptedVehicle:
             except BlockingIOError:
                 await asyncio.sleep(0.005)
                 continue
-            except OSError:  # the station closed its end
+            except OSError:  # the station closed its end of the pty
+                return
+            if not data:  # ... or of the socket
                 return
             for frame in self._decoder.feed(data):
                 msg = p.decode(frame)

@@ -5,6 +5,7 @@ to zero while the port still takes it, and the frame log stays whole."""
 import asyncio
 import json
 import os
+import socket
 
 import pytest
 
@@ -12,7 +13,7 @@ import protocol as p
 from station.runtime.frame_log import FrameLog
 from station.runtime.link import VehicleLink
 from station.session.runner import FINAL_HELLO_TIMEOUT_S
-from tests.scripted_vehicle import scripted_vehicle
+from tests.scripted_vehicle import ScriptedVehicle, scripted_vehicle
 
 pytestmark = pytest.mark.asyncio
 
@@ -172,3 +173,26 @@ async def test_a_port_the_vehicle_closed_is_one_error() -> None:
         assert isinstance(link.error, p.LinkError)
         assert port in str(link.error)
         await asyncio.wait_for(link.close(), 3.0)  # zeroing what cannot be written: no hang
+
+
+async def test_the_link_opens_a_socket_url_as_it_opens_a_pty() -> None:
+    """pyserial's socket:// (a vehicle behind a serial-to-TCP bridge): the same link."""
+    server = socket.create_server(("127.0.0.1", 0))
+    server.setblocking(False)
+    link = VehicleLink(f"socket://127.0.0.1:{server.getsockname()[1]}", 9600)
+    await link.open()  # the kernel completes the connection before it is accepted
+    conn, _ = await asyncio.get_running_loop().sock_accept(server)
+    conn.setblocking(False)
+    vehicle = ScriptedVehicle(conn.fileno())
+    serving = asyncio.create_task(vehicle.serve())
+    try:
+        info = await link.handshake()
+        await link.arm()
+        assert info.firmware_id == "SCRIPTED"
+        assert vehicle.heard_of(p.Arm) == [p.Arm(True)]
+    finally:
+        await link.close()
+        serving.cancel()
+        conn.close()
+        server.close()
+    assert vehicle.heard_of(p.Arm)[-1] == p.Arm(False)
