@@ -59,6 +59,20 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="SECONDS",
         help="time constant of the pendulum righting roll and pitch (0: off)",
     )
+    ap.add_argument(
+        "--pose-noise-mm",
+        type=float,
+        default=d.pose_noise_mm,
+        metavar="MM",
+        help="tracking noise in POSE: standard deviation of each position axis (0: exact)",
+    )
+    ap.add_argument(
+        "--pose-noise-deg",
+        type=float,
+        default=d.pose_noise_deg,
+        metavar="DEG",
+        help="tracking noise in POSE: standard deviation of each attitude axis (0: exact)",
+    )
     ap.add_argument("--ber", type=float, default=0.0, help="bit error rate, both directions")
     ap.add_argument(
         "--drop", type=float, default=0.0, help="probability that a byte is lost, both directions"
@@ -106,6 +120,8 @@ def config_from_args(args: argparse.Namespace) -> EmulatorConfig:
         lag_s=args.lag,
         delay_s=args.delay,
         pendulum_tau_s=args.pendulum_tau,
+        pose_noise_mm=args.pose_noise_mm,
+        pose_noise_deg=args.pose_noise_deg,
         ber=args.ber,
         drop=args.drop,
         seed=args.seed,

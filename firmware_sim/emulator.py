@@ -28,6 +28,7 @@ from .kinematics import RigidBody, pendulum_rate
 from .line_noise import LineNoise
 from .props import PropBank
 from .referee import Referee
+from .tracking import TrackingNoise
 from .truth_log import TruthLog
 from .uart import Uart
 
@@ -51,6 +52,10 @@ class EmulatorConfig:
     ber: float = 0.0
     drop: float = 0.0
     seed: int = 0
+    # the tank's tracking system: each POSE off the truth by a normal error of this standard
+    # deviation, per axis (0: exact)
+    pose_noise_mm: float = 0.0
+    pose_noise_deg: float = 0.0
     simulator: bool = True  # False: answer SIM_* with DENIED, like the real firmware
 
     def __post_init__(self) -> None:
@@ -64,6 +69,8 @@ class EmulatorConfig:
             ("pendulum_tau_s", self.pendulum_tau_s >= 0, "0 (off) or more"),
             ("ber", 0 <= self.ber < 1, "0 <= ber < 1"),
             ("drop", 0 <= self.drop < 1, "0 <= drop < 1"),
+            ("pose_noise_mm", self.pose_noise_mm >= 0, "0 (exact) or more"),
+            ("pose_noise_deg", self.pose_noise_deg >= 0, "0 (exact) or more"),
         ]
         for name, ok, allowed in checks:
             if not ok:
@@ -110,6 +117,9 @@ class Emulator:
         seeder = random.Random(cfg.seed)
         self.uplink_noise = LineNoise(cfg.ber, cfg.drop, random.Random(seeder.getrandbits(64)))
         self.downlink_noise = LineNoise(cfg.ber, cfg.drop, random.Random(seeder.getrandbits(64)))
+        self.tracking = TrackingNoise(
+            cfg.pose_noise_mm, cfg.pose_noise_deg, random.Random(seeder.getrandbits(64))
+        )
         self.uart = Uart(cfg.baud)
         self.decoder = p.Decoder()
         self.seq = p.SeqCounter()
@@ -286,9 +296,9 @@ class Emulator:
         )
 
     def pose(self, now: float) -> p.Pose:
-        return p.Pose.from_pose(
-            round(now * 1000.0) & 0xFFFFFFFF, self.body.position, self.body.attitude
-        )
+        """What the tank's tracking system measures: the truth, off by its noise."""
+        position, attitude = self.tracking.measure(self.body.position, self.body.attitude)
+        return p.Pose.from_pose(round(now * 1000.0) & 0xFFFFFFFF, position, attitude)
 
     # message handling ----------------------------------------------------------
     def _handle(self, frame: p.Frame, now: float) -> None:

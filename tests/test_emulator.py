@@ -296,3 +296,32 @@ def test_a_frame_the_full_uart_refuses_takes_no_seq_and_damage_is_counted_per_fr
     assert emu.uart.tx_frames_dropped > 0
     # every frame the receiver misses by SEQ is one the line damaged, and no other
     assert receiver.lost == len(emu.downlink_damaged) > 0
+
+
+def _poses(**config: object) -> list[p.Pose]:
+    st = VirtualStation(**config)
+    st.send(p.SetRate(p.MsgType.POSE, 50))  # as often as the line carries it, with STATUS
+    st.run(80.0)  # a still vehicle: 1,600 POSEs
+    return [m for m in st.received if isinstance(m, p.Pose)]
+
+
+def test_tracking_noise_has_the_asked_spread_and_repeats_with_the_seed() -> None:
+    import numpy as np
+
+    poses = _poses(pose_noise_mm=0.5, pose_noise_deg=0.05, seed=3)
+    xyz = np.array([m.position_m for m in poses]) * 1000
+    assert len(poses) >= 1590
+    assert np.abs(xyz.mean(axis=0)).max() < 0.05  # mm: unbiased
+    assert xyz.std(axis=0) == pytest.approx([0.5] * 3, rel=0.08)
+    q = np.array([m.attitude for m in poses])
+    tilt = np.degrees(2 * np.arcsin(np.clip(q[:, 1:], -1, 1)))  # per axis, small angles
+    assert tilt.std(axis=0) == pytest.approx([0.05] * 3, rel=0.1)
+    assert _poses(pose_noise_mm=0.5, pose_noise_deg=0.05, seed=3) == poses
+    assert _poses(pose_noise_mm=0.5, pose_noise_deg=0.05, seed=4) != poses
+    exact = _poses()
+    assert {m.position_um for m in exact} == {(0, 0, 0)}
+
+
+def test_negative_tracking_noise_is_refused_by_name() -> None:
+    with pytest.raises(ValueError, match=r"pose_noise_deg = -0\.1: must be 0"):
+        EmulatorConfig(pose_noise_deg=-0.1)

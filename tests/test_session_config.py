@@ -43,6 +43,14 @@ def test_bundled_sessions_load(path: Path) -> None:
             "check[1].max: is required",
         ),
         ("[[maneuver]]\ngamma = [0,0,0,0,0,0]\ncolour = 'red'\n", "colour: is not a key"),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[level1]\npose_samples = 0\n",
+            "level1.pose_samples: must be 1..50, got 0",
+        ),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[level1]\npose_samples = 2.5\n",
+            "level1.pose_samples: must be an integer",
+        ),
         ("authority = 'A1,Q4'\n[[maneuver]]\ngamma = [0,0,0,0,0,0]\n", "authority: authority"),
         ("name = 'x'\n", "maneuver: a session needs at least one"),
         ("[[maneuver]\n", "not valid TOML"),

@@ -59,8 +59,11 @@ def _too_far(name: str, g: np.ndarray, limits: dict[int, float]) -> None:
             )
 
 
+NOT_MOVED = 1e-12  # a coordinate this small is 0: what a round trip through a pose leaves
+
+
 def _only(name: str, g: np.ndarray, allowed: set[int]) -> None:
-    other = [i + 1 for i in range(6) if i not in allowed and abs(g[i]) > 0]
+    other = [i + 1 for i in range(6) if i not in allowed and abs(g[i]) > NOT_MOVED]
     if other:
         raise PlanningError(
             f"{name}: moves only gamma_{', gamma_'.join(str(i + 1) for i in sorted(allowed))}; "

@@ -67,6 +67,7 @@ class Level1:
     tolerance_deg: float = 0.2
     max_corrections: int = 3
     correction_tf: float = 12.0
+    pose_samples: int = 1  # POSEs averaged for each measurement at rest (a noisy tracker)
 
 
 @dataclass(frozen=True)
@@ -147,6 +148,13 @@ class _Reader:
         return _Reader(self.file, f"{self.where}{key}.", self.get(key, dict, {}))
 
 
+def _pose_samples(level1: _Reader) -> int:
+    n = level1.get("pose_samples", int, 1)
+    if not 1 <= n <= 50:
+        raise level1._fail("pose_samples", f"must be 1..50, got {n!r}")
+    return int(n)
+
+
 def _kind_name(kind: type | tuple[type, ...]) -> str:
     names = {
         int: "an integer",
@@ -202,6 +210,7 @@ def load(path: str | Path) -> Session:
             tolerance_deg=level1.number("tolerance_deg", 0.2, positive=True) or 0.2,
             max_corrections=int(level1.number("max_corrections", 3) or 0),
             correction_tf=level1.number("correction_tf", 12.0, positive=True) or 12.0,
+            pose_samples=_pose_samples(level1),
         ),
     )
     for reader in (top, vehicle, sim, current, level1):

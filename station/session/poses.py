@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -12,7 +13,24 @@ from ..planning import se3
 
 
 def pose_matrix(pose: p.Pose) -> np.ndarray:
-    w, x, y, z = pose.attitude
+    return _matrix(pose.attitude, pose.position_m)
+
+
+def mean_pose(poses: Sequence[p.Pose]) -> np.ndarray:
+    """The mean of POSEs close together: positions averaged, attitudes by the normalized
+    mean of their quaternions (each on the first one's side; exact to second order in the
+    spread, far below any tracking noise)."""
+    if len(poses) == 1:
+        return pose_matrix(poses[0])
+    qs = np.array([pose.attitude for pose in poses], dtype=float)
+    qs[qs @ qs[0] < 0] *= -1
+    q = qs.mean(axis=0)
+    position = np.mean([pose.position_m for pose in poses], axis=0)
+    return _matrix(tuple(q / np.linalg.norm(q)), tuple(position))
+
+
+def _matrix(attitude: Sequence[float], position: Sequence[float]) -> np.ndarray:
+    w, x, y, z = attitude  # a unit quaternion (Pose.attitude renormalises the wire's)
     r = np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -22,7 +40,7 @@ def pose_matrix(pose: p.Pose) -> np.ndarray:
     )
     out = np.eye(4)
     out[:3, :3] = r
-    out[:3, 3] = pose.position_m
+    out[:3, 3] = position
     return out
 
 

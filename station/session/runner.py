@@ -33,7 +33,7 @@ from .config import Maneuver, Session
 from .current import StillWaterCurrent
 from .leg_planner import LegError, best_leg, preferred_script
 from .outputs import SessionOutputs
-from .poses import errors, pose_matrix, relative_gamma, target_matrix
+from .poses import errors, mean_pose, relative_gamma, target_matrix
 from .stuck import stuck_push
 from .view import SessionView
 
@@ -255,17 +255,24 @@ class SessionRunner:
             self.view.pose(msg, self.state)
 
     async def _fresh_pose(self) -> np.ndarray:
-        """The first POSE stamped after now: where the vehicle is."""
+        """Where the vehicle is: the first POSE stamped after now or, with Level 1's
+        pose_samples above 1 (a noisy tracking system), the mean of that many in a row,
+        taken as measured at their mean time (exact for a vehicle at rest, or drifting at
+        a steady speed with the current)."""
         link = self.link
         after = link.clock.now() - 1e-3 if link.clock.synced else -1.0
-        msg = await link.send_and_wait(
-            p.Heartbeat(),
-            lambda m: isinstance(m, p.Pose) and m.time_ms / 1000.0 >= after,
-            timeout_s=5 * self.session.pose_ms / 1000 + 1,
-        )
-        assert isinstance(msg, p.Pose)
-        self._pose_t = msg.time_ms / 1000.0
-        return pose_matrix(msg)
+        poses: list[p.Pose] = []
+        for _ in range(self.session.level1.pose_samples):
+            msg = await link.send_and_wait(
+                p.Heartbeat(),
+                lambda m, after=after: isinstance(m, p.Pose) and m.time_ms / 1000.0 >= after,
+                timeout_s=5 * self.session.pose_ms / 1000 + 1,
+            )
+            assert isinstance(msg, p.Pose)
+            poses.append(msg)
+            after = msg.time_ms / 1000.0 + 1e-3
+        self._pose_t = sum(m.time_ms for m in poses) / 1000.0 / len(poses)
+        return mean_pose(poses)
 
     async def _inject_faults(self, simulator: bool) -> None:
         """Each fault at its time after the first leg starts (vehicle time), as SIM_FAULT."""
