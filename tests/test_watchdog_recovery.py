@@ -4,6 +4,8 @@ parks. Asserted on the emulator's ground truth."""
 
 import json
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -18,16 +20,16 @@ from tests.session_helpers import (
 
 
 def _run_stalled(
-    tmp_path, session: str, stall_after_s: float
+    tmp_path, session: str, moment: Callable[[Path], None]
 ) -> tuple[dict, list[dict], list[str]]:
     """Run `session` as its own process at the tests' time scale and stop it (SIGSTOP) for
-    1 s of wall time `stall_after_s` into its first leg: at time scale 2 that is 2 s of
-    vehicle time without a command, four times the 500 ms watchdog."""
+    1 s of wall time once `moment` (given the session folder) returns: at time scale 2 that
+    is 2 s of vehicle time without a command, four times the 500 ms watchdog."""
     station, lines = station_run_to_first_leg(
         session, "--out", str(tmp_path), "--time-scale", str(TIME_SCALE)
     )
     assert station.stdout is not None
-    time.sleep(stall_after_s)
+    moment(next(tmp_path.glob(f"{session}-*")))
     stop(station.pid)
     time.sleep(1.0)
     resume(station.pid)
@@ -39,8 +41,34 @@ def _run_stalled(
     return summary, records, lines
 
 
+def _into_the_leg(wall_s: float) -> Callable[[Path], None]:
+    return lambda _folder: time.sleep(wall_s)
+
+
+def _after_the_script(script_s: float) -> Callable[[Path], None]:
+    """Once the station has streamed `script_s` of vehicle time past its first non-zero
+    command (read from its frame log, flushed line by line): the props are spinning down."""
+
+    def wait(folder: Path) -> None:
+        log = folder / "frames.jsonl"
+        first = None
+        while True:
+            whole = log.read_text().rpartition("\n")[0]  # not a line still being written
+            for line in whole.splitlines():
+                r = json.loads(line)
+                if r["dir"] != "tx" or r["msg"] != "MOTOR_CMD":
+                    continue
+                if first is None and any(r["commands"]):
+                    first = r["vehicle_t"]
+                if first is not None and r["vehicle_t"] >= first + script_s + 0.1:
+                    return
+            time.sleep(0.01)
+
+    return wait
+
+
 def test_a_stalled_station_re_arms_after_the_watchdog_and_still_parks(tmp_path) -> None:
-    summary, records, lines = _run_stalled(tmp_path, "park", 1.0)
+    summary, records, lines = _run_stalled(tmp_path, "park", _into_the_leg(1.0))
     assert len(summary["watchdog_trips"]) == 1
     assert any("watchdog tripped" in ln and "re-arming" in ln for ln in lines)
     modes = [r["mode"] for r in records]
@@ -55,7 +83,7 @@ def test_the_tank_experiment_goes_on_from_where_the_watchdog_cut_it(tmp_path) ->
     again from the measured pose, so it flies the rest of the script from where the trip cut
     it, and the vehicle still yaws most of the way round (the pause, with the props' lag,
     costs a little of it)."""
-    summary, records, lines = _run_stalled(tmp_path, "tank-experiment", 5.0)
+    summary, records, lines = _run_stalled(tmp_path, "tank-experiment", _into_the_leg(5.0))
     assert len(summary["watchdog_trips"]) == 1, "".join(lines)
     assert any("goes on from where the watchdog cut it" in ln for ln in lines)
     _, r = final_pose(records)
@@ -64,3 +92,19 @@ def test_the_tank_experiment_goes_on_from_where_the_watchdog_cut_it(tmp_path) ->
         f"\ntank experiment cut by the watchdog: yaw {gamma3_deg(r):.1f}, forecast {predicted:.1f}"
     )
     assert abs(gamma3_deg(r) - predicted) <= 15
+
+
+def test_a_trip_while_the_props_spin_down_ends_the_flight_as_flown(tmp_path) -> None:
+    """The station stalls just after the tank experiment's last command, while the props spin
+    down: the watchdog trips after the script was flown whole. The station re-arms and ends
+    the flight there (it used to take the flight as cut, and, its roll and pitch pairs
+    reaching rotations only, stop with "not controllable"); the trip changed nothing, as the
+    commands were 0 already, so the yaw is the forecast's."""
+    summary, records, lines = _run_stalled(tmp_path, "tank-experiment", _after_the_script(58.0))
+    assert len(summary["watchdog_trips"]) == 1, "".join(lines)
+    assert summary["watchdog_trips"][0] >= 58.0
+    assert any("the script had been flown whole" in ln for ln in lines)
+    _, r = final_pose(records)
+    predicted = float(np.degrees(summary["plans"][0]["predicted_gamma"][2]))
+    assert len(summary["plans"]) == 1
+    assert abs(gamma3_deg(r) - predicted) <= 1.0

@@ -515,12 +515,16 @@ class SessionRunner:
             raise SessionAbort(f"link lost: {self.link.error}")
         if self.state.failsafe is not None:
             cut = min(n, max(0, round((self.state.failsafe - start) * rate)))
+            if cut >= n:  # tripped while the props spun down: the script was flown whole
+                await self._rearm("the script had been flown whole")
+                streamer.source = self._hold
+                return True
+            await self._rearm()
             self._cut = replace(
                 pl,
                 script=replace(pl.script, t_f=(n - cut) / rate),
                 commands=cmds[cut:],
             )
-            await self._rearm()
             return False
         if self.state.health_changed.is_set() and self.state.prop_ok != self.state.planned_ok:
             await self._level2()
@@ -528,7 +532,7 @@ class SessionRunner:
         streamer.source = self._hold
         return True
 
-    async def _rearm(self) -> None:
+    async def _rearm(self, then: str = "planning again from the measured pose") -> None:
         """The vehicle's watchdog tripped: the stream stalled past watchdog_ms (a loaded
         machine at a high time scale, say) and the vehicle went to FAILSAFE with its props
         stopped. ARM again, as an operator would, let the props spin down, and go on: the
@@ -546,7 +550,7 @@ class SessionRunner:
         self.state.watchdog_trips.append(t - self.t_start)
         self.view.event(
             f"t={t - self.t_start:7.2f}s the vehicle's watchdog tripped (no command for "
-            f"{watchdog} ms): re-arming, and planning again from the measured pose"
+            f"{watchdog} ms): re-arming, and {then}"
         )
         await self.link.arm()
         self.state.rearmed_at = self.link.clock.now()
