@@ -34,9 +34,12 @@ def _run_stalled(
     time.sleep(1.0)
     resume(station.pid)
     lines += station.stdout.readlines()
-    assert station.wait(180) == 0, "".join(lines)
+    station.wait(180)
     folder = session_folder(lines)
     summary = json.loads((folder / "summary.json").read_text())
+    # it went on to the end (its own checks are each test's to weigh: a pause mid-script
+    # costs the tank experiment a degree or two against a forecast that has none)
+    assert summary["ok"], "".join(lines)
     records = [json.loads(x) for x in (folder / "truth.jsonl").read_text().splitlines()[1:]]
     return summary, records, lines
 
@@ -69,6 +72,7 @@ def _after_the_script(script_s: float) -> Callable[[Path], None]:
 
 def test_a_stalled_station_re_arms_after_the_watchdog_and_still_parks(tmp_path) -> None:
     summary, records, lines = _run_stalled(tmp_path, "park", _into_the_leg(1.0))
+    assert summary["passed"], "".join(lines)
     assert len(summary["watchdog_trips"]) == 1
     assert any("watchdog tripped" in ln and "re-arming" in ln for ln in lines)
     modes = [r["mode"] for r in records]
