@@ -28,6 +28,7 @@ from ..runtime.frame_log import FrameLog
 from ..runtime.link import VehicleLink
 from ..runtime.streamer import CommandStreamer
 from ..sim_process import SimProcess
+from .authority_left import authority_left
 from .checks import evaluate
 from .config import Maneuver, Session
 from .current import StillWaterCurrent
@@ -123,7 +124,7 @@ class SessionRunner:
         )
         # start the worker now (it imports the planner), not when the first leg needs it
         warm = asyncio.get_running_loop().run_in_executor(
-            self.pool, preferred_script, self._initial_authority()
+            self.pool, preferred_script, authority_left(self.session.authority)
         )
         sim = None
         port = self.port
@@ -148,7 +149,9 @@ class SessionRunner:
             "folder": str(self.folder),
             "ok": False,
         }
-        self.state = RunState(self._initial_authority(), maneuvers=len(self.session.maneuvers))
+        self.state = RunState(
+            authority_left(self.session.authority), maneuvers=len(self.session.maneuvers)
+        )
         streamer: CommandStreamer | None = None
         stream_task: asyncio.Task[None] | None = None
         try:
@@ -206,24 +209,6 @@ class SessionRunner:
         return result
 
     # --------------------------------------------------------------------------------- helpers
-    def _initial_authority(self) -> Authority:
-        a = self.session.authority
-        return Authority.from_healthy_props(range(1, 7)) if a == "props" else Authority.parse(a)
-
-    def _authority_for(self, prop_ok: int) -> Authority:
-        """What the session's authority still has with these props healthy."""
-        healthy = {i + 1 for i in range(6) if prop_ok >> i & 1}
-        if self.session.authority == "props":
-            return Authority.from_healthy_props(healthy)
-        base = Authority.parse(self.session.authority)
-        whole = Authority.from_healthy_props(healthy)
-        # a direction stays if every axis it pushes is still pushed by a whole, healthy pair
-        provided = {
-            k for k in range(6) if any(np.allclose(w, np.eye(6)[k]) for w in whole.directions)
-        }
-        rows = [i for i, d in enumerate(base.directions) if set(np.flatnonzero(d)) <= provided]
-        return Authority(base.directions[rows], tuple(base.names[i] for i in rows))
-
     def _hold(self, t: float) -> tuple[int, ...] | None:
         return (0,) * 6
 
@@ -599,7 +584,7 @@ class SessionRunner:
 
     def _adopt(self, switch: Switch, before: int, ok: int, label: str) -> None:
         """The authority for prop health `ok`, checked and taken; the switch says why."""
-        new = self._authority_for(ok)
+        new = authority_left(self.session.authority, ok)
         failed = [i + 1 for i in range(6) if before >> i & 1 and not ok >> i & 1]
         back = [i + 1 for i in range(6) if ok >> i & 1 and not before >> i & 1]
         switch.reason = ", ".join(
