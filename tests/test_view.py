@@ -34,18 +34,18 @@ def test_the_live_panel_shows_progress_pose_against_target_commands_health_and_l
     view.pose(p.Pose(time_ms=13_950, position_um=(0, 40_000, 0)), state)
     status = p.Status(time_ms=14_000, prop_ok=0b001111, prop_speeds=(10, -10, 0, 0, 0, 0))
     view.status(status, {"lost": 0, "crc_errors": 2}, state, (12, -12, 30, 30, 0, 0))
-    view.event("Level 2: prop 5 failed")
+    view.event("Level 2: prop 5 failed [bold]")  # an event's brackets are not markup
     view.close()
     text = out.getvalue()
     for shown in (
         "1 of 2: leg: park-a",
-        "25% of 16.0 s",
+        "[#####...............]  25% of 16.0 s",
         "y +0.0400",
         "off by 10.0 mm, 0.00 deg",
         " +12  -12  +30  +30   +0   +0",
         "1 2 3 4 5x 6x",
         "crc_errors 2",
-        "Level 2: prop 5 failed",
+        "Level 2: prop 5 failed [bold]",
     ):
         assert shown in text, shown
 

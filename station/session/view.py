@@ -79,39 +79,42 @@ class SessionView:
             self._live.update(self._render())
 
     def _render(self) -> Any:
+        from rich.markup import escape
         from rich.panel import Panel
         from rich.table import Table
 
-        table = Table.grid(padding=(0, 2))
+        grid = Table.grid(padding=(0, 2))
+
+        def row(label: str, text: str) -> None:
+            grid.add_row(escape(label), escape(text))  # plain text: "[###...]" is no markup
+
         st, po, state = self._status, self._pose, self._state
         if state is not None:
             of = f" of {state.maneuvers}" if state.maneuvers else ""
-            table.add_row("maneuver", f"{state.maneuver_index}{of}: {state.phase}")
+            row("maneuver", f"{state.maneuver_index}{of}: {state.phase}")
             if state.flight is not None and st is not None:
                 start, t_f = state.flight
-                table.add_row("progress", progress_text(st.time_ms / 1000, start, t_f))
-            table.add_row("authority", str(state.authority))
+                row("progress", progress_text(st.time_ms / 1000, start, t_f))
+            row("authority", str(state.authority))
         if po is not None:
             x, y, z = po.position_m
-            table.add_row(
-                "pose", f"t={po.time_ms / 1000:8.2f}s  x {x:+.4f}  y {y:+.4f}  z {z:+.4f} m"
-            )
+            row("pose", f"t={po.time_ms / 1000:8.2f}s  x {x:+.4f}  y {y:+.4f}  z {z:+.4f} m")
             if state is not None and state.target is not None:
                 tx, ty, tz = state.target[:3, 3]
                 dp, da = errors(pose_matrix(po), state.target)
-                table.add_row(
+                row(
                     "target",
                     f"x {tx:+.4f}  y {ty:+.4f}  z {tz:+.4f} m   off by {dp:.1f} mm, {da:.2f} deg",
                 )
-        table.add_row("commands", " ".join(f"{c:+4d}" for c in self._commands))
+        row("commands", " ".join(f"{c:+4d}" for c in self._commands))
         if st is not None:
-            table.add_row("speeds", " ".join(f"{c:+4d}" for c in st.prop_speeds))
-            table.add_row("health", f"{health_text(st.prop_ok)}   mode {st.mode.name}")
+            row("speeds", " ".join(f"{c:+4d}" for c in st.prop_speeds))
+            row("health", f"{health_text(st.prop_ok)}   mode {st.mode.name}")
         if self._link:
-            table.add_row("link", ", ".join(f"{k} {v}" for k, v in self._link.items()))
+            row("link", ", ".join(f"{k} {v}" for k, v in self._link.items()))
         for e in self._events[-6:]:
-            table.add_row("", e)
-        return Panel(table, title=f"scamp-station: {self.name}")
+            row("", e)
+        return Panel(grid, title=escape(f"scamp-station: {self.name}"))
 
     def close(self) -> None:
         if self._live is not None:
