@@ -44,6 +44,16 @@ def test_bundled_sessions_load(path: Path) -> None:
         ),
         ("[[maneuver]]\ngamma = [0,0,0,0,0,0]\ncolour = 'red'\n", "colour: is not a key"),
         (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[vehicle]\nstream_hz = 100\n",
+            "vehicle.stream_hz: 100 Hz needs 1300 bytes/s; at 9600 baud the line carries 960: "
+            "at most 71.6 Hz",
+        ),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[vehicle]\nstatus_ms = 20\npose_ms = 20\n",
+            "vehicle.status_ms/pose_ms: STATUS every 20 ms and POSE every 20 ms need 2800 "
+            "bytes/s from the vehicle; at 9600 baud the line carries 960",
+        ),
+        (
             "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[level1]\npose_samples = 0\n",
             "level1.pose_samples: must be 1..50, got 0",
         ),

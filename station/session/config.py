@@ -11,7 +11,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import protocol as p
 from protocol import FaultKind, ScampError
+from protocol.vehicle import line_rate_bytes_per_s
 
 from ..planning.planner import SCRIPT_NAMES
 
@@ -148,6 +150,30 @@ class _Reader:
         return _Reader(self.file, f"{self.where}{key}.", self.get(key, dict, {}))
 
 
+def _check_link_budget(file: str, session: Session) -> None:
+    """Both directions of the line must carry what the session asks of them: the command
+    stream one way, STATUS and POSE the other (each with its share of the line, as the
+    stream: the rest is for requests and their answers)."""
+    from ..runtime.streamer import LINK_SHARE, MOTOR_CMD_FRAME, max_stream_rate
+
+    line = line_rate_bytes_per_s(session.baud)
+    top = max_stream_rate(session.baud)
+    if session.stream_hz > top:
+        raise SessionError(
+            f"{file}: vehicle.stream_hz: {session.stream_hz:g} Hz needs "
+            f"{session.stream_hz * MOTOR_CMD_FRAME:.0f} bytes/s; at {session.baud} baud the "
+            f"line carries {line:.0f}: at most {top:.1f} Hz"
+        )
+    status = (p.OVERHEAD + p.Status.STRUCT.size) * 1000 / session.status_ms
+    pose = (p.OVERHEAD + p.Pose.STRUCT.size) * 1000 / session.pose_ms
+    if status + pose > LINK_SHARE * line:
+        raise SessionError(
+            f"{file}: vehicle.status_ms/pose_ms: STATUS every {session.status_ms} ms and POSE "
+            f"every {session.pose_ms} ms need {status + pose:.0f} bytes/s from the vehicle; "
+            f"at {session.baud} baud the line carries {line:.0f}"
+        )
+
+
 def _pose_samples(level1: _Reader) -> int:
     n = level1.get("pose_samples", int, 1)
     if not 1 <= n <= 50:
@@ -219,6 +245,7 @@ def load(path: str | Path) -> Session:
         raise SessionError(f"{file}: maneuver: a session needs at least one [[maneuver]]")
     if session.lag < 0 or session.delay < 0:
         raise SessionError(f"{file}: vehicle.lag/delay: must not be negative")
+    _check_link_budget(file, session)
     from ..planning.authority import Authority
     from ..planning.errors import PlanningError
 
