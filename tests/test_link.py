@@ -196,3 +196,18 @@ async def test_the_link_opens_a_socket_url_as_it_opens_a_pty() -> None:
         conn.close()
         server.close()
     assert vehicle.heard_of(p.Arm)[-1] == p.Arm(False)
+
+
+@pytest.mark.parametrize(
+    ("port", "reason"),
+    [
+        ("/dev/does-not-exist", "No such file or directory"),
+        ("bogus://x", "invalid URL, protocol 'bogus' not known"),
+    ],
+)
+async def test_a_port_that_cannot_be_opened_is_named_with_the_reason_once(
+    port: str, reason: str
+) -> None:
+    with pytest.raises(p.LinkError) as err:
+        await VehicleLink(port, 9600).open()
+    assert str(err.value) == f"cannot open {port}: {reason}"

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -99,7 +100,10 @@ class VehicleLink:
                 url=self.port, baudrate=self.baud
             )
         except (serial.SerialException, OSError, ValueError) as err:
-            raise p.LinkError(f"cannot open {self.port}: {err}") from err
+            # pyserial nests the OS's reason in its own words: say it once
+            errno = err.args[0] if err.args and isinstance(err.args[0], int) else None
+            reason = os.strerror(errno) if errno is not None else str(err)
+            raise p.LinkError(f"cannot open {self.port}: {reason}") from err
         with contextlib.suppress(Exception):
             self._writer.transport.serial.reset_input_buffer()  # type: ignore[attr-defined]
         self._last_rx = time.monotonic()
