@@ -50,3 +50,21 @@ def test_still_water_reads_as_still() -> None:
     est.pose(0.0, np.zeros(3))
     est.pose(2.0, np.array([1e-5, 0.0, 0.0]))  # 5 um/s: the lag's tail, not water
     assert not est.velocity().any()
+
+
+def test_a_flight_whose_first_commands_read_0_is_not_taken_for_water() -> None:
+    """A script starts gently: for its first half second the props turn at under half a
+    unit, which STATUS rounds to 0, and the vehicle already moves (0.4 mm/s here, in still
+    water). Told the flight starts, the estimate ends its spell there; it used to take that
+    motion for a current of 0.38 mm/s, and aim a later correction 5 mm upstream of it."""
+    est = StillWaterCurrent(settle_s=1.0)
+    p = np.zeros(3)
+    for k in range(40):  # 2 s still, then the flight's first 0.5 s reads as still
+        t = 0.05 * k
+        est.status(t, (0,) * 6)
+        if k == 30:
+            est.commanding(1.5, 20.0)
+        if k % 2 == 0:
+            p = np.array([0.0004 * max(0.0, t - 1.5), 0, 0])
+            est.pose(t, p)
+    assert not est.velocity().any()

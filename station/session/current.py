@@ -31,6 +31,14 @@ class StillWaterCurrent:
             self._moving_until = t
             self._close()
 
+    def commanding(self, start: float, end: float) -> None:
+        """The station commands the props from vehicle time `start` (still ahead) to `end`.
+        The still spell ends here, however small the first commands are (a prop at 0.4
+        units reads 0 in STATUS and moves the vehicle all the same), and no spell opens
+        until the props have settled after `end`."""
+        self._close()
+        self._moving_until = max(self._moving_until, end)
+
     def pose(self, t: float, position: np.ndarray) -> None:
         """A POSE stamped at vehicle time t (position in the world frame, m)."""
         if t < self._moving_until + self.settle_s:

@@ -486,6 +486,7 @@ class SessionRunner:
             f"{int(cmds.min())}..{int(cmds.max())}, predicted miss "
             f"{pl.predicted_error:.2e}"
         )
+        self.current.commanding(start, start + pl.script.t_f)
         streamer.source = source
         settle = self.flight_settle_s
         self.state.health_changed.clear()
