@@ -33,15 +33,25 @@ def max_stream_rate(baud: int) -> float:
     return line_rate_bytes_per_s(baud) * LINK_SHARE / MOTOR_CMD_FRAME
 
 
+def rate_refusal(rate_hz: float, baud: int) -> str | None:
+    """Why the line cannot carry a MOTOR_CMD stream at rate_hz, or None if it can: the
+    stream refuses it, and a session file is refused for it before anything connects."""
+    from protocol.vehicle import line_rate_bytes_per_s
+
+    limit = max_stream_rate(baud)
+    if 0 < rate_hz <= limit:
+        return None
+    return (
+        f"{rate_hz:g} Hz needs {rate_hz * MOTOR_CMD_FRAME:.0f} bytes/s; at {baud} baud the "
+        f"line carries {line_rate_bytes_per_s(baud):.0f}: at most {limit:.1f} Hz"
+    )
+
+
 class CommandStreamer:
     def __init__(self, link: VehicleLink, rate_hz: float = 50.0) -> None:
-        limit = max_stream_rate(link.baud)
-        if not 0 < rate_hz <= limit:
-            raise p.LinkError(
-                f"stream rate {rate_hz:g} Hz needs {rate_hz * MOTOR_CMD_FRAME:.0f} bytes/s; "
-                f"at {link.baud} baud the link carries {link.line_rate:.0f}: at most "
-                f"{limit:.1f} Hz"
-            )
+        refusal = rate_refusal(rate_hz, link.baud)
+        if refusal is not None:
+            raise p.LinkError(f"stream rate {refusal}")
         self.link = link
         self.rate_hz = rate_hz
         self.period = 1.0 / rate_hz

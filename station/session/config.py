@@ -154,16 +154,12 @@ def _check_link_budget(file: str, session: Session) -> None:
     """Both directions of the line must carry what the session asks of them: the command
     stream one way, STATUS and POSE the other (each with its share of the line, as the
     stream: the rest is for requests and their answers)."""
-    from ..runtime.streamer import LINK_SHARE, MOTOR_CMD_FRAME, max_stream_rate
+    from ..runtime.streamer import LINK_SHARE, rate_refusal
 
+    refusal = rate_refusal(session.stream_hz, session.baud)
+    if refusal is not None:
+        raise SessionError(f"{file}: vehicle.stream_hz: {refusal}")
     line = line_rate_bytes_per_s(session.baud)
-    top = max_stream_rate(session.baud)
-    if session.stream_hz > top:
-        raise SessionError(
-            f"{file}: vehicle.stream_hz: {session.stream_hz:g} Hz needs "
-            f"{session.stream_hz * MOTOR_CMD_FRAME:.0f} bytes/s; at {session.baud} baud the "
-            f"line carries {line:.0f}: at most {top:.1f} Hz"
-        )
     status = (p.OVERHEAD + p.Status.STRUCT.size) * 1000 / session.status_ms
     pose = (p.OVERHEAD + p.Pose.STRUCT.size) * 1000 / session.pose_ms
     if status + pose > LINK_SHARE * line:
