@@ -396,11 +396,7 @@ class SessionRunner:
         that cannot be planned for from anywhere (the tank experiment's roll and pitch pairs
         reach rotations only), the cut script goes on from where the trip cut it instead."""
         cut, self._cut = self._cut, None
-        if (
-            cut is not None
-            and len(cut.commands)
-            and not controllability(self.state.authority).controllable
-        ):
+        if cut is not None and not controllability(self.state.authority).controllable:
             self.view.event(
                 f"{self.state.authority} cannot be planned for from the measured pose: "
                 f"{cut.script.name} goes on from where the watchdog cut it"
@@ -502,8 +498,7 @@ class SessionRunner:
         if self.state.failsafe is not None:
             cut = min(n, max(0, round((self.state.failsafe - start) * rate)))
             if cut >= n:  # tripped while the props spun down: the script was flown whole
-                await self._rearm("the script had been flown whole")
-                streamer.source = self._hold
+                await self._rearm("the script had been flown whole")  # the props held at 0
                 return True
             await self._rearm()
             self._cut = replace(
