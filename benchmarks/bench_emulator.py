@@ -24,7 +24,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import contextlib
 
 import protocol as p
-from benchmarks.machine import describe, format_lateness, wakeup_lateness_ms
+from benchmarks.machine import (
+    StallWitness,
+    describe,
+    format_lateness,
+    own_lateness_ms,
+    wakeup_lateness_ms,
+)
 from firmware_sim import Emulator, EmulatorConfig
 
 
@@ -57,8 +63,9 @@ def cpu_seconds(pid: int) -> float:
 
 def pty_jitter(seconds: float, spin_ms: float | None) -> dict[str, float]:
     """Tick lateness of scamp-sim (its own process) at time scale 1 while this process
-    streams MOTOR_CMD at 50 Hz into its pty, as a station would; and the share of one core
-    scamp-sim used meanwhile."""
+    streams MOTOR_CMD at 50 Hz into its pty, as a station would; the share of one core
+    scamp-sim used meanwhile; and how many ticks were late by more than 2 ms, of them
+    beyond what a stall of the whole machine, seen by a witness process, explains."""
     spin = [] if spin_ms is None else ["--spin-ms", str(spin_ms)]
     with tempfile.TemporaryDirectory() as tmp:
         summary = Path(tmp) / "summary.json"
@@ -73,6 +80,7 @@ def pty_jitter(seconds: float, spin_ms: float | None) -> dict[str, float]:
         fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
         seq = p.SeqCounter()
         os.write(fd, seq.frame(p.Arm(True))[1])
+        witness = StallWitness(seconds + 0.5)
         start = time.monotonic()
         cpu_start = cpu_seconds(proc.pid)
         k = 0
@@ -86,7 +94,18 @@ def pty_jitter(seconds: float, spin_ms: float | None) -> dict[str, float]:
         proc.send_signal(signal.SIGINT)
         proc.wait(10)
         os.close(fd)
-        return {**json.loads(summary.read_text())["tick_jitter_ms"], "cpu": cpu}
+        out = json.loads(summary.read_text())
+        gaps = witness.gaps()
+        late = [t for t in out["late_ticks"] if t["late_ms"] > 2]
+        own = [x for x in own_lateness_ms(late, gaps) if x > 2]
+        return {
+            **out["tick_jitter_ms"],
+            "cpu": cpu,
+            "late": len(late),
+            "own_late": len(own),
+            "stalls": len(gaps),
+            "stalled_ms": 1000 * sum(b - a for a, b in gaps),
+        }
 
 
 def main() -> None:
@@ -113,6 +132,12 @@ def main() -> None:
             f"pty tick jitter at time scale 1, spin {spin}, run {run}, over {j['n']} ticks: "
             f"p50 {j['p50']:.3f} ms, p99 {j['p99']:.3f} ms, max {j['max']:.3f} ms "
             f"(scamp-sim used {100 * j['cpu']:.0f}% of a core)"
+        )
+        print(
+            f"  late by > 2 ms: {j['late']} ticks; of them {j['own_late']} still late by > 2 ms "
+            f"once the machine stalls a witness process saw are taken out "
+            f"({j['stalls']} stalls, {j['stalled_ms']:.0f} ms in all): the program's own p99 "
+            f"{'<' if j['own_late'] < 0.01 * j['n'] else '>='} 2 ms"
         )
     for label, poll in (("sleeping, polling the last 6 ms", 0.006), ("polling all the time", 0.02)):
         floor = wakeup_lateness_ms(args.pty_seconds / 2, 0.02, poll)

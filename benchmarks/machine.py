@@ -48,3 +48,62 @@ def wakeup_lateness_ms(seconds: float, period: float = 0.02, poll_s: float = 0.0
 
 def format_lateness(r: dict) -> str:
     return f"p50 {r['p50']:.3f} ms, p99 {r['p99']:.3f} ms, max {r['max']:.3f} ms over {r['n']}"
+
+
+WITNESS_NAP_S = 0.0005
+WITNESS_GAP_S = 0.001  # a nap this much longer than asked is a gap in the witness's run
+
+
+def _witness(seconds: float, conn: object) -> None:
+    """Nap WITNESS_NAP_S at a time for `seconds`; send back each (start, end) of
+    time.monotonic() during which the process did not run though it had asked to."""
+    import time
+
+    gaps: list[tuple[float, float]] = []
+    end = time.monotonic() + seconds
+    now = time.monotonic()
+    while now < end:
+        time.sleep(WITNESS_NAP_S)
+        woke = time.monotonic()
+        if woke - now > WITNESS_NAP_S + WITNESS_GAP_S:
+            gaps.append((now + WITNESS_NAP_S, woke))
+        now = woke
+    conn.send(gaps)  # type: ignore[attr-defined]
+
+
+class StallWitness:
+    """A process of its own that naps half a millisecond at a time beside a measurement and
+    notes each moment it could not run: a stall of the machine as a whole (a virtual
+    machine's CPUs taken away by its host) shows in it and in the program measured at once,
+    a delay of the program's own does not. Costs a few percent of a core."""
+
+    def __init__(self, seconds: float) -> None:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        self._recv, send = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_witness, args=(seconds, send), daemon=True)
+        self._proc.start()
+
+    def gaps(self) -> list[tuple[float, float]]:
+        """The witness's gaps, once its time is up."""
+        gaps = self._recv.recv()
+        self._proc.join()
+        return gaps
+
+
+def covered_s(start: float, end: float, gaps: list[tuple[float, float]]) -> float:
+    """How much of [start, end] the gaps (sorted, not overlapping) cover, in seconds."""
+    return sum(max(0.0, min(end, b) - max(start, a)) for a, b in gaps)
+
+
+def own_lateness_ms(
+    late_ticks: list[dict[str, float]], gaps: list[tuple[float, float]]
+) -> list[float]:
+    """Each late tick's lateness less the part of it the witness also could not run: what
+    the program itself lost, beyond the machine's stall."""
+    return [
+        t["late_ms"]
+        - 1000 * covered_s(t["monotonic_s"], t["monotonic_s"] + t["late_ms"] / 1000, gaps)
+        for t in late_ticks
+    ]

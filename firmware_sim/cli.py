@@ -86,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--summary-json",
         metavar="FILE",
-        help="write the exit summary (counters, violations, jitter) as JSON",
+        help="write the exit summary (counters, violations, tick jitter, late ticks) as JSON",
     )
     ap.add_argument("--log", metavar="FILE", help="violation log (default: stderr)")
     ap.add_argument("--link", metavar="PATH", help="also make PATH a symlink to the pty")
@@ -161,9 +161,9 @@ def main(argv: list[str] | None = None) -> int:
         print(emulator.referee.summary(), file=log)
         print("scamp-sim: " + json.dumps(summary), file=log)
         log.flush()
-        if args.summary_json:
+        if args.summary_json:  # with each late tick's time (too long for the log's line)
             with open(args.summary_json, "w") as f:
-                json.dump(summary, f, indent=2)
+                json.dump(summary | {"late_ticks": server.jitter.late_ticks_json()}, f, indent=2)
         if args.strict and emulator.referee.strict_failures:
             return 1
     return 0

@@ -21,6 +21,8 @@ from .pty_reader import PtyReader
 DEFAULT_SPIN_S = 0.006  # above time scale 1
 SWITCH_INTERVAL_S = 0.0002
 MAX_SPIN_FRACTION = 0.3  # of the wall-clock tick, above time scale 1
+LATE_TICK_S = 0.001  # a tick later than this is recorded with its time
+MAX_LATE_TICKS_KEPT = 100_000
 
 
 def default_spin_s(wall_tick: float, time_scale: float) -> float:
@@ -34,14 +36,26 @@ def default_spin_s(wall_tick: float, time_scale: float) -> float:
 
 @dataclass(slots=True)
 class TickJitter:
-    """How late each tick started against its deadline, in wall-clock seconds."""
+    """How late each tick started against its deadline, in wall-clock seconds; and, for the
+    ticks later than LATE_TICK_S, when (so that a late tick can be set beside what else the
+    machine did at that moment: a stall of the whole machine, a session's event)."""
 
     lateness: list[float] = field(default_factory=list)
+    # (vehicle time of the tick, time.monotonic() of its deadline, lateness), late ticks only
+    late_ticks: list[tuple[float, float, float]] = field(default_factory=list)
     max_kept: int = 1_000_000
 
-    def add(self, late: float) -> None:
+    def add(self, late: float, vehicle_s: float = 0.0, deadline: float = 0.0) -> None:
         if len(self.lateness) < self.max_kept:
             self.lateness.append(late)
+        if late > LATE_TICK_S and len(self.late_ticks) < MAX_LATE_TICKS_KEPT:
+            self.late_ticks.append((vehicle_s, deadline, late))
+
+    def late_ticks_json(self) -> list[dict[str, float]]:
+        return [
+            {"vehicle_s": round(v, 4), "monotonic_s": round(d, 6), "late_ms": round(1000 * x, 3)}
+            for v, d, x in self.late_ticks
+        ]
 
     def percentiles_ms(self) -> dict[str, float]:
         if not self.lateness:
@@ -107,7 +121,7 @@ class PtyServer:
                 self._wait_until(deadline)
                 if self._stop:
                     break
-                self.jitter.add(time.monotonic() - deadline)
+                self.jitter.add(time.monotonic() - deadline, emu.tick_index * tick_s, deadline)
                 for written, data in self.reader.arrived(by=deadline):
                     emu.receive(data, clock.at(written))
                 emu.tick()

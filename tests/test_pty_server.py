@@ -193,3 +193,34 @@ def test_the_reader_stamps_bytes_when_they_come_not_when_the_loop_takes_them() -
         reader.join(timeout=1.0)
         os.close(master)
         os.close(slave)
+
+
+def test_a_stall_shows_in_the_summary_as_late_ticks_at_its_moment(tmp_path) -> None:
+    """scamp-sim stopped for 0.2 s: its summary names the ticks the stall made late, with
+    the wall time of their deadlines (so that a late tick can be set beside a stall another
+    process saw) and their vehicle time."""
+    summary_file = tmp_path / "summary.json"
+    with SimProcess("--summary-json", str(summary_file)) as sim:
+        assert sim._proc is not None
+        station = _BareStation(sim.port)
+        station.send(p.Arm(True))
+        for _ in range(10):
+            station.send(p.MotorCmd((10,) * 6))
+            station.read()
+            time.sleep(0.02)
+        stop(sim._proc.pid)
+        stopped = time.monotonic()
+        time.sleep(0.2)
+        resumed = time.monotonic()
+        resume(sim._proc.pid)
+        time.sleep(0.2)
+        station.close()
+    late = json.loads(summary_file.read_text())["late_ticks"]
+    in_stall = [t for t in late if stopped - 0.02 <= t["monotonic_s"] <= resumed]
+    assert in_stall, f"no late tick during the stall in {late[:5]}"
+    first = min(in_stall, key=lambda t: t["monotonic_s"])
+    # its deadline came as the stall began, and it ran only once scamp-sim ran again
+    assert first["late_ms"] >= 1000 * (resumed - first["monotonic_s"]) - 1
+    # vehicle time runs with the wall clock at time scale 1
+    offsets = [t["vehicle_s"] - t["monotonic_s"] for t in in_stall]
+    assert max(offsets) - min(offsets) < 0.002, offsets
