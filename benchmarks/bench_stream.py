@@ -30,7 +30,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np
 
 import protocol as p
-from benchmarks.machine import describe, format_lateness, wakeup_lateness_ms
+from benchmarks.machine import (
+    StallWitness,
+    covered_s,
+    describe,
+    format_lateness,
+    wakeup_lateness_ms,
+)
 from station.runtime.frame_log import FrameLog
 from station.runtime.link import VehicleLink
 from station.runtime.streamer import MOTOR_CMD_FRAME, SPIN_S, CommandStreamer, max_stream_rate
@@ -93,6 +99,7 @@ def measure(rate: float, seconds: float) -> dict[str, float]:
     receive, send = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=vehicle_side, args=(master, stop, send), daemon=True)
     proc.start()
+    witness = StallWitness(seconds + 2.0)
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "frames.jsonl"
         streamer = asyncio.run(stream_for(path, rate, seconds, log))
@@ -117,6 +124,23 @@ def measure(rate: float, seconds: float) -> dict[str, float]:
     slot = np.round((a - a[0]) * rate)
     offset = a - slot / rate
     sched = np.abs(offset - np.median(offset)) * 1000
+    # the frames off schedule by more than 2 ms, less what a stall of the whole machine that
+    # the witness saw explains (its gaps are on the monotonic clock, the arrivals on time())
+    to_time = time.time() - time.monotonic()
+    gaps = [(a0 + to_time, b0 + to_time) for a0, b0 in witness.gaps()]
+    late = (offset - np.median(offset)) * 1000
+    own = [
+        x - 1000 * covered_s(t - x / 1000, t, gaps) for t, x in zip(a, late, strict=True) if x > 2
+    ]
+    # slots with no frame at all: the station woke too late to send it in time; one the
+    # witness saw a stall of over 2 ms within a period of is the machine's
+    grid = a[0] + np.median(offset - offset[0])
+    missing = sorted(set(range(int(slot[-1]) + 1)) - {int(k) for k in slot})
+    period = 1.0 / rate
+    missing_own = sum(
+        covered_s(grid + k * period - period, grid + k * period + period, gaps) < 0.002
+        for k in missing
+    )
     return {
         "sched_p99": float(np.percentile(sched, 99)),
         "rate": len(a) / (a[-1] - a[0]) if len(a) > 1 else 0.0,
@@ -127,6 +151,11 @@ def measure(rate: float, seconds: float) -> dict[str, float]:
         "station_p99": streamer.jitter_ms()["p99"],
         "delivery_p50": float(np.median(delivery)),
         "delivery_p99": float(np.percentile(delivery, 99)),
+        "late": int(np.sum(late > 2)),
+        "own_late": sum(x > 2 for x in own),
+        "stalled_ms": 1000 * sum(b0 - a0 for a0, b0 in gaps),
+        "missing": len(missing),
+        "missing_own": missing_own,
     }
 
 
@@ -145,6 +174,13 @@ def main() -> None:
             f"off schedule p99 {r['sched_p99']:.3f} ms "
             f"(station-side p99 {r['station_p99']:.3f} ms; pty delivery p50 "
             f"{r['delivery_p50']:.3f} ms, p99 {r['delivery_p99']:.3f} ms)"
+        )
+        print(
+            f"{'':>24}  late by > 2 ms: {r['late']} of {r['n']} frames; {r['own_late']} still "
+            f"late by > 2 ms once the machine stalls a witness process saw "
+            f"({r['stalled_ms']:.0f} ms in all) are taken out; slots with no frame (the "
+            f"station woke too late to send it): {r['missing']}, {r['missing_own']} of them "
+            f"with no stall within a period"
         )
     floor = wakeup_lateness_ms(args.seconds / 2, 0.02, SPIN_S)
     print(
