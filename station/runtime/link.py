@@ -35,6 +35,11 @@ SILENCE_WALL_FLOOR_S = 1.0
 REQUEST_ATTEMPTS = 3
 
 
+class NoAnswer(p.LinkTimeoutError):
+    """One request went unanswered in time; the link itself may be fine, so it can be asked
+    again. A link that failed (silence, a closed port) raises its own LinkError instead."""
+
+
 @dataclass
 class LinkStats:
     frames_sent: int = 0
@@ -117,9 +122,7 @@ class VehicleLink:
         for _attempt in range(3):
             try:
                 msg = await self.send_and_wait(p.Hello(), _is_hello_ack, timeout_s, wall=True)
-            except p.LinkTimeoutError:
-                if self.error is not None:  # the link failed meanwhile: that is the error
-                    raise self.error from None
+            except NoAnswer:
                 continue
             if isinstance(msg, p.Undecodable):
                 raise p.LinkError(
@@ -171,9 +174,7 @@ class VehicleLink:
         except p.LinkError:  # the link failed (silence, port closed): that error, as it is
             raise
         except TimeoutError:
-            raise p.LinkTimeoutError(
-                f"no answer to {message.TYPE.name} within {timeout_s:g} s"
-            ) from None
+            raise NoAnswer(f"no answer to {message.TYPE.name} within {timeout_s:g} s") from None
         finally:
             if entry in self._waiters:
                 self._waiters.remove(entry)
@@ -196,9 +197,7 @@ class VehicleLink:
                     lambda m, s=seq_next: isinstance(m, p.Ack) and m.seq == s and m.type == type_,
                     timeout_s,
                 )
-            except p.LinkTimeoutError:
-                if self.error is not None:  # the link failed meanwhile: that is the error
-                    raise self.error from None
+            except NoAnswer:
                 if attempt == attempts:
                     raise
                 continue
