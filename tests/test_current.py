@@ -68,3 +68,36 @@ def test_a_flight_whose_first_commands_read_0_is_not_taken_for_water() -> None:
             p = np.array([0.0004 * max(0.0, t - 1.5), 0, 0])
             est.pose(t, p)
     assert not est.velocity().any()
+
+
+def _noisy_spells(current: np.ndarray, sigma_m: float, seed: int) -> StillWaterCurrent:
+    """Three still spells of 2 s between flights (each flight moved the vehicle 5 cm), POSE
+    at 100 ms from a tracking system with `sigma_m` of normal error on each axis."""
+    rng = np.random.default_rng(seed)
+    est = StillWaterCurrent(settle_s=0.0)
+    start = np.zeros(3)
+    for spell in range(3):
+        t0 = 10.0 * spell
+        for k in range(20):
+            t = t0 + 0.1 * k
+            est.status(t, (0,) * 6)
+            est.pose(t, start + current * (t - t0) + rng.normal(0.0, sigma_m, 3))
+        est.status(t0 + 2.0, (0, 0, 40, 40, 0, 0))  # the next flight
+        start = start + current * 10.0 + np.array([0.0, 0.05, 0.0])
+    return est
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_tracking_noise_in_still_water_reads_as_still(seed: int) -> None:
+    """0.5 mm of tracking noise: the drift from a spell's first POSE to its last is off by
+    0.2 mm/s or so, which Level 1 took for a current and aimed corrections millimetres
+    upstream of; fitted through every POSE and weighed against its own scatter, it is
+    noise."""
+    assert not _noisy_spells(np.zeros(3), 0.0005, seed).velocity().any()
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_current_is_measured_through_tracking_noise(seed: int) -> None:
+    v = _noisy_spells(CURRENT, 0.0005, seed).velocity()
+    # the slope's standard error here is 0.12 mm/s on each axis
+    assert v == pytest.approx(CURRENT, abs=4e-4)

@@ -92,3 +92,32 @@ async def test_large_maneuver_lands_under_the_current_through_level_1(tmp_path) 
     print(f"\nlarge maneuver: {error_mm:.2f} mm, yaw {yaw:.3f} deg (truth at the final POSE)")
     assert error_mm <= 5.0
     assert abs(yaw - 90.0) <= 0.2
+
+
+async def test_park_under_tracking_noise_parks_with_averaged_poses(tmp_path) -> None:
+    """The tank's tracking system with 0.5 mm and 0.05 degree of normal error on each axis
+    of every POSE; Level 1 averages 10 POSEs for each measurement. It parks within the
+    yaw-failure test's 2 mm and 0.5 degree (truth), and takes the still water for still:
+    the drift from one noisy POSE to another read as a current of a few tenths of a mm/s,
+    which a correction aimed millimetres upstream of."""
+    from dataclasses import replace
+
+    from station.session.config import load
+    from station.session.runner import SessionRunner
+    from tests.session_helpers import SESSIONS, TIME_SCALE
+
+    session = load(SESSIONS / "park.toml")
+    noise = ("--pose-noise-mm", "0.5", "--pose-noise-deg", "0.05", "--seed", "3")
+    session = replace(
+        session,
+        sim_args=session.sim_args + noise,
+        level1=replace(session.level1, pose_samples=10),
+    )
+    result = await SessionRunner(session, None, tmp_path, TIME_SCALE).run()
+    assert result.get("ok"), result.get("error")
+    p, r = final_pose(truth(result))
+    error_mm = 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0])))
+    print(f"\npark under tracking noise: {error_mm:.3f} mm, {angle_deg(r):.4f} deg (truth)")
+    assert error_mm <= 2.0
+    assert angle_deg(r) <= 0.5
+    assert result["final"]["current_mm_s"] == [0.0, 0.0, 0.0]

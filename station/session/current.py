@@ -2,7 +2,7 @@
 
 When STATUS shows every prop at speed 0 (and has for long enough that the lag's tail, below
 STATUS's rounding, has died away too), nothing but the water moves the vehicle: the POSEs
-taken then give the current directly, as all the displacement over all the still time.
+taken then give the current directly: the slope of a line fitted through them.
 Fitting the current to what flights missed by took a flight's own miss (a command the vehicle
 got late on a stalling machine, say) for a current, and aimed the next legs against water
 that was not there.
@@ -15,15 +15,59 @@ import numpy as np
 MIN_WINDOW_S = 0.3  # vehicle seconds: a still spell shorter than this is not used
 # m/s: below this the water is taken as still (the props' lag tail can leave tens of um/s)
 STILL_WATER_M_S = 5e-5
+# a current smaller than this many standard errors of its own estimate is the tracking
+# system's noise, not water
+SIGNIFICANT_SE = 3.0
+
+
+class _Spell:
+    """Sums of one still spell's POSEs for a least-squares line through them (times from
+    the spell's first POSE, positions from its first position, for round-off)."""
+
+    def __init__(self, t: float, position: np.ndarray) -> None:
+        self.t0, self.p0 = t, position
+        self.n = 0
+        self.st = self.stt = 0.0
+        self.sp, self.stp, self.spp = np.zeros(3), np.zeros(3), np.zeros(3)
+        self.last_t = t
+        self.add(t, position)
+
+    def add(self, t: float, position: np.ndarray) -> None:
+        dt, dp = t - self.t0, position - self.p0
+        self.n += 1
+        self.st += dt
+        self.stt += dt * dt
+        self.sp = self.sp + dp
+        self.stp = self.stp + dt * dp
+        self.spp = self.spp + dp * dp
+        self.last_t = t
+
+    @property
+    def span(self) -> float:
+        return self.last_t - self.t0
+
+    def centred(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """S_tt, S_tp and S_pp about the spell's own means."""
+        n = self.n
+        return (
+            self.stt - self.st * self.st / n,
+            self.stp - self.st * self.sp / n,
+            self.spp - self.sp * self.sp / n,
+        )
 
 
 class StillWaterCurrent:
+    """The current as one drift velocity fitted through every still spell's POSEs (each
+    spell with a starting point of its own, since flights moved the vehicle between them):
+    a least-squares slope, so that a noisy tracking system's error averages out over all
+    the POSEs rather than sitting in two of them; exact, as the drift from first to last
+    POSE is, when the tracking is."""
+
     def __init__(self, settle_s: float) -> None:
         self.settle_s = settle_s  # after the last STATUS with a prop turning
         self._moving_until = 0.0  # vehicle time of the last STATUS with a prop turning
-        self._shift = np.zeros(3)  # displacement summed over closed still windows (m)
-        self._time = 0.0  # and their vehicle seconds
-        self._open: tuple[float, np.ndarray, float, np.ndarray] | None = None
+        self._spells: list[_Spell] = []  # closed, each MIN_WINDOW_S long at least
+        self._open: _Spell | None = None
 
     def status(self, t: float, prop_speeds: tuple[int, ...]) -> None:
         """A STATUS stamped at vehicle time t."""
@@ -45,27 +89,35 @@ class StillWaterCurrent:
             self._close()
             return
         if self._open is None:
-            self._open = (t, position, t, position)
+            self._open = _Spell(t, np.asarray(position, dtype=float))
         else:
-            t0, p0, _, _ = self._open
-            self._open = (t0, p0, t, position)
+            self._open.add(t, np.asarray(position, dtype=float))
 
     def _close(self) -> None:
-        if self._open is not None:
-            t0, p0, t1, p1 = self._open
-            if t1 - t0 >= MIN_WINDOW_S:
-                self._shift = self._shift + (p1 - p0)
-                self._time += t1 - t0
-            self._open = None
+        if self._open is not None and self._open.span >= MIN_WINDOW_S:
+            self._spells.append(self._open)
+        self._open = None
 
     def velocity(self) -> np.ndarray:
-        """The current (world frame, m/s): zero until a still spell has been seen, and in
-        still water."""
-        shift, time = self._shift, self._time
-        if self._open is not None and self._open[2] - self._open[0] >= MIN_WINDOW_S:
-            t0, p0, t1, p1 = self._open
-            shift, time = shift + (p1 - p0), time + (t1 - t0)
-        if time <= 0:
+        """The current (world frame, m/s): zero until a still spell has been seen, in still
+        water, and where the drift is within the tracking noise's reach."""
+        spells = list(self._spells)
+        if self._open is not None and self._open.span >= MIN_WINDOW_S:
+            spells.append(self._open)
+        if not spells:
             return np.zeros(3)
-        v = shift / time
-        return v if float(np.linalg.norm(v)) >= STILL_WATER_M_S else np.zeros(3)
+        stt, stp, spp = 0.0, np.zeros(3), np.zeros(3)
+        for spell in spells:
+            a, b, c = spell.centred()
+            stt, stp, spp = stt + a, stp + b, spp + c
+        if stt <= 0:
+            return np.zeros(3)
+        v = stp / stt
+        # the slope's standard error, from the scatter about the fitted lines (one start
+        # per spell and the slope fitted: that many fewer degrees of freedom)
+        dof = sum(spell.n for spell in spells) - len(spells) - 1
+        se = np.sqrt(np.maximum(spp - v * stp, 0.0) / dof / stt) if dof > 0 else np.zeros(3)
+        speed = float(np.linalg.norm(v))
+        if speed < STILL_WATER_M_S or speed < SIGNIFICANT_SE * float(np.linalg.norm(se)):
+            return np.zeros(3)
+        return v

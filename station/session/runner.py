@@ -451,6 +451,8 @@ class SessionRunner:
                 "gamma": [float(v) for v in gamma],
                 "predicted_gamma": [float(v) for v in vp.predicted_gamma],
                 "predicted_miss": vp.predicted_error,
+                # the water current the aim allowed for (Level 1's estimate, world frame)
+                "current_mm_s": [round(1000 * float(v), 4) for v in self.drift],
             }
         )
         return vp
@@ -615,6 +617,8 @@ class SessionRunner:
                 "pose_time_s": self._pose_t,  # vehicle time of the POSE measured
                 "net_gamma": [float(v) for v in net],
                 "net_yaw_deg": math.degrees(float(net[2])),
+                # Level 1's estimate of the water current at the end (world frame)
+                "current_mm_s": [round(1000 * float(v), 4) for v in self.drift],
             }
         }
 
