@@ -52,7 +52,12 @@ def resolve(name: str) -> Path:
 
 def run_one(path: Path, port: str | None, time_scale: int | None, out: str) -> bool:
     session = load(path)
-    result = asyncio.run(SessionRunner(session, port, out, time_scale).run())
+    runner = SessionRunner(session, port, out, time_scale)
+    try:
+        result = asyncio.run(runner.run())
+    except KeyboardInterrupt:  # the session zeroed the props and wrote its folder first
+        print(f"session folder: {runner.folder}", flush=True)
+        raise
     for line in result.get("summary_lines", []):
         print(line)
     print(f"session folder: {result['folder']}")

@@ -48,6 +48,9 @@ MAX_WATCHDOG_REARMS = 3  # a fourth trip in one session stops it
 GOOD_ENOUGH_SHARE = 0.2
 
 
+INTERRUPTED = "interrupted by the operator (Ctrl-C)"
+
+
 class SessionAbort(p.ScampError):
     """The session cannot go on (uncontrollable after a failure, link lost): motors zeroed."""
 
@@ -191,6 +194,10 @@ class SessionRunner:
         except (p.ScampError, PlanningError) as err:
             result["error"] = str(err)
             self.view.event(f"session stopped: {err}")
+        except asyncio.CancelledError:  # Ctrl-C: asyncio.run cancels the session
+            result["error"] = INTERRUPTED
+            self.view.event(f"session stopped: {INTERRUPTED}")
+            raise
         finally:
             if streamer is not None:
                 streamer.source = self._hold

@@ -1,0 +1,60 @@
+"""Ctrl-C in the middle of a session: the station stops the vehicle, keeps what it recorded,
+and says where it is, without a traceback."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+from station.sim_process import SimProcess
+from tests.session_helpers import SESSIONS, session_folder
+
+
+def test_ctrl_c_mid_session_disarms_the_vehicle_and_keeps_the_session_folder(tmp_path) -> None:
+    truth_file = tmp_path / "truth.jsonl"
+    with SimProcess("--time-scale", "2", "--truth-log", str(truth_file)) as sim:
+        station = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "station",
+                "run",
+                "park",
+                "--port",
+                sim.port,
+                "--out",
+                str(tmp_path),
+            ],
+            cwd=SESSIONS.parent,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            # as at a terminal: a shell starts background jobs with SIGINT ignored
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        )
+        assert station.stdout is not None
+        lines = []
+        for line in station.stdout:
+            lines.append(line)
+            if " leg: " in line:
+                break
+        time.sleep(0.5)
+        station.send_signal(signal.SIGINT)
+        lines += station.stdout.readlines()
+        code = station.wait(30)
+        time.sleep(0.3)  # the vehicle reads what was said to it last
+    text = "".join(lines)
+    assert code == 130, text
+    assert "Traceback" not in text
+    assert "session stopped: interrupted by the operator (Ctrl-C)" in text
+    assert text.rstrip().endswith("scamp-station: interrupted")
+
+    folder = session_folder(lines)
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["error"] == "interrupted by the operator (Ctrl-C)" and not summary["passed"]
+    frames = [json.loads(ln) for ln in (folder / "frames.jsonl").read_text().splitlines()]
+    assert sum(f["dir"] == "tx" and f["msg"] == "MOTOR_CMD" for f in frames) > 20
+    ticks = [json.loads(ln) for ln in truth_file.read_text().splitlines()[1:]]
+    assert ticks[-1]["mode"] == "DISARMED"
+    assert ticks[-1]["cmd"] == [0] * 6
