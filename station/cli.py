@@ -12,7 +12,7 @@ import argparse
 import sys
 
 from protocol import LinkError
-from protocol.cli_support import OneLineParser
+from protocol.cli_support import OneLineParser, positive_int, time_scale
 from protocol.conformance import CheckResult, run_suite
 
 from . import plan_cli, run_cli
@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="run the bundled sessions on the emulated vehicle")
     demo.add_argument(
         "--time-scale",
-        type=int,
+        type=time_scale,
         default=4,
         help="vehicle clock speed-up for the demo (default 4: at K the vehicle's 500 ms "
         "watchdog is 500/K ms of wall time, and the machine must keep up with that)",
@@ -84,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="results", help="folder for session folders")
     demo.add_argument(
         "--jobs",
-        type=int,
+        type=positive_int,
         default=2,
         help="sessions run at once, each with its own emulated vehicle (default 2, for "
         "two cores; 1 runs them one after another)",
@@ -93,7 +93,9 @@ def build_parser() -> argparse.ArgumentParser:
     conf = sub.add_parser(
         "conformance-demo", help="start the emulated vehicle and run the protocol conformance suite"
     )
-    conf.add_argument("--time-scale", type=int, default=4)
+    conf.add_argument(
+        "--time-scale", type=time_scale, default=4, help="vehicle clock speed-up (default 4)"
+    )
     conf.set_defaults(func=cmd_conformance_demo)
     return ap
 

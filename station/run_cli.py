@@ -11,6 +11,8 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from protocol.cli_support import time_scale
+
 from .lifetime import end_with_parent
 from .session.config import SessionError, load
 from .session.runner import SessionRunner
@@ -33,7 +35,11 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         help="drive the vehicle on this port (pyserial URL); without it "
         "the station starts scamp-sim on a pty and drives that",
     )
-    p.add_argument("--time-scale", type=int, help="time scale for the embedded scamp-sim")
+    p.add_argument(
+        "--time-scale",
+        type=time_scale,
+        help="time scale for the embedded scamp-sim (1..255; default: the session file's)",
+    )
     p.add_argument("--out", default="results", help="folder for session folders")
 
 
@@ -99,7 +105,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                     print(line if line.startswith("[") else f"[{name}] {line}", end="", flush=True)
         results[name] = proc.returncode
 
-    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         list(pool.map(run_session, order))
     passed = [name for name in DEMO_SESSIONS if results.get(name) == 0]
     for name in DEMO_SESSIONS:

@@ -83,5 +83,7 @@ def test_conformance_fails_a_broken_vehicle(broken_vehicle) -> None:
 def test_conformance_names_a_port_it_cannot_open() -> None:
     run = _conformance("/dev/does-not-exist")
     assert run.returncode == 2
-    assert "cannot open /dev/does-not-exist" in run.stderr
-    assert "Traceback" not in run.stderr
+    # the OS's reason, once (pyserial words it three times over)
+    assert run.stderr.strip() == (
+        "scamp-conformance: cannot open /dev/does-not-exist: No such file or directory"
+    )

@@ -95,3 +95,39 @@ def test_run_cli_bad_file_is_one_line(tmp_path) -> None:
         timeout=60,
     )
     assert missing.returncode == 2 and "no such session file" in missing.stderr
+
+
+def _station(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "station", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=cwd,
+    )
+
+
+def test_run_cli_port_it_cannot_open_is_one_line_and_no_folder(tmp_path) -> None:
+    run = _station("run", "park", "--port", "/dev/does-not-exist", "--out", "out", cwd=tmp_path)
+    assert run.returncode == 2
+    assert run.stderr.strip() == (
+        "scamp-station: cannot open /dev/does-not-exist: No such file or directory"
+    )
+    assert run.stdout == ""
+    assert not any((tmp_path / "out").glob("*")), "a session that never started left a folder"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("run", "park", "--time-scale", "0"), "argument --time-scale: 0 must be 1..255"),
+        (("demo", "--time-scale", "256"), "argument --time-scale: 256 must be 1..255"),
+        (("demo", "--jobs", "0"), "argument --jobs: 0 must be 1 or more"),
+        (("run", "park", "--time-scale", "fast"), "argument --time-scale: 'fast' is not a whole"),
+    ],
+)
+def test_run_and_demo_options_out_of_range_are_one_line(tmp_path, args, message) -> None:
+    run = _station(*args, cwd=tmp_path)
+    assert run.returncode == 2
+    assert len(run.stderr.strip().splitlines()) == 1 and message in run.stderr, run.stderr
+    assert not (tmp_path / "results").exists()

@@ -11,6 +11,7 @@ import serial
 from ..errors import LinkError, ProtocolError
 from ..framing import Decoder, Frame
 from ..messages import Ack, Hello, HelloAck, Message, Pose, Status, decode
+from ..ports import open_error_reason
 from ..sequence import SeqCounter
 from ..vehicle import line_rate_bytes_per_s
 
@@ -29,7 +30,7 @@ class VehicleLink:
         try:
             self._serial = serial.serial_for_url(port, baudrate=baud, timeout=0)
         except (serial.SerialException, OSError, ValueError) as err:
-            raise LinkError(f"cannot open {port}: {err}") from err
+            raise LinkError(f"cannot open {port}: {open_error_reason(err)}") from err
         self.baud = baud
         self.line_rate = line_rate_bytes_per_s(baud)
         self.decoder = Decoder()

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -21,6 +20,7 @@ import serial
 import serial_asyncio_fast
 
 import protocol as p
+from protocol.ports import open_error_reason
 from protocol.vehicle import Calibration, line_rate_bytes_per_s
 
 from .clock import VehicleClock
@@ -105,10 +105,7 @@ class VehicleLink:
                 url=self.port, baudrate=self.baud
             )
         except (serial.SerialException, OSError, ValueError) as err:
-            # pyserial nests the OS's reason in its own words: say it once
-            errno = err.args[0] if err.args and isinstance(err.args[0], int) else None
-            reason = os.strerror(errno) if errno is not None else str(err)
-            raise p.LinkError(f"cannot open {self.port}: {reason}") from err
+            raise p.LinkError(f"cannot open {self.port}: {open_error_reason(err)}") from err
         with contextlib.suppress(Exception):
             self._writer.transport.serial.reset_input_buffer()  # type: ignore[attr-defined]
         self._last_rx = time.monotonic()

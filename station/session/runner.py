@@ -9,6 +9,7 @@ import json
 import math
 import multiprocessing as mp
 import os
+import shutil
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -116,7 +117,9 @@ class SessionRunner:
 
     # ---------------------------------------------------------------------------------
     async def run(self) -> dict[str, object]:
-        self.folder.mkdir(parents=True, exist_ok=True)
+        self._make_folder()
+        sim, link = await self._connect()
+        port = link.port
         # planning bursts must not take the CPU from the stream (or the emulator): the worker
         # runs at a lower priority
         self.pool = ProcessPoolExecutor(
@@ -129,22 +132,7 @@ class SessionRunner:
         warm = asyncio.get_running_loop().run_in_executor(
             self.pool, preferred_script, authority_left(self.session.authority)
         )
-        sim = None
-        port = self.port
-        if port is None:
-            sim = SimProcess(
-                "--time-scale",
-                str(self.time_scale),
-                "--truth-log",
-                str(self.folder / "truth.jsonl"),
-                "--summary-json",
-                str(self.folder / "sim-summary.json"),
-                *self.session.sim_args,
-            )
-            sim.__enter__()
-            port = sim.port
         self.outputs = SessionOutputs(self.folder)
-        link = VehicleLink(port, self.session.baud, FrameLog(self.folder / "frames.jsonl"))
         self.link = link
         result: dict[str, object] = {
             "session": self.session.name,
@@ -158,7 +146,6 @@ class SessionRunner:
         streamer: CommandStreamer | None = None
         stream_task: asyncio.Task[None] | None = None
         try:
-            await link.open()
             info = await link.handshake()
             self.view.event(
                 f"vehicle {info.firmware_id!r} on {port}: tick {info.tick_hz} Hz, "
@@ -214,6 +201,50 @@ class SessionRunner:
             self.outputs.close(result, self.state)
             self.view.close()
         return result
+
+    def _make_folder(self) -> None:
+        """A folder of the session's own: a second run started in the same second (a
+        campaign, say) gets name-stamp-2, not the first one's files."""
+        base, n = self.folder, 1
+        while True:
+            try:
+                self.folder.mkdir(parents=True)
+                return
+            except FileExistsError:
+                n += 1
+                self.folder = base.with_name(f"{base.name}-{n}")
+
+    async def _connect(self) -> tuple[SimProcess | None, VehicleLink]:
+        """The embedded scamp-sim (without --port) and the link, open. A vehicle that cannot
+        be started or a port that cannot be opened is the operator's error, found before
+        anything is recorded: it is raised as it is, and leaves no session folder."""
+        sim = None
+        try:
+            port = self.port
+            if port is None:
+                sim = SimProcess(
+                    "--time-scale",
+                    str(self.time_scale),
+                    "--truth-log",
+                    str(self.folder / "truth.jsonl"),
+                    "--summary-json",
+                    str(self.folder / "sim-summary.json"),
+                    *self.session.sim_args,
+                )
+                sim.__enter__()
+                port = sim.port
+            link = VehicleLink(port, self.session.baud, FrameLog(self.folder / "frames.jsonl"))
+            try:
+                await link.open()
+            except p.LinkError:
+                link.log.close()
+                raise
+        except p.LinkError:
+            if sim is not None:
+                sim.__exit__(None, None, None)
+            shutil.rmtree(self.folder, ignore_errors=True)
+            raise
+        return sim, link
 
     # --------------------------------------------------------------------------------- helpers
     def _hold(self, t: float) -> tuple[int, ...] | None:
