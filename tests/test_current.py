@@ -101,3 +101,9 @@ def test_a_current_is_measured_through_tracking_noise(seed: int) -> None:
     v = _noisy_spells(CURRENT, 0.0005, seed).velocity()
     # the slope's standard error here is 0.12 mm/s on each axis
     assert v == pytest.approx(CURRENT, abs=4e-4)
+
+
+@pytest.mark.parametrize("current", [np.zeros(3), CURRENT])
+def test_the_tracking_noise_is_the_scatter_about_the_drift(current: np.ndarray) -> None:
+    assert _noisy_spells(current, 0.0005, 1).tracking_noise() == pytest.approx(0.0005, rel=0.15)
+    assert _noisy_spells(current, 0.0, 1).tracking_noise() == pytest.approx(0.0, abs=1e-9)

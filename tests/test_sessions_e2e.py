@@ -121,3 +121,4 @@ async def test_park_under_tracking_noise_parks_with_averaged_poses(tmp_path) -> 
     assert error_mm <= 2.0
     assert angle_deg(r) <= 0.5
     assert result["final"]["current_mm_s"] == [0.0, 0.0, 0.0]
+    assert result["final"]["tracking_noise_mm"] == pytest.approx(0.5, rel=0.25)

@@ -98,26 +98,41 @@ class StillWaterCurrent:
             self._spells.append(self._open)
         self._open = None
 
-    def velocity(self) -> np.ndarray:
-        """The current (world frame, m/s): zero until a still spell has been seen, in still
-        water, and where the drift is within the tracking noise's reach."""
+    def _fit(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The fitted drift, its standard error and the scatter of a POSE about the fitted
+        lines (each per world axis), or None before a still spell long enough."""
         spells = list(self._spells)
         if self._open is not None and self._open.span >= MIN_WINDOW_S:
             spells.append(self._open)
-        if not spells:
-            return np.zeros(3)
         stt, stp, spp = 0.0, np.zeros(3), np.zeros(3)
         for spell in spells:
             a, b, c = spell.centred()
             stt, stp, spp = stt + a, stp + b, spp + c
         if stt <= 0:
-            return np.zeros(3)
+            return None
         v = stp / stt
-        # the slope's standard error, from the scatter about the fitted lines (one start
-        # per spell and the slope fitted: that many fewer degrees of freedom)
+        # one start per spell and the slope fitted: that many fewer degrees of freedom
         dof = sum(spell.n for spell in spells) - len(spells) - 1
-        se = np.sqrt(np.maximum(spp - v * stp, 0.0) / dof / stt) if dof > 0 else np.zeros(3)
+        if dof <= 0:
+            return v, np.zeros(3), np.zeros(3)
+        scatter = np.sqrt(np.maximum(spp - v * stp, 0.0) / dof)
+        return v, scatter / np.sqrt(stt), scatter
+
+    def velocity(self) -> np.ndarray:
+        """The current (world frame, m/s): zero until a still spell has been seen, in still
+        water, and where the drift is within the tracking noise's reach."""
+        fit = self._fit()
+        if fit is None:
+            return np.zeros(3)
+        v, se, _ = fit
         speed = float(np.linalg.norm(v))
         if speed < STILL_WATER_M_S or speed < SIGNIFICANT_SE * float(np.linalg.norm(se)):
             return np.zeros(3)
         return v
+
+    def tracking_noise(self) -> float:
+        """How far one POSE's position scatters about the vehicle's steady drift while it
+        holds still (m, the root mean square over the three axes): the tracking system's
+        noise, 0 with an exact one, or before enough still POSEs."""
+        fit = self._fit()
+        return 0.0 if fit is None else float(np.sqrt(np.mean(fit[2] ** 2)))

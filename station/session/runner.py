@@ -399,6 +399,7 @@ class SessionRunner:
         if not lv.enabled:
             return
         here = await self._fresh_pose()
+        self._warn_of_tracking_noise()
         for n in range(lv.max_corrections):
             dp, da = errors(here, target)
             if dp <= lv.tolerance_mm and da <= lv.tolerance_deg:
@@ -426,6 +427,22 @@ class SessionRunner:
                 return
             await self._fly(pl, "correction")
             here = await self._fresh_pose()
+
+    def _warn_of_tracking_noise(self) -> None:
+        """Say so when the tracking system's noise, as the still POSEs scatter, leaves a
+        measurement (the mean of pose_samples POSEs) off by more than half the tolerance:
+        Level 1 then chases the noise, and how many POSEs would do."""
+        lv = self.session.level1
+        sigma_mm = 1000 * self.current.tracking_noise()
+        off_mm = sigma_mm * math.sqrt(3 / lv.pose_samples)  # 3 axes, averaged
+        if off_mm > lv.tolerance_mm / 2:
+            needed = math.ceil(12 * (sigma_mm / lv.tolerance_mm) ** 2)
+            self.view.event(
+                f"Level 1: the tracking system's noise ({sigma_mm:.2f} mm a POSE on each axis) "
+                f"leaves a measurement of {lv.pose_samples} POSE(s) {off_mm:.2f} mm off, more "
+                f"than half the {lv.tolerance_mm:g} mm tolerance: [level1] pose_samples = "
+                f"{min(needed, 50)} would do"
+            )
 
     async def _plan_or_resume(
         self, m: Maneuver, script: str, gamma: np.ndarray, tf: float
@@ -657,6 +674,8 @@ class SessionRunner:
                 "net_yaw_deg": math.degrees(float(net[2])),
                 # Level 1's estimate of the water current at the end (world frame)
                 "current_mm_s": [round(1000 * float(v), 4) for v in self.drift],
+                # and of the tracking system's noise (a POSE's scatter on each axis)
+                "tracking_noise_mm": round(1000 * self.current.tracking_noise(), 4),
             }
         }
 
