@@ -1,6 +1,8 @@
 """Level 1's water current: measured from the vehicle's drift while its props are still,
 never from what a flight missed by."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -107,3 +109,31 @@ def test_a_current_is_measured_through_tracking_noise(seed: int) -> None:
 def test_the_tracking_noise_is_the_scatter_about_the_drift(current: np.ndarray) -> None:
     assert _noisy_spells(current, 0.0005, 1).tracking_noise() == pytest.approx(0.0005, rel=0.15)
     assert _noisy_spells(current, 0.0, 1).tracking_noise() == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize(("samples", "warned"), [(1, True), (14, False)])
+def test_level1_says_when_its_measurements_are_within_the_noise(
+    samples: int, warned: bool, capsys
+) -> None:
+    """0.5 mm of tracking noise against park's 0.5 mm tolerance: one POSE a measurement is
+    0.9 mm off, and the station says how many would do; 14 do."""
+    from dataclasses import replace
+
+    from station.session.config import load
+    from station.session.runner import SessionRunner
+    from station.session.view import SessionView
+    from tests.session_helpers import SESSIONS
+
+    session = load(SESSIONS / "park.toml")
+    session = replace(session, level1=replace(session.level1, pose_samples=samples))
+    runner = SessionRunner(session, view=SessionView("park", live=False))
+    runner.current = _noisy_spells(np.zeros(3), 0.0005, 2)
+    runner._warn_of_tracking_noise()
+    out = capsys.readouterr().out
+    if warned:
+        assert "leaves a measurement of 1 POSE(s)" in out, out
+        assert "more than half the 0.5 mm tolerance" in out
+        needed = int(re.search(r"pose_samples = (\d+) would do", out).group(1))
+        assert 10 <= needed <= 16  # 12 sigma^2 / tolerance^2 for the noise as measured
+    else:
+        assert out == ""
