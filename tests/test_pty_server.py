@@ -218,8 +218,10 @@ def test_a_stall_shows_in_the_summary_as_late_ticks_at_its_moment(tmp_path) -> N
     late = json.loads(summary_file.read_text())["late_ticks"]
     in_stall = [t for t in late if stopped - 0.02 <= t["monotonic_s"] <= resumed]
     assert in_stall, f"no late tick during the stall in {late[:5]}"
-    first = min(in_stall, key=lambda t: t["monotonic_s"])
-    # its deadline came as the stall began, and it ran only once scamp-sim ran again
+    # the latest is the first tick due once the stall began: it ran only when scamp-sim ran
+    # again
+    first = max(in_stall, key=lambda t: t["late_ms"])
+    assert first["monotonic_s"] <= stopped + 0.021
     assert first["late_ms"] >= 1000 * (resumed - first["monotonic_s"]) - 1
     # vehicle time runs with the wall clock at time scale 1
     offsets = [t["vehicle_s"] - t["monotonic_s"] for t in in_stall]
