@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -82,13 +83,15 @@ def assert_session_folder(result: dict) -> None:
 
 def station_run_to_first_leg(*args: str) -> tuple[subprocess.Popen[str], list[str]]:
     """`scamp-station run ARGS` as its own process, and its output up to the line that
-    starts the first leg (the station is then streaming)."""
+    starts the first leg (the station is then streaming). Ctrl-C (SIGINT) reaches it as at
+    a terminal: a shell starts background jobs with SIGINT ignored."""
     station = subprocess.Popen(
         [sys.executable, "-m", "station", "run", *args],
         cwd=SESSIONS.parent,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     assert station.stdout is not None
     lines = []

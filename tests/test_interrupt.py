@@ -3,42 +3,18 @@ and says where it is, without a traceback."""
 
 import json
 import signal
-import subprocess
-import sys
 import time
 
 from station.sim_process import SimProcess
-from tests.session_helpers import SESSIONS, session_folder
+from tests.session_helpers import session_folder, station_run_to_first_leg
 
 
 def test_ctrl_c_mid_session_disarms_the_vehicle_and_keeps_the_session_folder(tmp_path) -> None:
     truth_file = tmp_path / "truth.jsonl"
     with SimProcess("--time-scale", "2", "--truth-log", str(truth_file)) as sim:
-        station = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "station",
-                "run",
-                "park",
-                "--port",
-                sim.port,
-                "--out",
-                str(tmp_path),
-            ],
-            cwd=SESSIONS.parent,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            # as at a terminal: a shell starts background jobs with SIGINT ignored
-            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        station, lines = station_run_to_first_leg(
+            "park", "--port", sim.port, "--out", str(tmp_path)
         )
-        assert station.stdout is not None
-        lines = []
-        for line in station.stdout:
-            lines.append(line)
-            if " leg: " in line:
-                break
         time.sleep(0.5)
         station.send_signal(signal.SIGINT)
         lines += station.stdout.readlines()
