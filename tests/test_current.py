@@ -111,12 +111,8 @@ def test_the_tracking_noise_is_the_scatter_about_the_drift(current: np.ndarray) 
     assert _noisy_spells(current, 0.0, 1).tracking_noise() == pytest.approx(0.0, abs=1e-9)
 
 
-@pytest.mark.parametrize(("samples", "warned"), [(1, True), (14, False)])
-def test_level1_says_when_its_measurements_are_within_the_noise(
-    samples: int, warned: bool, capsys
-) -> None:
-    """0.5 mm of tracking noise against park's 0.5 mm tolerance: one POSE a measurement is
-    0.9 mm off, and the station says how many would do; 14 do."""
+def _level1_advice(samples: int, noise_m: float, capsys) -> str:
+    """What Level 1 says of `noise_m` of tracking noise against park's 0.5 mm tolerance."""
     from dataclasses import replace
 
     from station.session.config import load
@@ -127,9 +123,23 @@ def test_level1_says_when_its_measurements_are_within_the_noise(
     session = load(SESSIONS / "park.toml")
     session = replace(session, level1=replace(session.level1, pose_samples=samples))
     runner = SessionRunner(session, view=SessionView("park", live=False))
-    runner.current = _noisy_spells(np.zeros(3), 0.0005, 2)
+    runner.current = _noisy_spells(np.zeros(3), noise_m, 2)
     runner._warn_of_tracking_noise()
-    out = capsys.readouterr().out
+    return capsys.readouterr().out
+
+
+def test_level1_says_when_no_number_of_poses_will_do(capsys) -> None:
+    out = _level1_advice(50, 0.005, capsys)  # 5 mm of noise
+    assert "even 50 POSEs (the most) need a tolerance of" in out, out
+
+
+@pytest.mark.parametrize(("samples", "warned"), [(1, True), (14, False)])
+def test_level1_says_when_its_measurements_are_within_the_noise(
+    samples: int, warned: bool, capsys
+) -> None:
+    """0.5 mm of tracking noise against park's 0.5 mm tolerance: one POSE a measurement is
+    0.9 mm off, and the station says how many would do; 14 do."""
+    out = _level1_advice(samples, 0.0005, capsys)
     if warned:
         assert "leaves a measurement of 1 POSE(s)" in out, out
         assert "more than half the 0.5 mm tolerance" in out

@@ -62,6 +62,9 @@ CHECK_KINDS = {
 }
 
 
+MAX_POSE_SAMPLES = 50  # POSEs averaged for one measurement, at most
+
+
 @dataclass(frozen=True)
 class Level1:
     enabled: bool = True
@@ -172,8 +175,8 @@ def _check_link_budget(file: str, session: Session) -> None:
 
 def _pose_samples(level1: _Reader) -> int:
     n = level1.get("pose_samples", int, 1)
-    if not 1 <= n <= 50:
-        raise level1._fail("pose_samples", f"must be 1..50, got {n!r}")
+    if not 1 <= n <= MAX_POSE_SAMPLES:
+        raise level1._fail("pose_samples", f"must be 1..{MAX_POSE_SAMPLES}, got {n!r}")
     return int(n)
 
 

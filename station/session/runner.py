@@ -31,7 +31,7 @@ from ..runtime.streamer import CommandStreamer
 from ..sim_process import SimProcess
 from .authority_left import authority_left
 from .checks import evaluate
-from .config import Maneuver, Session
+from .config import MAX_POSE_SAMPLES, Maneuver, Session
 from .current import StillWaterCurrent
 from .leg_planner import LegError, best_leg, preferred_script
 from .outputs import SessionOutputs
@@ -118,7 +118,11 @@ class SessionRunner:
     # ---------------------------------------------------------------------------------
     async def run(self) -> dict[str, object]:
         self._make_folder()
-        sim, link = await self._connect()
+        try:
+            sim, link = await self._connect()
+        except p.LinkError:
+            self.view.close()  # a live panel on a terminal gives it back
+            raise
         port = link.port
         # planning bursts must not take the CPU from the stream (or the emulator): the worker
         # runs at a lower priority
@@ -437,11 +441,16 @@ class SessionRunner:
         off_mm = sigma_mm * math.sqrt(3 / lv.pose_samples)  # 3 axes, averaged
         if off_mm > lv.tolerance_mm / 2:
             needed = math.ceil(12 * (sigma_mm / lv.tolerance_mm) ** 2)
+            advice = (
+                f"[level1] pose_samples = {needed} would do"
+                if needed <= MAX_POSE_SAMPLES
+                else f"even {MAX_POSE_SAMPLES} POSEs (the most) need a tolerance of "
+                f"{2 * sigma_mm * math.sqrt(3 / MAX_POSE_SAMPLES):.2f} mm"
+            )
             self.view.event(
                 f"Level 1: the tracking system's noise ({sigma_mm:.2f} mm a POSE on each axis) "
                 f"leaves a measurement of {lv.pose_samples} POSE(s) {off_mm:.2f} mm off, more "
-                f"than half the {lv.tolerance_mm:g} mm tolerance: [level1] pose_samples = "
-                f"{min(needed, 50)} would do"
+                f"than half the {lv.tolerance_mm:g} mm tolerance: {advice}"
             )
 
     async def _plan_or_resume(
