@@ -32,6 +32,7 @@ from benchmarks.machine import (
     wakeup_lateness_ms,
 )
 from firmware_sim import Emulator, EmulatorConfig
+from station.lifetime import end_with_parent
 
 
 def virtual_speed(vehicle_seconds: float) -> float:
@@ -74,25 +75,31 @@ def pty_jitter(seconds: float, spin_ms: float | None) -> dict[str, float]:
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
             text=True,
+            preexec_fn=end_with_parent,  # a benchmark that dies leaves no vehicle spinning
         )
-        assert proc.stdout is not None
-        path = proc.stdout.readline().split("pty: ", 1)[1].strip()
-        fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-        seq = p.SeqCounter()
-        os.write(fd, seq.frame(p.Arm(True))[1])
-        witness = StallWitness(seconds + 0.5)
-        start = time.monotonic()
-        cpu_start = cpu_seconds(proc.pid)
-        k = 0
-        while time.monotonic() - start < seconds:
-            os.write(fd, seq.frame(p.MotorCmd((30, -30, 20, 20, -10, 10)))[1])
-            with contextlib.suppress(BlockingIOError):
-                os.read(fd, 4096)
-            k += 1
-            time.sleep(max(0.0, start + k / 50 - time.monotonic()))
-        cpu = (cpu_seconds(proc.pid) - cpu_start) / (time.monotonic() - start)
-        proc.send_signal(signal.SIGINT)
-        proc.wait(10)
+        try:
+            assert proc.stdout is not None
+            path = proc.stdout.readline().split("pty: ", 1)[1].strip()
+            fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+            seq = p.SeqCounter()
+            os.write(fd, seq.frame(p.Arm(True))[1])
+            witness = StallWitness(seconds + 0.5)
+            start = time.monotonic()
+            cpu_start = cpu_seconds(proc.pid)
+            k = 0
+            while time.monotonic() - start < seconds:
+                os.write(fd, seq.frame(p.MotorCmd((30, -30, 20, 20, -10, 10)))[1])
+                with contextlib.suppress(BlockingIOError):
+                    os.read(fd, 4096)
+                k += 1
+                time.sleep(max(0.0, start + k / 50 - time.monotonic()))
+            cpu = (cpu_seconds(proc.pid) - cpu_start) / (time.monotonic() - start)
+        finally:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
         os.close(fd)
         out = json.loads(summary.read_text())
         gaps = witness.gaps()

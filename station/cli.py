@@ -2,8 +2,8 @@
 
 Subcommands: `plan` (a motion script and its exact end point), `figures` (the paper's
 Figures 3-8), `accuracy` (terminal error against eps), `run` (a tank-test session), `demo`
-(the bundled sessions on the emulated vehicle), `conformance-demo` (the emulated vehicle
-checked against the protocol spec).
+(the bundled sessions on the emulated vehicle), `watch` (what a vehicle says, commanding
+nothing), `conformance-demo` (the emulated vehicle checked against the protocol spec).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from protocol import LinkError
 from protocol.cli_support import OneLineParser, positive_int, time_scale
 from protocol.conformance import CheckResult, run_suite
 
-from . import plan_cli, run_cli
+from . import plan_cli, run_cli, watch_cli
 from .sim_process import SimProcess
 
 
@@ -90,6 +90,11 @@ def build_parser() -> argparse.ArgumentParser:
         "two cores; 1 runs them one after another)",
     )
     demo.set_defaults(func=run_cli.cmd_demo)
+    watch = sub.add_parser(
+        "watch", help="show what a vehicle says (STATUS, POSE, link), commanding nothing"
+    )
+    watch_cli.add_arguments(watch)
+    watch.set_defaults(func=watch_cli.run)
     conf = sub.add_parser(
         "conformance-demo", help="start the emulated vehicle and run the protocol conformance suite"
     )

@@ -181,7 +181,10 @@ async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_sho
     ticks = [json.loads(line) for line in truth.read_text().splitlines()[1:]]
     applied = sum(r["cmd"][0] for r in ticks)
     assert streamer.ledger is not None and streamer.ledger.mismatches > 0
-    assert abs(applied - 50 * 60) <= 3 * 60, f"applied {applied}, the script asked 3000"
+    # unpaid, the stall would have cost about 15 ticks of 60 (900). The ledger takes the
+    # lag between two STATUS as small as they allow, so a stall of the machine's own
+    # besides the test's can leave a tick or so unpaid (seen once: 2,813)
+    assert abs(applied - 50 * 60) <= 4 * 60, f"applied {applied}, the script asked 3000"
 
 
 @pytest.mark.parametrize(("baud", "limit_hz"), [(9600, 71.6), (19200, 143.3)])

@@ -1,0 +1,49 @@
+"""`scamp-station watch`: what the vehicle says, and nothing said to it but HELLO and the
+rates asked for."""
+
+import json
+import subprocess
+import sys
+
+from station.sim_process import SimProcess
+from tests.session_helpers import SESSIONS
+
+
+def _watch(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "station", "watch", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=SESSIONS.parent,
+    )
+
+
+def test_watch_shows_status_and_pose_and_commands_nothing(tmp_path) -> None:
+    summary = tmp_path / "sim.json"
+    with SimProcess("--time-scale", "4", "--summary-json", str(summary)) as sim:
+        run = _watch("--port", sim.port, "--seconds", "2", "--every", "0.5", "--pose-ms", "100")
+    assert run.returncode == 0, run.stderr
+    lines = run.stdout.splitlines()
+    assert lines[0].startswith("vehicle 'SCAMPSIM' on ") and "time scale 4" in lines[0]
+    body = lines[1:-1]
+    assert len(body) == 4  # 2 vehicle seconds, a line every half second
+    assert all("DISARMED" in ln and "health 1 2 3 4 5 6" in ln and "pose " in ln for ln in body), (
+        run.stdout
+    )
+    assert lines[-1].startswith("link: frames_sent 2,")  # HELLO and SET_RATE, nothing else
+    vehicle = json.loads(summary.read_text())
+    assert vehicle["violations"] == {}
+
+
+def test_watch_names_a_port_it_cannot_open() -> None:
+    run = _watch("--port", "/dev/does-not-exist", "--seconds", "1")
+    assert run.returncode == 2
+    assert run.stderr.strip() == (
+        "scamp-station: cannot open /dev/does-not-exist: No such file or directory"
+    )
+
+
+def test_watch_refuses_a_nonpositive_interval() -> None:
+    run = _watch("--every", "0")
+    assert run.returncode == 2 and "argument --every: 0 must be a positive number" in run.stderr
