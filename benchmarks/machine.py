@@ -52,13 +52,19 @@ def format_lateness(r: dict) -> str:
 
 WITNESS_NAP_S = 0.0005
 WITNESS_GAP_S = 0.001  # a nap this much longer than asked is a gap in the witness's run
+WITNESS_NICE = -10  # (needs root; else it runs at the measured processes' own priority)
 
 
 def _witness(seconds: float, conn: object) -> None:
     """Nap WITNESS_NAP_S at a time for `seconds`; send back each (start, end) of
     time.monotonic() during which the process did not run though it had asked to."""
+    import contextlib
+    import os
     import time
 
+    # ahead of the processes measured, so that its gaps are the machine's, not theirs
+    with contextlib.suppress(PermissionError):
+        os.nice(WITNESS_NICE)
     gaps: list[tuple[float, float]] = []
     end = time.monotonic() + seconds
     now = time.monotonic()
@@ -75,7 +81,8 @@ class StallWitness:
     """A process of its own that naps half a millisecond at a time beside a measurement and
     notes each moment it could not run: a stall of the machine as a whole (a virtual
     machine's CPUs taken away by its host) shows in it and in the program measured at once,
-    a delay of the program's own does not. Costs a few percent of a core."""
+    a delay of the program's own does not. It runs at a higher priority than the processes
+    measured (as root), so that they do not hold it up. Costs a few percent of a core."""
 
     def __init__(self, seconds: float) -> None:
         import multiprocessing as mp
