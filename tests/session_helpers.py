@@ -75,6 +75,9 @@ def assert_session_folder(result: dict) -> None:
     assert png.startswith(b"\x89PNG") and len(png) > 10_000
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["passed"] == result["passed"] and summary["checks"] == result["checks"]
+    # the vehicle's own summary, its late ticks counted (each is in sim-summary.json)
+    sim_summary = json.loads((folder / "sim-summary.json").read_text())
+    assert summary["vehicle"]["late_ticks"] == len(sim_summary["late_ticks"])
     text = (folder / "summary.txt").read_text()
     assert text.startswith(f"session {result['session']}: ")
     for s in result["switches"]:

@@ -734,5 +734,8 @@ class SessionRunner:
         }
         sim_summary = self.folder / "sim-summary.json"
         if sim is not None and sim_summary.exists():
-            out["vehicle"] = json.loads(sim_summary.read_text())
+            vehicle = json.loads(sim_summary.read_text())
+            # each late tick is in sim-summary.json; here, how many
+            vehicle["late_ticks"] = len(vehicle.get("late_ticks", ()))
+            out["vehicle"] = vehicle
         return out
