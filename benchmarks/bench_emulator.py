@@ -62,16 +62,32 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def pty_jitter(seconds: float, spin_ms: float | None) -> dict[str, float]:
+def pty_jitter(seconds: float, spin_ms: float | None, pin: bool = False) -> dict[str, float]:
     """Tick lateness of scamp-sim (its own process) at time scale 1 while this process
     streams MOTOR_CMD at 50 Hz into its pty, as a station would; the share of one core
     scamp-sim used meanwhile; and how many ticks were late by more than 2 ms, of them
-    beyond what a stall of the whole machine, seen by a witness process, explains."""
+    beyond what a stall of the whole machine, seen by a witness process, explains. With
+    `pin`, scamp-sim and the witness run on the last CPU alone and this process on the
+    others, so that the witness sees the stalls of scamp-sim's own CPU."""
     spin = [] if spin_ms is None else ["--spin-ms", str(spin_ms)]
+    cpu = (os.cpu_count() or 1) - 1
+    taskset = ["taskset", "-c", str(cpu)] if pin else []
+    mine = os.sched_getaffinity(0)
+    if pin:
+        os.sched_setaffinity(0, set(range(cpu)) or {cpu})
+    try:
+        return _pty_jitter(seconds, spin, taskset, cpu if pin else None)
+    finally:
+        os.sched_setaffinity(0, mine)
+
+
+def _pty_jitter(
+    seconds: float, spin: list[str], taskset: list[str], cpu: int | None
+) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         summary = Path(tmp) / "summary.json"
         proc = subprocess.Popen(
-            [sys.executable, "-m", "firmware_sim", "--summary-json", str(summary), *spin],
+            [*taskset, sys.executable, "-m", "firmware_sim", "--summary-json", str(summary), *spin],
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
             text=True,
@@ -83,7 +99,7 @@ def pty_jitter(seconds: float, spin_ms: float | None) -> dict[str, float]:
             fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
             seq = p.SeqCounter()
             os.write(fd, seq.frame(p.Arm(True))[1])
-            witness = StallWitness(seconds + 0.5)
+            witness = StallWitness(seconds + 0.5, cpu)
             start = time.monotonic()
             cpu_start = cpu_seconds(proc.pid)
             k = 0
@@ -123,6 +139,12 @@ def main() -> None:
         "--spin-ms", type=float, default=None, help="passed to scamp-sim (default: its own)"
     )
     ap.add_argument("--runs", type=int, default=3, help="jitter runs (the VM varies a lot)")
+    ap.add_argument(
+        "--pin",
+        action="store_true",
+        help="run scamp-sim and the stall witness on the last CPU alone (taskset), so that "
+        "the witness sees that CPU's own stalls; by default nothing is pinned, as users run it",
+    )
     args = ap.parse_args()
     print(f"machine: {describe()}")
     factor = virtual_speed(args.vehicle_seconds)
@@ -131,9 +153,10 @@ def main() -> None:
         f"({factor * 50:,.0f} ticks/s; goal > 500x: {'met' if factor > 500 else 'NOT met'})"
     )
     spin = "default" if args.spin_ms is None else f"{args.spin_ms:g} ms"
+    spin += ", pinned to the last CPU with its witness" if args.pin else ""
     p99s = []
     for run in range(1, args.runs + 1):
-        j = pty_jitter(args.pty_seconds, args.spin_ms)
+        j = pty_jitter(args.pty_seconds, args.spin_ms, args.pin)
         p99s.append(j["p99"])
         print(
             f"pty tick jitter at time scale 1, spin {spin}, run {run}, over {j['n']} ticks: "

@@ -55,12 +55,16 @@ WITNESS_GAP_S = 0.001  # a nap this much longer than asked is a gap in the witne
 WITNESS_NICE = -10  # (needs root; else it runs at the measured processes' own priority)
 
 
-def _witness(seconds: float, conn: object) -> None:
-    """Nap WITNESS_NAP_S at a time for `seconds`; send back each (start, end) of
-    time.monotonic() during which the process did not run though it had asked to."""
+def _witness(seconds: float, conn: object, cpu: int | None = None) -> None:
+    """Nap WITNESS_NAP_S at a time for `seconds` (on `cpu` alone, if given); send back each
+    (start, end) of time.monotonic() during which the process did not run though it had
+    asked to."""
     import contextlib
     import os
     import time
+
+    if cpu is not None:
+        os.sched_setaffinity(0, {cpu})
 
     # ahead of the processes measured, so that its gaps are the machine's, not theirs
     with contextlib.suppress(PermissionError):
@@ -84,12 +88,14 @@ class StallWitness:
     a delay of the program's own does not. It runs at a higher priority than the processes
     measured (as root), so that they do not hold it up. Costs a few percent of a core."""
 
-    def __init__(self, seconds: float) -> None:
+    def __init__(self, seconds: float, cpu: int | None = None) -> None:
+        """On `cpu` alone, if given: beside a process pinned there, it sees that CPU's
+        stalls (a virtual machine's CPUs are not always stalled together)."""
         import multiprocessing as mp
 
         ctx = mp.get_context("spawn")
         self._recv, send = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(target=_witness, args=(seconds, send), daemon=True)
+        self._proc = ctx.Process(target=_witness, args=(seconds, send, cpu), daemon=True)
         self._proc.start()
 
     def gaps(self) -> list[tuple[float, float]]:
