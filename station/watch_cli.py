@@ -113,9 +113,13 @@ async def watch(args: argparse.Namespace, port: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.port is not None:
-        asyncio.run(watch(args, args.port))
-        return 0
-    with SimProcess("--time-scale", str(args.time_scale)) as sim:
-        asyncio.run(watch(args, sim.port))
+    """Watch until --seconds or Ctrl-C (the usual end of a watch: exit 0, counters shown)."""
+    try:
+        if args.port is not None:
+            asyncio.run(watch(args, args.port))
+            return 0
+        with SimProcess("--time-scale", str(args.time_scale)) as sim:
+            asyncio.run(watch(args, sim.port))
+    except KeyboardInterrupt:
+        pass
     return 0

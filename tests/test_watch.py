@@ -47,3 +47,26 @@ def test_watch_names_a_port_it_cannot_open() -> None:
 def test_watch_refuses_a_nonpositive_interval() -> None:
     run = _watch("--every", "0")
     assert run.returncode == 2 and "argument --every: 0 must be a positive number" in run.stderr
+
+
+def test_ctrl_c_ends_a_watch_with_the_counters() -> None:
+    import signal
+    import time
+
+    watch = subprocess.Popen(
+        [sys.executable, "-m", "station", "watch", "--time-scale", "4", "--every", "0.5"],
+        cwd=SESSIONS.parent,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    assert watch.stdout is not None
+    lines = [watch.stdout.readline(), watch.stdout.readline()]  # HELLO_ACK, then a STATUS
+    time.sleep(0.2)
+    watch.send_signal(signal.SIGINT)
+    lines += watch.stdout.readlines()
+    assert watch.wait(20) == 0, lines
+    assert lines[0].startswith("vehicle 'SCAMPSIM'") and "DISARMED" in lines[1], lines
+    assert lines[-1].startswith("link: frames_sent 1,")
+    assert not any("Traceback" in ln for ln in lines)
