@@ -46,6 +46,21 @@ def final_pose(records: list[dict]) -> tuple[np.ndarray, np.ndarray]:
     return np.array(last["p"]), Rotation.from_quat([x, y, z, w]).as_matrix()
 
 
+def zeroed_after(records: list[dict], t: float, ticks: int = 10) -> float:
+    """The first tick at or after vehicle time t that begins `ticks` ticks in a row with every
+    command zero: Level 2 holding the props at zero, not the script's sinusoids all crossing
+    zero at one tick."""
+    run = 0
+    for i, rec in enumerate(records):
+        if rec["t"] < t or any(rec["cmd"]):
+            run = 0
+            continue
+        run += 1
+        if run == ticks:
+            return records[i - ticks + 1]["t"]
+    raise AssertionError(f"the commands were never held at zero after t={t:.2f} s")
+
+
 def gamma3_deg(r: np.ndarray) -> float:
     return math.degrees(float(Rotation.from_matrix(r).as_euler("XYZ")[2]))
 

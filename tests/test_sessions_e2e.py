@@ -1,6 +1,7 @@
 """End to end: the station runs bundled sessions against scamp-sim on a pty (time scale 2);
 every assertion is on the emulator's ground-truth log, not on the station's own belief."""
 
+import itertools
 import json
 from pathlib import Path
 
@@ -14,6 +15,7 @@ from tests.session_helpers import (
     gamma3_deg,
     run_session,
     truth,
+    zeroed_after,
 )
 
 pytestmark = pytest.mark.asyncio
@@ -35,9 +37,9 @@ async def test_park_with_a_yaw_failure_parks_and_switches_within_200_ms(tmp_path
     p, r = final_pose(records)
     error_mm = 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0])))
     error_deg = angle_deg(r)
-    # the fault as the vehicle had it, and the first tick after it with every command zero
+    # the fault as the vehicle had it, and the first tick after it of the props held at zero
     t_fault = next(rec["t"] for rec in records if rec["faults"])
-    t_zero = next(rec["t"] for rec in records if rec["t"] >= t_fault and not any(rec["cmd"]))
+    t_zero = zeroed_after(records, t_fault)
     print(
         f"\npark-yaw-failure: {error_mm:.3f} mm, {error_deg:.4f} deg from the target (truth); "
         f"Level 2 zeroed the props {1000 * (t_zero - t_fault):.0f} ms after the fault"
@@ -122,3 +124,30 @@ async def test_park_under_tracking_noise_parks_with_averaged_poses(tmp_path) -> 
     assert angle_deg(r) <= 0.5
     assert result["final"]["current_mm_s"] == [0.0, 0.0, 0.0]
     assert result["final"]["tracking_noise_mm"] == pytest.approx(0.5, rel=0.25)
+
+
+async def test_park_with_a_yaw_failure_and_recovery_switches_back_and_parks(tmp_path) -> None:
+    """Level 2 on a recovery: the yaw pair comes back while the Example (b) script flies; the
+    station zeroes the props, takes the authority back to Example (a) and parks with it."""
+    result = await run_session("park-yaw-recovery", tmp_path)
+    records = truth(result)
+    p, r = final_pose(records)
+    error_mm = 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0])))
+    switches = result["switches"]
+    assert [s["new"] for s in switches] == ["{A1, A2, A4}", "{A1, A2, A3, A4}"]
+    assert switches[1]["reason"] == "prop 5 recovered, prop 6 recovered"
+    # the recovery as the vehicle had it (the first prop to come back), and the first tick
+    # after it of the props held at zero
+    t_back = next(
+        rec["t"]
+        for before, rec in itertools.pairwise(records)
+        if rec["prop_ok"] & ~before["prop_ok"]
+    )
+    t_zero = zeroed_after(records, t_back)
+    print(
+        f"\npark-yaw-recovery: {error_mm:.3f} mm, {angle_deg(r):.4f} deg from the target "
+        f"(truth); Level 2 zeroed the props {1000 * (t_zero - t_back):.0f} ms after the recovery"
+    )
+    assert t_zero - t_back <= 0.2
+    assert error_mm <= 2.0
+    assert angle_deg(r) <= 0.5
