@@ -151,3 +151,29 @@ async def test_park_with_a_yaw_failure_and_recovery_switches_back_and_parks(tmp_
     assert t_zero - t_back <= 0.2
     assert error_mm <= 2.0
     assert angle_deg(r) <= 0.5
+
+
+async def test_a_silent_weak_prop_is_corrected_by_level_1(tmp_path) -> None:
+    """Prop 3 gives 60% of its thrust from 2 s on (WEAK: its health bit stays set, so Level 2
+    never hears of it). The open-loop script lands millimetres off (8.6 mm and 1.5 degrees,
+    once); Level 1's corrections, planned from the measured pose, bring it in."""
+    from dataclasses import replace
+
+    import protocol as p
+    from station.session.config import Fault, load
+    from station.session.runner import SessionRunner
+    from tests.session_helpers import SESSIONS, TIME_SCALE
+
+    session = load(SESSIONS / "park.toml")
+    session = replace(session, faults=(Fault(2.0, 3, p.FaultKind.WEAK, 60),))
+    result = await SessionRunner(session, None, tmp_path, TIME_SCALE).run()
+    assert result.get("ok"), result.get("error")
+    assert result["switches"] == []
+    # the first correction's aim (gamma, translation last): how far the fault threw the leg
+    aim = result["plans"][1]["gamma"]
+    p_, r = final_pose(truth(result))
+    error_mm = 1000 * float(np.linalg.norm(p_ - np.array([0.0, 0.05, 0.0])))
+    print(f"\npark with prop 3 WEAK: {error_mm:.3f} mm, {angle_deg(r):.4f} deg (truth)")
+    assert 1000 * float(np.linalg.norm(aim[3:])) > 2.0
+    assert error_mm <= 2.0
+    assert angle_deg(r) <= 0.5
