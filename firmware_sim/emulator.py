@@ -289,7 +289,7 @@ class Emulator:
             mode=self.mode,
             prop_ok=self.props.health_bits,
             last_cmd_seq=self.last_cmd_seq,
-            prop_speeds=speeds,  # type: ignore[arg-type]
+            prop_speeds=speeds,
             rx_crc_errors=self.decoder.crc_errors & 0xFFFF,
             rx_bad_frames=self.counters.rx_bad_frames & 0xFFFF,
             flags=p.STATUS_FLAG_WATCHDOG_TRIPPED if self.watchdog_flag else 0,
