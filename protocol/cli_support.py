@@ -15,22 +15,23 @@ class OneLineParser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def time_scale(text: str) -> int:
-    """A --time-scale value: the vehicle's clock speed-up, a u8 in HELLO_ACK (SPEC)."""
+def _whole_number(text: str) -> int:
     try:
-        value = int(text)
+        return int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+
+
+def time_scale(text: str) -> int:
+    """A --time-scale value: the vehicle's clock speed-up, a u8 in HELLO_ACK (SPEC)."""
+    value = _whole_number(text)
     if not 1 <= value <= 255:
         raise argparse.ArgumentTypeError(f"{value} must be 1..255 (a u8 in HELLO_ACK)")
     return value
 
 
 def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    value = _whole_number(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"{value} must be 1 or more")
     return value
