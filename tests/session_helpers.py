@@ -99,18 +99,26 @@ def assert_session_folder(result: dict) -> None:
         assert f"Level 2 at t={s['time_s']:.3f} s: {s['reason']}" in text
 
 
-def station_run_to_first_leg(*args: str) -> tuple[subprocess.Popen[str], list[str]]:
-    """`scamp-station run ARGS` as its own process, and its output up to the line that
-    starts the first leg (the station is then streaming). Ctrl-C (SIGINT) reaches it as at
-    a terminal: a shell starts background jobs with SIGINT ignored."""
+def station_process(*args: str) -> subprocess.Popen[str]:
+    """`scamp-station ARGS` as its own process, its output (both streams) piped. Ctrl-C
+    (SIGINT) reaches it as at a terminal: a shell starts background jobs with SIGINT
+    ignored."""
     station = subprocess.Popen(
-        [sys.executable, "-m", "station", "run", *args],
+        [sys.executable, "-m", "station", *args],
         cwd=SESSIONS.parent,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
+    assert station.stdout is not None
+    return station
+
+
+def station_run_to_first_leg(*args: str) -> tuple[subprocess.Popen[str], list[str]]:
+    """`scamp-station run ARGS` as its own process, and its output up to the line that
+    starts the first leg (the station is then streaming)."""
+    station = station_process("run", *args)
     assert station.stdout is not None
     lines = []
     for line in station.stdout:

@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 from station.sim_process import SimProcess
-from tests.session_helpers import SESSIONS
+from tests.session_helpers import SESSIONS, station_process
 
 
 def _watch(*args: str) -> subprocess.CompletedProcess[str]:
@@ -53,14 +53,7 @@ def test_ctrl_c_ends_a_watch_with_the_counters() -> None:
     import signal
     import time
 
-    watch = subprocess.Popen(
-        [sys.executable, "-m", "station", "watch", "--time-scale", "4", "--every", "0.5"],
-        cwd=SESSIONS.parent,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
+    watch = station_process("watch", "--time-scale", "4", "--every", "0.5")
     assert watch.stdout is not None
     lines = [watch.stdout.readline(), watch.stdout.readline()]  # HELLO_ACK, then a STATUS
     time.sleep(0.2)
