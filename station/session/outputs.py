@@ -127,12 +127,12 @@ class SessionOutputs:
             start = result.get("t_start", t0)
             for ax in (ax1, ax2):
                 ax.axvline(s["time_s"] + start - t0, color="red", linestyle=":")
-            ax1.annotate(
-                "Level 2",
-                (s["time_s"] + start - t0, ax1.get_ylim()[1]),
+            ax1.annotate(  # at the foot: the legend takes the top
+                " Level 2",
+                (s["time_s"] + start - t0, ax1.get_ylim()[0]),
                 color="red",
                 fontsize="small",
-                va="top",
+                va="bottom",
             )
         ax1.set_title(f"session {result['session']}: commands, and gamma against the target")
         fig.tight_layout()
