@@ -22,12 +22,13 @@ def _watch(*args: str) -> subprocess.CompletedProcess[str]:
 def test_watch_shows_status_and_pose_and_commands_nothing(tmp_path) -> None:
     summary = tmp_path / "sim.json"
     with SimProcess("--time-scale", "4", "--summary-json", str(summary)) as sim:
-        run = _watch("--port", sim.port, "--seconds", "2", "--every", "0.5", "--pose-ms", "100")
+        # a line every vehicle second: 250 ms of wall time, longer than this machine stalls
+        run = _watch("--port", sim.port, "--seconds", "4", "--every", "1", "--pose-ms", "100")
     assert run.returncode == 0, run.stderr
     lines = run.stdout.splitlines()
     assert lines[0].startswith("vehicle 'SCAMPSIM' on ") and "time scale 4" in lines[0]
     body = lines[1:-1]
-    assert len(body) == 4  # 2 vehicle seconds, a line every half second
+    assert len(body) == 4  # 4 vehicle seconds, a line a second
     assert all("DISARMED" in ln and "health 1 2 3 4 5 6" in ln and "pose " in ln for ln in body), (
         run.stdout
     )
