@@ -3,6 +3,10 @@ clock with all six props active, and the jitter of its tick on a pty at time sca
 
 Goals: over 500x real time on the virtual clock; p99 tick jitter under 2 ms.
 
+Beside each jitter run a stall witness (benchmarks/machine.py) notes when the machine stopped
+the processes on it; the ticks late by more than 2 ms beyond those stalls are the program's
+own. With --pin, scamp-sim and the witness share one CPU, so that the witness sees its stalls.
+
     python3 benchmarks/bench_emulator.py [--vehicle-seconds S] [--pty-seconds S]
 """
 

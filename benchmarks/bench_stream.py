@@ -7,6 +7,9 @@ highest rate the link allows (baud/10 divided by the 13-byte frame, less headroo
 
 Goals: p99 under 2 ms at 50 Hz; the maximum rate within 5% of baud/10 / frame size.
 
+Beside each run a stall witness (benchmarks/machine.py) notes when the machine stopped the
+processes on it; the frames late by more than 2 ms beyond those stalls are the stream's own.
+
     python3 benchmarks/bench_stream.py [--seconds S]
 """
 
@@ -151,6 +154,7 @@ def measure(rate: float, seconds: float) -> dict[str, float]:
         "station_p99": streamer.jitter_ms()["p99"],
         "delivery_p50": float(np.median(delivery)),
         "delivery_p99": float(np.percentile(delivery, 99)),
+        "frames": len(a),
         "late": int(np.sum(late > 2)),
         "own_late": sum(x > 2 for x in own),
         "stalled_ms": 1000 * sum(b0 - a0 for a0, b0 in gaps),
@@ -176,7 +180,7 @@ def main() -> None:
             f"{r['delivery_p50']:.3f} ms, p99 {r['delivery_p99']:.3f} ms)"
         )
         print(
-            f"{'':>24}  late by > 2 ms: {r['late']} of {r['n']} frames; {r['own_late']} still "
+            f"{'':>24}  late by > 2 ms: {r['late']} of {r['frames']} frames; {r['own_late']} still "
             f"late by > 2 ms once the machine stalls a witness process saw "
             f"({r['stalled_ms']:.0f} ms in all) are taken out; slots with no frame (the "
             f"station woke too late to send it): {r['missing']}, {r['missing_own']} of them "
