@@ -7,12 +7,14 @@ import math
 import signal
 import subprocess
 import sys
+from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from station.session.config import load
+from station.session.config import Session, load
 from station.session.runner import SessionRunner
 
 SESSIONS = Path(__file__).resolve().parent.parent / "sessions"
@@ -23,13 +25,19 @@ TIME_SCALE = 2
 
 
 async def run_session(
-    name: str, tmp_path: Path, extra_sim_args: tuple[str, ...] = (), time_scale: int = TIME_SCALE
+    name: str,
+    tmp_path: Path,
+    extra_sim_args: tuple[str, ...] = (),
+    time_scale: int = TIME_SCALE,
+    edit: Callable[[Session], Session] | None = None,
 ) -> dict:
+    """A bundled session, run against its embedded scamp-sim (with `extra_sim_args`), the
+    session changed by `edit` first if given; it must reach its end."""
     session = load(SESSIONS / f"{name}.toml")
     if extra_sim_args:
-        from dataclasses import replace
-
         session = replace(session, sim_args=session.sim_args + extra_sim_args)
+    if edit is not None:
+        session = edit(session)
     result = await SessionRunner(session, None, tmp_path, time_scale).run()
     assert result.get("ok"), result.get("error")
     return result

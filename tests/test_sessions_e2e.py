@@ -3,11 +3,14 @@ every assertion is on the emulator's ground-truth log, not on the station's own 
 
 import itertools
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from protocol import FaultKind
+from station.session.config import Fault
 from tests.session_helpers import (
     angle_deg,
     assert_session_folder,
@@ -102,21 +105,13 @@ async def test_park_under_tracking_noise_parks_with_averaged_poses(tmp_path) -> 
     yaw-failure test's 2 mm and 0.5 degree (truth), and takes the still water for still:
     the drift from one noisy POSE to another read as a current of a few tenths of a mm/s,
     which a correction aimed millimetres upstream of."""
-    from dataclasses import replace
-
-    from station.session.config import load
-    from station.session.runner import SessionRunner
-    from tests.session_helpers import SESSIONS, TIME_SCALE
-
-    session = load(SESSIONS / "park.toml")
     noise = ("--pose-noise-mm", "0.5", "--pose-noise-deg", "0.05", "--seed", "3")
-    session = replace(
-        session,
-        sim_args=session.sim_args + noise,
-        level1=replace(session.level1, pose_samples=10),
+    result = await run_session(
+        "park",
+        tmp_path,
+        noise,
+        edit=lambda s: replace(s, level1=replace(s.level1, pose_samples=10)),
     )
-    result = await SessionRunner(session, None, tmp_path, TIME_SCALE).run()
-    assert result.get("ok"), result.get("error")
     p, r = final_pose(truth(result))
     error_mm = 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0])))
     print(f"\npark under tracking noise: {error_mm:.3f} mm, {angle_deg(r):.4f} deg (truth)")
@@ -157,22 +152,13 @@ async def test_a_silent_weak_prop_is_corrected_by_level_1(tmp_path) -> None:
     """Prop 3 gives 60% of its thrust from 2 s on (WEAK: its health bit stays set, so Level 2
     never hears of it). The open-loop script lands millimetres off (8.6 mm and 1.5 degrees,
     once); Level 1's corrections, planned from the measured pose, bring it in."""
-    from dataclasses import replace
-
-    import protocol as p
-    from station.session.config import Fault, load
-    from station.session.runner import SessionRunner
-    from tests.session_helpers import SESSIONS, TIME_SCALE
-
-    session = load(SESSIONS / "park.toml")
-    session = replace(session, faults=(Fault(2.0, 3, p.FaultKind.WEAK, 60),))
-    result = await SessionRunner(session, None, tmp_path, TIME_SCALE).run()
-    assert result.get("ok"), result.get("error")
+    weak = Fault(2.0, 3, FaultKind.WEAK, 60)
+    result = await run_session("park", tmp_path, edit=lambda s: replace(s, faults=(weak,)))
     assert result["switches"] == []
     # the first correction's aim (gamma, translation last): how far the fault threw the leg
     aim = result["plans"][1]["gamma"]
-    p_, r = final_pose(truth(result))
-    error_mm = 1000 * float(np.linalg.norm(p_ - np.array([0.0, 0.05, 0.0])))
+    p, r = final_pose(truth(result))
+    error_mm = 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0])))
     print(f"\npark with prop 3 WEAK: {error_mm:.3f} mm, {angle_deg(r):.4f} deg (truth)")
     assert 1000 * float(np.linalg.norm(aim[3:])) > 2.0
     assert error_mm <= 2.0
