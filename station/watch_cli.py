@@ -13,7 +13,7 @@ import protocol as p
 from protocol.cli_support import positive_float, positive_int, time_scale
 
 from .runtime.link import VehicleLink
-from .session.view import health_text
+from .session.view import health_text, props_text
 from .sim_process import SimProcess
 
 
@@ -59,7 +59,7 @@ def status_line(status: p.Status | None, pose: p.Pose | None, link: dict[str, ob
     if status is None:
         parts.append("no new STATUS")
     else:
-        speeds = " ".join(f"{s:+4d}" for s in status.prop_speeds)
+        speeds = props_text(status.prop_speeds)
         flags = " WATCHDOG TRIPPED" if status.flags & p.STATUS_FLAG_WATCHDOG_TRIPPED else ""
         parts.append(
             f"t={status.time_ms / 1000:9.2f} s {status.mode.name}{flags}  props {speeds}  "

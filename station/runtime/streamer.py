@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 
 import protocol as p
-from protocol.vehicle import clamp_command
+from protocol.vehicle import clamp_command, line_rate_bytes_per_s
 
 from .ledger import CommandLedger
 from .link import VehicleLink
@@ -28,16 +28,12 @@ CommandSource = Callable[[float], tuple[int, ...] | None]
 
 def max_stream_rate(baud: int) -> float:
     """The highest MOTOR_CMD rate the line carries, with LINK_SHARE of it."""
-    from protocol.vehicle import line_rate_bytes_per_s
-
     return line_rate_bytes_per_s(baud) * LINK_SHARE / MOTOR_CMD_FRAME
 
 
 def rate_refusal(rate_hz: float, baud: int) -> str | None:
     """Why the line cannot carry a MOTOR_CMD stream at rate_hz, or None if it can: the
     stream refuses it, and a session file is refused for it before anything connects."""
-    from protocol.vehicle import line_rate_bytes_per_s
-
     limit = max_stream_rate(baud)
     if 0 < rate_hz <= limit:
         return None

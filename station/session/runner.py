@@ -397,6 +397,10 @@ class SessionRunner:
         """The water current as measured so far (world frame, m/s)."""
         return self.current.velocity()
 
+    def _current_mm_s(self) -> list[float]:
+        """The current as measured so far, for the summary (world frame, mm/s)."""
+        return [round(1000 * float(v), 4) for v in self.drift]
+
     async def _correct(self, target: np.ndarray) -> None:
         """Level 1 at the end: measure, re-plan from there, until within tolerance."""
         lv = self.session.level1
@@ -516,7 +520,7 @@ class SessionRunner:
                 "predicted_gamma": [float(v) for v in vp.predicted_gamma],
                 "predicted_miss": vp.predicted_error,
                 # the water current the aim allowed for (Level 1's estimate, world frame)
-                "current_mm_s": [round(1000 * float(v), 4) for v in self.drift],
+                "current_mm_s": self._current_mm_s(),
             }
         )
         return vp
@@ -682,7 +686,7 @@ class SessionRunner:
                 "net_gamma": [float(v) for v in net],
                 "net_yaw_deg": math.degrees(float(net[2])),
                 # Level 1's estimate of the water current at the end (world frame)
-                "current_mm_s": [round(1000 * float(v), 4) for v in self.drift],
+                "current_mm_s": self._current_mm_s(),
                 # and of the tracking system's noise (a POSE's scatter on each axis)
                 "tracking_noise_mm": round(1000 * self.current.tracking_noise(), 4),
             }

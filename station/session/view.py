@@ -20,6 +20,11 @@ def health_text(prop_ok: int) -> str:
     return " ".join(f"{i + 1}" if prop_ok >> i & 1 else f"{i + 1}x" for i in range(6))
 
 
+def props_text(values: tuple[int, ...]) -> str:
+    """Six prop values (commands or speeds, in command units) in signed columns."""
+    return " ".join(f"{v:+4d}" for v in values)
+
+
 def progress_text(now: float, start: float, t_f: float, width: int = 20) -> str:
     """'[#######.............] 35% of 16.0 s' for a flight of t_f seconds begun at `start`."""
     share = min(1.0, max(0.0, (now - start) / t_f)) if t_f > 0 else 1.0
@@ -106,9 +111,9 @@ class SessionView:
                     "target",
                     f"x {tx:+.4f}  y {ty:+.4f}  z {tz:+.4f} m   off by {dp:.1f} mm, {da:.2f} deg",
                 )
-        row("commands", " ".join(f"{c:+4d}" for c in self._commands))
+        row("commands", props_text(self._commands))
         if st is not None:
-            row("speeds", " ".join(f"{c:+4d}" for c in st.prop_speeds))
+            row("speeds", props_text(st.prop_speeds))
             row("health", f"{health_text(st.prop_ok)}   mode {st.mode.name}")
         if self._link:
             row("link", ", ".join(f"{k} {v}" for k, v in self._link.items()))
