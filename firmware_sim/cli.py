@@ -96,6 +96,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="behave like the real firmware: HELLO_ACK simulator flag clear, SIM_* answered DENIED",
     )
     ap.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="offer lockstep (HELLO_ACK flag bit 1): once a station engages it, the vehicle "
+        "restarts at time 0 and its clock stands still until the station grants it time "
+        "(docs/protocol.md); until then it runs in real time like any vehicle",
+    )
+    ap.add_argument(
         "--spin-ms",
         type=float,
         default=None,
@@ -126,6 +133,7 @@ def config_from_args(args: argparse.Namespace) -> EmulatorConfig:
         drop=args.drop,
         seed=args.seed,
         simulator=not args.no_sim_control,
+        lockstep=args.lockstep,
     )
 
 
@@ -143,21 +151,34 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as err:
             print(f"scamp-sim: cannot open {err.filename}: {err.strerror}", file=sys.stderr)
             return 2
-        emulator = Emulator(config, truth_log=truth)
-        emulator.referee.sink = log
+
+        def new_vehicle() -> Emulator:
+            """The vehicle as at power-on; its truth log begins again with it."""
+            if truth is not None:
+                truth.seek(0)
+                truth.truncate()
+            emulator = Emulator(config, truth_log=truth)
+            emulator.referee.sink = log
+            return emulator
+
         server = PtyServer(
-            emulator,
+            new_vehicle(),
             link_path=args.link,
             spin_s=None if args.spin_ms is None else max(0.0, args.spin_ms) / 1000,
+            reboot=new_vehicle,
         )
         stack.callback(server.close)
         server.install_signal_handlers()
         print(f"scamp-sim: seed {config.seed}, time scale {config.time_scale}", file=log)
         announce(server.path)
         server.serve()
+        emulator = server.emulator
         summary = emulator.summary()
+        # the firmware loop's lateness against real-time deadlines: none in lockstep
         summary["tick_jitter_ms"] = server.jitter.percentiles_ms()
         summary["bytes_unread"] = server.bytes_unread
+        if server.lockstep is not None:
+            summary["lockstep"] = server.lockstep.stats.as_dict()
         print(emulator.referee.summary(), file=log)
         print("scamp-sim: " + json.dumps(summary), file=log)
         log.flush()

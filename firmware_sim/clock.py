@@ -21,6 +21,13 @@ class ScaledClock:
         self.time_scale = time_scale
         self._origin = time.monotonic()
 
+    @classmethod
+    def starting_at(cls, time_scale: float, vehicle_t: float) -> ScaledClock:
+        """A clock that reads vehicle_t now: real time again after lockstep stood still."""
+        clock = cls(time_scale)
+        clock._origin -= vehicle_t / time_scale
+        return clock
+
     def now(self) -> float:
         """Vehicle seconds since start."""
         return (time.monotonic() - self._origin) * self.time_scale

@@ -57,6 +57,7 @@ class EmulatorConfig:
     pose_noise_mm: float = 0.0
     pose_noise_deg: float = 0.0
     simulator: bool = True  # False: answer SIM_* with DENIED, like the real firmware
+    lockstep: bool = False  # offer lockstep (docs/protocol.md): its pty server takes the grants
 
     def __post_init__(self) -> None:
         checks = [
@@ -71,6 +72,7 @@ class EmulatorConfig:
             ("drop", 0 <= self.drop < 1, "0 <= drop < 1"),
             ("pose_noise_mm", self.pose_noise_mm >= 0, "0 (exact) or more"),
             ("pose_noise_deg", self.pose_noise_deg >= 0, "0 (exact) or more"),
+            ("lockstep", self.simulator or not self.lockstep, "off for a non-simulator"),
         ]
         for name, ok, allowed in checks:
             if not ok:
@@ -87,7 +89,8 @@ class EmulatorConfig:
             trans_units_per_m_s=self.trans_units_per_m_s,
             watchdog_ms=self.watchdog_ms,
             time_scale=self.time_scale,
-            flags=p.HELLO_ACK_FLAG_SIMULATOR if self.simulator else 0,
+            flags=(p.HELLO_ACK_FLAG_SIMULATOR if self.simulator else 0)
+            | (p.HELLO_ACK_FLAG_LOCKSTEP if self.lockstep else 0),
             firmware_id=FIRMWARE_ID,
         )
 
@@ -222,6 +225,20 @@ class Emulator:
         tick_s = self.config.tick_s
         while self.tick_index * tick_s < t - 1e-12:
             self.tick()
+
+    def advance(self, now: float, until: float) -> float:
+        """Lockstep: run from vehicle time `now` towards `until`, and stop early at the moment
+        a frame the vehicle sends is whole on the line, where the station must see it.
+        Returns the time reached (the ticks before it have run; one at that very time has
+        not)."""
+        tick_s = self.config.tick_s
+        while True:
+            due = self.uart.next_frame_out()
+            horizon = until if due is None or due > until else max(due, now)
+            if self.tick_index * tick_s < horizon - 1e-12:
+                self.tick()
+                continue
+            return horizon
 
     def tick(self) -> None:
         """One firmware tick: read the port, handle frames, watchdog, props, motion, streams."""
@@ -377,6 +394,14 @@ class Emulator:
         self._reset_vehicle()
         self._ack(frame, p.Result.OK)
 
+    def _on_out_of_band(self, frame: p.Frame, message: p.Message, now: float) -> None:
+        # lockstep's frames are taken off the line by the pty server of a vehicle that offers
+        # it; one that reaches the firmware was sent to a vehicle whose HELLO_ACK did not
+        self.referee.record(
+            now, "lockstep_not_offered", f"{p.MsgType(frame.type).name} to a vehicle without it"
+        )
+        self._ack(frame, p.Result.DENIED)
+
     def _on_sim_current(self, frame: p.Frame, message: p.Message, now: float) -> None:
         assert isinstance(message, p.SimCurrent)
         cx, cy, cz = message.current_mm_s
@@ -392,6 +417,8 @@ class Emulator:
         p.MsgType.SIM_FAULT: _on_sim_fault,
         p.MsgType.SIM_RESET: _on_sim_reset,
         p.MsgType.SIM_CURRENT: _on_sim_current,
+        p.MsgType.SIM_LOCKSTEP: _on_out_of_band,
+        p.MsgType.SIM_STEP: _on_out_of_band,
     }
 
     # reporting -----------------------------------------------------------------

@@ -3,19 +3,26 @@
 from __future__ import annotations
 
 import contextlib
+import errno
+import math
 import os
 import pty
+import select
 import signal
 import sys
 import time
 import tty
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TextIO
 
+import protocol as p
+from protocol.out_of_band import OutOfBandSplitter
 from protocol.vehicle import line_rate_bytes_per_s
 
 from .clock import ScaledClock
 from .emulator import Emulator
+from .lockstep import Lockstep
 from .pty_reader import PtyReader
 
 DEFAULT_SPIN_S = 0.006  # above time scale 1
@@ -23,6 +30,12 @@ SWITCH_INTERVAL_S = 0.0002
 MAX_SPIN_FRACTION = 0.3  # of the wall-clock tick, above time scale 1
 LATE_TICK_S = 0.001  # a tick later than this is recorded with its time
 MAX_LATE_TICKS_KEPT = 100_000
+# wall seconds a HELLO may wait at an engaged vehicle with no grant after it before the
+# vehicle takes its sender for a station that does not know lockstep (every station says
+# HELLO first; one in lockstep grants time next), and runs in real time again. Other frames
+# may wait as long as they must: a station in lockstep stands still while it plans
+LOCKSTEP_FALLBACK_S = 2.0
+LOCKSTEP_POLL_S = 0.05  # how often an engaged vehicle with nothing to read checks to go on
 
 
 def default_spin_s(wall_tick: float, time_scale: float) -> float:
@@ -71,12 +84,25 @@ class TickJitter:
 
 
 class PtyServer:
-    """Owns the pty pair and the real-time loop; `serve()` returns when stop() is called."""
+    """Owns the pty pair and the vehicle's loop, in real time or, once a station engages
+    lockstep, on the time it grants; `serve()` returns when stop() is called.
+
+    A vehicle that offers lockstep needs `reboot`, which makes it anew for each engagement."""
 
     def __init__(
-        self, emulator: Emulator, link_path: str | None = None, spin_s: float | None = None
+        self,
+        emulator: Emulator,
+        link_path: str | None = None,
+        spin_s: float | None = None,
+        reboot: Callable[[], Emulator] | None = None,
     ) -> None:
         self.emulator = emulator
+        if emulator.config.lockstep and reboot is None:
+            raise ValueError("a vehicle that offers lockstep needs a way to reboot")
+        self.lockstep = Lockstep(reboot) if reboot and emulator.config.lockstep else None
+        self.splitter = OutOfBandSplitter() if self.lockstep else None
+        self._waiting_since: float | None = None  # a HELLO in, and no grant since
+        self._hello_watch = p.Decoder()  # finds a HELLO among in-band bytes while engaged
         # the last spin_s before a deadline is spent polling, not sleeping: a sleeping
         # process can wake tens of ms late on a loaded or virtual machine
         wall_tick = emulator.config.tick_s / emulator.config.time_scale
@@ -107,27 +133,126 @@ class PtyServer:
         signal.signal(signal.SIGINT, self.stop)
         signal.signal(signal.SIGTERM, self.stop)
 
+    @property
+    def engaged(self) -> bool:
+        return self.lockstep is not None and self.lockstep.engaged
+
     def serve(self) -> None:
-        emu = self.emulator
-        tick_s = emu.config.tick_s
-        clock = self.clock
         # the reader stamps bytes as they come; while the loop polls it must not wait the
         # interpreter's default 5 ms for its turn
         sys.setswitchinterval(SWITCH_INTERVAL_S)
+        while not self._stop:
+            if self.engaged:
+                self._serve_lockstep()
+            else:
+                self._serve_real_time()
+
+    def _serve_real_time(self) -> None:
+        """Tick on the scaled clock's deadlines until stopped or a station engages lockstep."""
+        tick_s = self.emulator.config.tick_s
+        clock = self.clock
+        if self.reader.ident is not None:  # a thread runs once: a new one after lockstep
+            cfg = self.emulator.config
+            self.reader = PtyReader(self.master, line_rate_bytes_per_s(cfg.baud) * cfg.time_scale)
         self.reader.start()
         try:
             while not self._stop:
+                emu = self.emulator
                 deadline = clock.wall_time_of(emu.tick_index * tick_s)
                 self._wait_until(deadline)
                 if self._stop:
                     break
                 self.jitter.add(time.monotonic() - deadline, emu.tick_index * tick_s, deadline)
                 for written, data in self.reader.arrived(by=deadline):
-                    emu.receive(data, clock.at(written))
+                    self._take_in(data, clock.at(written))
+                if self.engaged:
+                    break
                 emu.tick()
         finally:
             self.reader.stop()
             self.reader.join(timeout=1.0)
+        for _, data in self.reader.arrived(by=math.inf):  # written after the engaging frame
+            self._take_in(data, self.clock.at(time.monotonic()))
+
+    def _serve_lockstep(self) -> None:
+        """Read the station's bytes as they come and run the vehicle only on the time it
+        grants, until stopped or lockstep ends."""
+        assert self.lockstep is not None
+        while not self._stop and self.lockstep.engaged:
+            try:
+                ready, _, _ = select.select([self.master], [], [], LOCKSTEP_POLL_S)
+            except InterruptedError:
+                continue
+            waiting = self._waiting_since
+            if not ready:
+                if waiting is not None and time.monotonic() - waiting > LOCKSTEP_FALLBACK_S:
+                    self._leave_lockstep(
+                        f"a HELLO waited {LOCKSTEP_FALLBACK_S:g} s (wall) with no grant "
+                        "after it: its station does not know lockstep"
+                    )
+                continue
+            try:
+                data = os.read(self.master, 65536)
+            except BlockingIOError:
+                continue
+            except OSError as err:
+                if err.errno != errno.EIO:  # EIO: no process has the slave open right now
+                    raise
+                time.sleep(0.001)
+                continue
+            self._take_in(data, self.lockstep.now_s)
+
+    def _take_in(self, data: bytes, at: float) -> None:
+        """Bytes the station wrote at vehicle time `at`: in-band bytes to the vehicle's port,
+        out-of-band frames (a vehicle that offers lockstep) to lockstep."""
+        lockstep, splitter = self.lockstep, self.splitter
+        if lockstep is None or splitter is None:
+            self.emulator.receive(data, at)
+            return
+        for piece in splitter.feed(data):
+            if isinstance(piece, bytes):
+                if lockstep.engaged:  # written while the clock stood still
+                    self.emulator.receive(piece, lockstep.now_s)
+                    hello = any(f.type == p.MsgType.HELLO for f in self._hello_watch.feed(piece))
+                    if hello and self._waiting_since is None:
+                        self._waiting_since = time.monotonic()
+                else:
+                    self.emulator.receive(piece, at)
+                continue
+            was_engaged = lockstep.engaged
+            self.emulator, out = lockstep.handle(piece, self.emulator)
+            self._waiting_since = None
+            if out:
+                self._write_all(out)
+            if was_engaged and not lockstep.engaged:
+                self._resume_real_time()
+
+    def _leave_lockstep(self, why: str) -> None:
+        assert self.lockstep is not None
+        self.lockstep.leave(why)
+        sink = self.emulator.referee.sink
+        if sink is not None:
+            sink.write(f"scamp-sim: lockstep ended at t={self.lockstep.now_s:.3f} s: {why}\n")
+            sink.flush()
+        self._resume_real_time()
+
+    def _resume_real_time(self) -> None:
+        """The clock runs in real time again, from where lockstep left it."""
+        assert self.lockstep is not None
+        self._waiting_since = None
+        self.clock = ScaledClock.starting_at(self.emulator.config.time_scale, self.lockstep.now_s)
+
+    def _write_all(self, data: bytes) -> None:
+        """Write every byte (lockstep's answers must all reach the station), waiting for
+        the pty to take them."""
+        view = memoryview(data)
+        while view and not self._stop:
+            try:
+                n = os.write(self.master, view)
+            except BlockingIOError:
+                select.select([], [self.master], [], LOCKSTEP_POLL_S)
+                continue
+            view = view[n:]
 
     def _wait_until(self, deadline: float) -> None:
         """Until the deadline, write what the vehicle's port puts on the line as it goes:

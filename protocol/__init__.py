@@ -26,9 +26,11 @@ from .framing import (
     Frame,
     LinkCounters,
     encode,
+    is_out_of_band,
 )
 from .messages import (
     ALL_PROPS_OK,
+    HELLO_ACK_FLAG_LOCKSTEP,
     HELLO_ACK_FLAG_SIMULATOR,
     MESSAGE_CLASSES,
     PROTOCOL_VERSION,
@@ -46,9 +48,12 @@ from .messages import (
     Pose,
     Result,
     SetRate,
+    SimClock,
     SimCurrent,
     SimFault,
+    SimLockstep,
     SimReset,
+    SimStep,
     Status,
     decode,
 )
@@ -57,6 +62,7 @@ from .stream import MessageDecoder, Undecodable
 
 __all__ = [
     "ALL_PROPS_OK",
+    "HELLO_ACK_FLAG_LOCKSTEP",
     "HELLO_ACK_FLAG_SIMULATOR",
     "MAX_FRAME",
     "MAX_PAYLOAD",
@@ -90,13 +96,17 @@ __all__ = [
     "ScampError",
     "SeqCounter",
     "SetRate",
+    "SimClock",
     "SimCurrent",
     "SimFault",
+    "SimLockstep",
     "SimReset",
+    "SimStep",
     "Status",
     "Undecodable",
     "UnknownTypeError",
     "crc16",
     "decode",
     "encode",
+    "is_out_of_band",
 ]

@@ -7,7 +7,8 @@ receiving rules are SPEC.md's "Receiving" steps, to the letter:
 2. LEN > 48: discard only SYNC1, scan again;
 3. wait for the whole frame; bad CRC: count it, discard only SYNC1, scan again;
 4. a good CRC is delivered whatever its TYPE;
-5. a SEQ jump from s to t counts (t - s - 1) mod 256 frames lost.
+5. a SEQ jump from s to t counts (t - s - 1) mod 256 frames lost (out-of-band frames,
+   TYPE 0xF3..0xFF, carry no SEQ number and are left out of this count).
 """
 
 from __future__ import annotations
@@ -36,15 +37,25 @@ T = TypeVar("T")
 FrameReader = Callable[[bytes, int, int], T]
 
 
+# TYPEs 0xF3..0xFF are out of band (docs/protocol.md, "Lockstep"): simulator control that
+# takes no time on the modelled line and no SEQ number, so the receiver's loss count skips it
+OUT_OF_BAND_FIRST = 0xF3
+
+
+def is_out_of_band(type_: int) -> bool:
+    return type_ >= OUT_OF_BAND_FIRST
+
+
 class Direction(enum.Enum):
-    """Who sends a TYPE: the station (0x01..0x7F, 0xF0..0xFF) or the vehicle (0x80..0xEF)."""
+    """Who sends a TYPE: the station (0x01..0x7F, 0xF0..0xF7) or the vehicle (0x80..0xEF,
+    and 0xF8..0xFF out of band)."""
 
     STATION_TO_VEHICLE = "station->vehicle"
     VEHICLE_TO_STATION = "vehicle->station"
 
     @classmethod
     def of_type(cls, type_: int) -> Direction:
-        if 0x80 <= type_ <= 0xEF:
+        if 0x80 <= type_ <= 0xEF or type_ >= 0xF8:
             return cls.VEHICLE_TO_STATION
         return cls.STATION_TO_VEHICLE
 
@@ -138,6 +149,11 @@ class Decoder:
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
         return self.scan(data, _FRAME_READERS)
 
+    def forget_seq(self, direction: Direction) -> None:
+        """Take the next SEQ from `direction` as it comes: its sender restarted (a vehicle
+        that engaged lockstep restarts its counter at 0), so no frames were lost."""
+        self._expect_seq[_DIRECTIONS.index(direction)] = -1
+
     def scan(
         self, data: bytes | bytearray | memoryview, readers: Sequence[FrameReader[T]]
     ) -> list[T]:
@@ -191,6 +207,9 @@ class Decoder:
             seq = buf[pos + 3]
             type_ = buf[pos + 4]
             append(readers[type_](buf, pos, length))
+            pos = frame_end
+            if type_ >= OUT_OF_BAND_FIRST:
+                continue
             # step 5: loss from SEQ, each direction on its own
             d = direction_of[type_]
             expected = expect[d]
@@ -199,7 +218,6 @@ class Decoder:
                 counters.lost += gap
                 counters.lost_by_direction[_DIRECTIONS[d]] += gap
             expect[d] = (seq + 1) & 0xFF
-            pos = frame_end
         view.release()
         self._buf = buf[pos:] if pos < end else b""
         counters.dropped += dropped

@@ -34,6 +34,10 @@ class MsgType(enum.IntEnum):
     SIM_FAULT = 0xF0
     SIM_RESET = 0xF1
     SIM_CURRENT = 0xF2
+    # out of band (docs/protocol.md, "Lockstep"): no line time, no SEQ number
+    SIM_LOCKSTEP = 0xF3
+    SIM_STEP = 0xF4
+    SIM_CLOCK = 0xF8
 
 
 class Result(enum.IntEnum):
@@ -61,6 +65,7 @@ class FaultKind(enum.IntEnum):
 
 
 HELLO_ACK_FLAG_SIMULATOR = 0x01
+HELLO_ACK_FLAG_LOCKSTEP = 0x02  # our extension: the vehicle takes SIM_LOCKSTEP and SIM_STEP
 STATUS_FLAG_WATCHDOG_TRIPPED = 0x01
 ALL_PROPS_OK = (1 << N_PROPS) - 1
 QUATERNION_SCALE = 1 << 14
@@ -83,6 +88,7 @@ def _check_ints(msg: str, name: str, values: tuple[int, ...], n: int, lo: int, h
 _U8 = (0, 0xFF)
 _U16 = (0, 0xFFFF)
 _U32 = (0, 0xFFFFFFFF)
+_U64 = (0, 2**64 - 1)
 _I8 = (-128, 127)
 _I16 = (-32768, 32767)
 _I32 = (-(2**31), 2**31 - 1)
@@ -277,6 +283,11 @@ class HelloAck(Message):
     def simulator(self) -> bool:
         return bool(self.flags & HELLO_ACK_FLAG_SIMULATOR)
 
+    @property
+    def lockstep(self) -> bool:
+        """The vehicle offers lockstep (a simulator that takes SIM_LOCKSTEP and SIM_STEP)."""
+        return self.simulator and bool(self.flags & HELLO_ACK_FLAG_LOCKSTEP)
+
     def _fields(self) -> tuple[int | bytes, ...]:
         return (
             self.protocol_version,
@@ -468,6 +479,68 @@ class SimCurrent(Message):
         return cls(fields)  # type: ignore[arg-type]
 
 
+@dataclass(frozen=True, slots=True)
+class SimLockstep(Message):
+    """Engage lockstep (the vehicle restarts at time 0 and its clock stands still until
+    granted time) or leave it (the clock runs in real time again). Out of band; answered by
+    SIM_CLOCK."""
+
+    TYPE = MsgType.SIM_LOCKSTEP
+    STRUCT = struct.Struct(">B")
+    engage: bool = True
+
+    def __post_init__(self) -> None:
+        if self.engage not in (0, 1):
+            raise FieldValueError("SIM_LOCKSTEP", "engage", self.engage, "0 (leave) or 1 (engage)")
+        object.__setattr__(self, "engage", bool(self.engage))
+
+    def _fields(self) -> tuple[int, ...]:
+        return (int(self.engage),)
+
+
+@dataclass(frozen=True, slots=True)
+class SimStep(Message):
+    """A grant of vehicle time: run until vehicle time `until_us` (microseconds since the
+    vehicle restarted into lockstep), or until a frame it sends is whole at the station,
+    whichever comes first. Out of band; answered by SIM_CLOCK."""
+
+    TYPE = MsgType.SIM_STEP
+    STRUCT = struct.Struct(">Q")
+    until_us: int = 0
+
+    def __post_init__(self) -> None:
+        _check_int("SIM_STEP", "until_us", self.until_us, *_U64)
+
+    def _fields(self) -> tuple[int, ...]:
+        return (self.until_us,)
+
+
+@dataclass(frozen=True, slots=True)
+class SimClock(Message):
+    """Where the vehicle's clock stands (microseconds), after a SIM_LOCKSTEP or SIM_STEP;
+    `result` OK, or why the request was not honoured (BAD_VALUE: a grant to a time already
+    past; DENIED: a grant while lockstep is not engaged). Out of band, vehicle to station."""
+
+    TYPE = MsgType.SIM_CLOCK
+    STRUCT = struct.Struct(">QB")
+    time_us: int = 0
+    result: Result = Result.OK
+
+    def __post_init__(self) -> None:
+        _check_int("SIM_CLOCK", "time_us", self.time_us, *_U64)
+        try:
+            object.__setattr__(self, "result", Result(self.result))
+        except ValueError:
+            raise FieldValueError("SIM_CLOCK", "result", self.result, "0..5") from None
+
+    @property
+    def time_s(self) -> float:
+        return self.time_us / 1e6
+
+    def _fields(self) -> tuple[int, ...]:
+        return (self.time_us, int(self.result))
+
+
 MESSAGE_CLASSES: dict[int, type[Message]] = {
     int(cls.TYPE): cls
     for cls in (
@@ -483,6 +556,9 @@ MESSAGE_CLASSES: dict[int, type[Message]] = {
         SimFault,
         SimReset,
         SimCurrent,
+        SimLockstep,
+        SimStep,
+        SimClock,
     )
 }
 

@@ -77,9 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument(
         "--time-scale",
         type=time_scale,
-        default=4,
-        help="vehicle clock speed-up for the demo (default 4: at K the vehicle's 500 ms "
-        "watchdog is 500/K ms of wall time, and the machine must keep up with that)",
+        help="run the sessions in real time at this time scale, a rehearsal for hardware (at "
+        "K the vehicle's 500 ms watchdog is 500/K ms of wall time, and the machine must keep "
+        "up with that); by default they run lockstep, as fast as the CPU allows",
     )
     demo.add_argument("--out", default="results", help="folder for session folders")
     demo.add_argument(

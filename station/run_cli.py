@@ -14,17 +14,18 @@ from pathlib import Path
 from protocol.cli_support import time_scale
 
 from .lifetime import end_with_parent
+from .runtime.lockstep import lockstep_loop_factory
 from .session.config import SessionError, load
-from .session.runner import SessionRunner
+from .session.runner import CLOCK_CHOICES, SessionRunner
 
 SESSIONS = Path(__file__).resolve().parent.parent / "sessions"
 DEMO_SESSIONS = ("tank-experiment", "park", "park-yaw-failure", "large-maneuver")
-# wall minutes each took at time scale 4 on the 2-core machine of docs/benchmarks.md
-DEMO_MINUTES_AT_K4 = {
-    "park-yaw-failure": 1.0,
-    "large-maneuver": 0.7,
-    "tank-experiment": 0.3,
-    "park": 0.2,
+# vehicle minutes each session lasts, about: the longest start first
+DEMO_VEHICLE_MINUTES = {
+    "park-yaw-failure": 1.8,
+    "large-maneuver": 2.2,
+    "tank-experiment": 0.8,
+    "park": 0.6,
 }
 
 
@@ -36,9 +37,25 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         "the station starts scamp-sim on a pty and drives that",
     )
     p.add_argument(
+        "--clock",
+        choices=CLOCK_CHOICES,
+        default="auto",
+        help="auto (default): lockstep wherever the vehicle offers it (the embedded "
+        "scamp-sim does: the session runs on the vehicle's virtual clock, as fast as the CPU "
+        "allows, the same on every run), else real time; lockstep: lockstep or nothing; "
+        "real-time: paced real time whatever the vehicle offers",
+    )
+    p.add_argument(
         "--time-scale",
         type=time_scale,
-        help="time scale for the embedded scamp-sim (1..255; default: the session file's)",
+        help="run the embedded scamp-sim in real time at this time scale (1..255), a "
+        "rehearsal for hardware; without it (and without --clock real-time) it runs lockstep",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        help="seed of every random draw of the embedded vehicle (default: the session's "
+        "[sim] seed, else 0)",
     )
     p.add_argument("--out", default="results", help="folder for session folders")
 
@@ -56,11 +73,20 @@ def resolve(name: str) -> Path:
     )
 
 
-def run_one(path: Path, port: str | None, time_scale: int | None, out: str) -> bool:
-    session = load(path)
-    runner = SessionRunner(session, port, out, time_scale)
+def run_one(args: argparse.Namespace) -> bool:
+    session = load(resolve(args.session))
+    if args.port is not None and args.time_scale is not None:
+        raise SessionError("--time-scale is for the embedded vehicle: one on --port keeps its own")
+    if args.time_scale is not None and args.clock == "lockstep":
+        raise SessionError("--time-scale runs in real time: it does not go with --clock lockstep")
+    if args.port is not None and args.seed is not None:
+        raise SessionError("--seed is for the embedded vehicle: one on --port has its own")
+    runner = SessionRunner(
+        session, args.port, args.out, args.time_scale, clock=args.clock, seed=args.seed
+    )
     try:
-        result = asyncio.run(runner.run())
+        with asyncio.Runner(loop_factory=lockstep_loop_factory) as loop_runner:
+            result = loop_runner.run(runner.run())
     except KeyboardInterrupt:  # the session zeroed the props and wrote its folder first
         print(f"session folder: {runner.folder}", flush=True)
         raise
@@ -72,7 +98,7 @@ def run_one(path: Path, port: str | None, time_scale: int | None, out: str) -> b
 
 def cmd_run(args: argparse.Namespace) -> int:
     try:
-        return 0 if run_one(resolve(args.session), args.port, args.time_scale, args.out) else 1
+        return 0 if run_one(args) else 1
     except SessionError as err:
         print(f"scamp-station run: {err}", file=sys.stderr)
         return 2
@@ -83,15 +109,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
     with its own scamp-sim; their lines are printed as they come (each names its session)."""
     started = time.monotonic()
     # the longest first, so that the lanes finish together
-    order = sorted(DEMO_SESSIONS, key=lambda name: -DEMO_MINUTES_AT_K4.get(name, 0.0))
+    order = sorted(DEMO_SESSIONS, key=lambda name: -DEMO_VEHICLE_MINUTES.get(name, 0.0))
     lock = threading.Lock()
     results: dict[str, int] = {}
 
+    clock = "lockstep" if args.time_scale is None else f"real time x{args.time_scale}"
+
     def run_session(name: str) -> None:
         with lock:
-            print(f"=== {name} (time scale {args.time_scale}) ===", flush=True)
+            print(f"=== {name} ({clock}) ===", flush=True)
         cmd = [sys.executable, "-m", "station", "run", name, "--out", args.out]
-        cmd += ["--time-scale", str(args.time_scale)]
+        if args.time_scale is not None:
+            cmd += ["--time-scale", str(args.time_scale)]
         with subprocess.Popen(
             cmd,
             stdout=subprocess.PIPE,

@@ -5,3 +5,12 @@ from hypothesis import settings
 settings.register_profile("ci", derandomize=True, deadline=None, max_examples=200)
 settings.register_profile("dev", deadline=None, max_examples=200)
 settings.load_profile("ci")
+
+
+# Every asyncio test runs on the station's own event loop, as `scamp-station run` does: a
+# selector loop on the wall clock until a link engages lockstep, then on the vehicle's.
+from station.runtime.lockstep import lockstep_loop_factory  # noqa: E402
+
+
+def pytest_asyncio_loop_factories(config: object, item: object) -> dict[str, object]:
+    return {"station-loop": lockstep_loop_factory}

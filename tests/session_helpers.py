@@ -18,9 +18,9 @@ from station.session.config import Session, load
 from station.session.runner import SessionRunner
 
 SESSIONS = Path(__file__).resolve().parent.parent / "sessions"
-# The vehicle's clock twice real time: its 500 ms watchdog is then 250 ms of wall time, which
-# a station on this virtual machine (it wakes processes tens of ms late) keeps reliably;
-# at 5 a stall now and then trips it, and fast Example (b) swings lose millimetres.
+# For the sessions that must run in real time: the vehicle's clock twice real time, where its
+# 500 ms watchdog is 250 ms of wall time, which a station on this virtual machine (it wakes
+# processes tens of ms late) keeps reliably.
 TIME_SCALE = 2
 
 
@@ -28,17 +28,19 @@ async def run_session(
     name: str,
     tmp_path: Path,
     extra_sim_args: tuple[str, ...] = (),
-    time_scale: int = TIME_SCALE,
+    time_scale: int | None = None,
     edit: Callable[[Session], Session] | None = None,
+    seed: int | None = None,
 ) -> dict:
     """A bundled session, run against its embedded scamp-sim (with `extra_sim_args`), the
-    session changed by `edit` first if given; it must reach its end."""
+    session changed by `edit` first if given; it must reach its end. In lockstep, unless a
+    time scale is given (then in real time at that scale)."""
     session = load(SESSIONS / f"{name}.toml")
     if extra_sim_args:
         session = replace(session, sim_args=session.sim_args + extra_sim_args)
     if edit is not None:
         session = edit(session)
-    result = await SessionRunner(session, None, tmp_path, time_scale).run()
+    result = await SessionRunner(session, None, tmp_path, time_scale, seed=seed).run()
     assert result.get("ok"), result.get("error")
     return result
 

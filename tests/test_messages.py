@@ -76,6 +76,10 @@ def test_payload_sizes_are_the_specs() -> None:
         "SIM_FAULT": 3,
         "SIM_RESET": 0,
         "SIM_CURRENT": 6,
+        # our lockstep extension (docs/protocol.md)
+        "SIM_LOCKSTEP": 1,
+        "SIM_STEP": 8,
+        "SIM_CLOCK": 9,
     }
 
 

@@ -61,7 +61,7 @@ async def test_park_with_a_yaw_failure_parks_and_switches_within_200_ms(tmp_path
 
 
 async def test_session_under_link_faults_counts_what_the_emulator_damaged(tmp_path) -> None:
-    result = await run_session("park", tmp_path, ("--ber", "1e-4", "--drop", "1e-4", "--seed", "5"))
+    result = await run_session("park", tmp_path, ("--ber", "1e-4", "--drop", "1e-4"), seed=5)
     vehicle = json.loads((Path(result["folder"]) / "sim-summary.json").read_text())
     damaged = vehicle["downlink_damaged_frames"]
     hello = [i for i in vehicle["hello_ack_frames"] if i not in set(damaged)]
@@ -105,12 +105,13 @@ async def test_park_under_tracking_noise_parks_with_averaged_poses(tmp_path) -> 
     yaw-failure test's 2 mm and 0.5 degree (truth), and takes the still water for still:
     the drift from one noisy POSE to another read as a current of a few tenths of a mm/s,
     which a correction aimed millimetres upstream of."""
-    noise = ("--pose-noise-mm", "0.5", "--pose-noise-deg", "0.05", "--seed", "3")
+    noise = ("--pose-noise-mm", "0.5", "--pose-noise-deg", "0.05")
     result = await run_session(
         "park",
         tmp_path,
         noise,
         edit=lambda s: replace(s, level1=replace(s.level1, pose_samples=10)),
+        seed=3,
     )
     p, r = final_pose(truth(result))
     error_mm = 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0])))

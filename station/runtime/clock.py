@@ -10,6 +10,13 @@ from __future__ import annotations
 import asyncio
 import time
 from collections import deque
+from typing import TypeVar
+
+T = TypeVar("T")
+
+# wall seconds a real-time wait allows beyond its vehicle time: a loaded machine holds a
+# process back now and then, and an answer that comes that late is still an answer
+WAIT_ALLOWANCE_S = 0.2
 
 
 class VehicleClock:
@@ -40,8 +47,24 @@ class VehicleClock:
         """Vehicle seconds (the station's best estimate)."""
         return self._scaled_wall() + (self._offset or 0.0)
 
+    kind = "real-time"
+    #: wall seconds a silence may last beyond its vehicle time before the link is lost
+    stall_allowance_s = 1.0
+
     def wall_delay(self, vehicle_seconds: float) -> float:
         return vehicle_seconds / self.time_scale
+
+    def timeout(self, vehicle_seconds: float) -> float:
+        """The loop seconds to wait for an answer due within `vehicle_seconds`."""
+        return self.wall_delay(vehicle_seconds) + WAIT_ALLOWANCE_S
+
+    async def compute(self, work: asyncio.Future[T], vehicle_seconds: float) -> T:
+        """Work done outside the loop (a plan in a worker process): in real time it takes
+        what it takes."""
+        return await work
+
+    def describe(self) -> dict[str, object]:
+        return {"kind": self.kind, "time_scale": self.time_scale}
 
     async def sleep(self, vehicle_seconds: float) -> None:
         if vehicle_seconds > 0:
@@ -57,3 +80,46 @@ class VehicleClock:
             if left <= 0:
                 return
             await asyncio.sleep(left - spin_s if left > spin_s else 0)
+
+
+class LockstepClock(VehicleClock):
+    """The vehicle's clock in lockstep: the event loop's own time (a LockstepLoop engaged on
+    this vehicle), exact, with nothing to estimate and no wall clock in it."""
+
+    kind = "lockstep"
+    stall_allowance_s = 0.0
+
+    def __init__(self, plan_s: float) -> None:
+        super().__init__(1.0)
+        self.plan_s = plan_s
+        self._offset = 0.0
+
+    def observe(self, vehicle_ms: int, received_at: float | None = None) -> None:
+        pass
+
+    def now(self) -> float:
+        return asyncio.get_running_loop().time()
+
+    def timeout(self, vehicle_seconds: float) -> float:
+        return vehicle_seconds
+
+    async def sleep_until(self, vehicle_t: float, spin_s: float = 0.0) -> None:
+        left = vehicle_t - self.now()
+        if left > 0:
+            await asyncio.sleep(left)
+
+    async def compute(self, work: asyncio.Future[T], vehicle_seconds: float) -> T:
+        """Work done outside the loop costs exactly `vehicle_seconds` of vehicle time: the
+        vehicle runs on meanwhile (drifting in a current while the station thinks), and
+        time stands still at the end until the work is done, however long the machine
+        takes for it."""
+        from .lockstep import running_lockstep_loop
+
+        loop = running_lockstep_loop()
+        if loop is not None and loop.stepper is not None:
+            loop.stepper.hold(loop.time() + vehicle_seconds, work)
+        await asyncio.sleep(vehicle_seconds)
+        return await work
+
+    def describe(self) -> dict[str, object]:
+        return {"kind": self.kind, "plan_s": self.plan_s}

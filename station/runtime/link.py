@@ -20,19 +20,22 @@ import serial
 import serial_asyncio_fast
 
 import protocol as p
+from protocol.out_of_band import OutOfBandSplitter
 from protocol.ports import open_error_reason
 from protocol.vehicle import Calibration, line_rate_bytes_per_s
 
-from .clock import VehicleClock
+from .clock import LockstepClock, VehicleClock
 from .frame_log import FrameLog
+from .lockstep import Stepper, running_lockstep_loop
 
 Listener = Callable[[p.Message, float], None]
 Received = p.Message | p.Undecodable  # what a waiter may be handed
 
 DEFAULT_SILENCE_S = 1.5  # vehicle seconds without a frame before the link is declared lost
 ANSWER_TIMEOUT_S = 1.0  # vehicle seconds to wait for an ACK
-SILENCE_WALL_FLOOR_S = 1.0
 REQUEST_ATTEMPTS = 3
+ENGAGE_TIMEOUT_S = 2.0  # wall seconds for a vehicle to answer SIM_LOCKSTEP
+DEFAULT_PLAN_S = 0.5  # vehicle seconds a plan costs in lockstep, unless the session says
 
 
 class NoAnswer(p.LinkTimeoutError):
@@ -69,12 +72,16 @@ def _is_hello_ack(m: Received) -> bool:
 
 
 class VehicleLink:
+    """`lockstep`: the link may engage lockstep (docs/protocol.md) on a vehicle that offers
+    it, and then reads lockstep's out-of-band frames; it is engaged by `engage()`."""
+
     def __init__(
         self,
         port: str,
         baud: int = 9600,
         frame_log: FrameLog | None = None,
         silence_s: float = DEFAULT_SILENCE_S,
+        lockstep: bool = False,
     ) -> None:
         self.port = port
         self.baud = baud
@@ -95,8 +102,17 @@ class VehicleLink:
         self._reader: asyncio.StreamReader | None = None
         self._writer: asyncio.StreamWriter | None = None
         self._tasks: list[asyncio.Task[None]] = []
-        self._last_rx = time.monotonic()
+        self._last_rx = 0.0
         self.closed = asyncio.Event()
+        self.splitter = OutOfBandSplitter() if lockstep else None
+        self.stepper: Stepper | None = None  # while engaged in lockstep
+        self._stepped: Stepper | None = None  # the one that was, once disengaged
+        # in lockstep, what came in since the last grant: handed on when SIM_CLOCK says when
+        self._arrived: list[p.Message | p.Undecodable] = []
+
+    @property
+    def engaged(self) -> bool:
+        return self.stepper is not None
 
     # opening -------------------------------------------------------------------------
     async def open(self) -> None:
@@ -108,7 +124,7 @@ class VehicleLink:
             raise p.LinkError(f"cannot open {self.port}: {open_error_reason(err)}") from err
         with contextlib.suppress(Exception):
             self._writer.transport.serial.reset_input_buffer()  # type: ignore[attr-defined]
-        self._last_rx = time.monotonic()
+        self._last_rx = asyncio.get_running_loop().time()
         self._tasks = [
             asyncio.create_task(self._read_loop(), name="scamp-reader"),
             asyncio.create_task(self._silence_watch(), name="scamp-silence"),
@@ -138,6 +154,60 @@ class VehicleLink:
             return msg
         raise p.LinkTimeoutError(f"no HELLO_ACK from {self.port} in 3 tries")
 
+    async def engage(self, plan_s: float = DEFAULT_PLAN_S) -> None:
+        """Engage lockstep: the vehicle restarts at time 0 and from then on runs only on the
+        time this station's loop grants it (a LockstepLoop), which then runs on the
+        vehicle's clock. A vehicle that does not offer it answers in band: a LinkError."""
+        loop = running_lockstep_loop()
+        if loop is None:
+            raise p.LinkError("lockstep needs the station's LockstepLoop (see docs/station.md)")
+        if self.splitter is None or self._writer is None:
+            raise p.LinkError("this link was not opened for lockstep")
+        # the vehicle answers SIM_CLOCK; one that does not offer lockstep answers in band
+        answer = await self.send_and_wait(
+            p.SimLockstep(True),
+            lambda m: (
+                isinstance(m, p.SimClock)
+                or (isinstance(m, p.Ack) and m.type == p.MsgType.SIM_LOCKSTEP)
+            ),
+            ENGAGE_TIMEOUT_S,
+            wall=True,
+        )
+        if not isinstance(answer, p.SimClock):
+            result = answer.result.name if isinstance(answer, p.Ack) else "?"
+            raise p.LinkError(
+                f"vehicle on {self.port} does not offer lockstep: it answered SIM_LOCKSTEP "
+                f"with {result}"
+            )
+        if self.error is not None:
+            raise self.error
+        # the vehicle restarted: its SEQ begins again, and it sent what came before to nobody
+        self.stream.decoder.forget_seq(p.Direction.VEHICLE_TO_STATION)
+        self.status = self.pose = None
+        writer = self._writer
+        self.stepper = Stepper(loop, writer.write, self._fail)
+        self.clock = LockstepClock(plan_s)
+        loop.engage(self.stepper, answer.time_s)
+        self._last_rx = loop.time()
+        # a watch started on the wall clock would wake at a time that depends on how long
+        # the engaging took: it starts again on the vehicle's
+        for task in self._tasks:
+            if task.get_name() == "scamp-silence":
+                task.cancel()
+        self._tasks = [t for t in self._tasks if t.get_name() != "scamp-silence"]
+        self._tasks.append(asyncio.create_task(self._silence_watch(), name="scamp-silence"))
+
+    def _disengage(self) -> None:
+        if self.stepper is not None:
+            loop = self.stepper.loop
+            self._stepped, self.stepper = self.stepper, None
+            loop.disengage()
+
+    def lockstep_stats(self) -> dict[str, object]:
+        """How the vehicle was granted its time, while this link was engaged (or empty)."""
+        stepper = self.stepper or self._stepped
+        return stepper.stats() if stepper is not None else {}
+
     # sending ---------------------------------------------------------------------------
     def send(self, message: p.Message) -> int:
         if self.error is not None:
@@ -147,6 +217,9 @@ class VehicleLink:
     def _write(self, message: p.Message) -> int:
         if self._writer is None or self._writer.is_closing():
             raise p.LinkError(f"{self.port} is closed")
+        if p.is_out_of_band(message.TYPE):  # no SEQ number, not in the frame log
+            self._writer.write(message.to_frame(0))
+            return 0
         seq, wire = self.seq.frame(message)
         self._writer.write(wire)
         self.stats.frames_sent += 1
@@ -160,13 +233,14 @@ class VehicleLink:
         timeout_s: float = ANSWER_TIMEOUT_S,
         wall: bool = False,
     ) -> Received:
-        """Send, then wait for the first message `match` accepts (timeout in vehicle s)."""
+        """Send, then wait for the first message `match` accepts (timeout in vehicle s; in
+        loop seconds with `wall`)."""
         future: asyncio.Future[Received] = asyncio.get_running_loop().create_future()
         entry = (match, future)
         self._waiters.append(entry)
         try:
             self.send(message)
-            delay = timeout_s if wall else self.clock.wall_delay(timeout_s) + 0.2
+            delay = timeout_s if wall else self.clock.timeout(timeout_s)
             return await asyncio.wait_for(future, delay)
         except p.LinkError:  # the link failed (silence, port closed): that error, as it is
             raise
@@ -219,19 +293,56 @@ class VehicleLink:
 
     async def _read_loop(self) -> None:
         assert self._reader is not None
+        loop = asyncio.get_running_loop()
         try:
             while True:
                 data = await self._reader.read(4096)
                 if not data:
                     self._fail(p.LinkError(f"{self.port} closed by the vehicle side"))
                     return
-                now = time.monotonic()
-                self._last_rx = now
                 self.stats.bytes_received += len(data)
-                for msg in self.stream.feed(data):
-                    self._dispatch(msg, now)
+                if self.splitter is None:
+                    self._take_in(data, loop.time())
+                    continue
+                for piece in self.splitter.feed(data):
+                    if isinstance(piece, bytes):
+                        self._take_in(piece, loop.time())
+                    else:
+                        self._out_of_band(piece)
         except (serial.SerialException, OSError) as err:
             self._fail(p.LinkError(f"{self.port}: {err}"))
+
+    def _take_in(self, data: bytes, now: float) -> None:
+        """In-band bytes: in lockstep they came in while the vehicle ran a grant, and are
+        handed on once its SIM_CLOCK says where its clock stands."""
+        messages = self.stream.feed(data)
+        if self.stepper is not None:
+            self._arrived += messages
+            return
+        self._last_rx = now
+        for msg in messages:
+            self._dispatch(msg, now)
+
+    def _out_of_band(self, frame: p.Frame) -> None:
+        try:
+            msg = p.decode(frame)
+        except p.ProtocolError as err:
+            self.stats.undecodable += 1
+            self._fail(p.LinkError(f"vehicle sent an out-of-band frame that cannot be read: {err}"))
+            return
+        if not isinstance(msg, p.SimClock):
+            self._fail(p.LinkError(f"vehicle sent {msg.TYPE.name}, which is the station's"))
+            return
+        if self.stepper is None:  # engaging (or a grant's answer after the link failed)
+            self._answer_waiters(msg)
+            return
+        self.stepper.reached(msg)
+        now = self.stepper.loop.time() if self.stepper is not None else msg.time_s
+        arrived, self._arrived = self._arrived, []
+        if arrived:
+            self._last_rx = now
+        for m in arrived:
+            self._dispatch(m, now)
 
     def _dispatch(self, msg: p.Message | p.Undecodable, received_at: float) -> None:
         if isinstance(msg, p.Undecodable):  # counted and survived, never fatal
@@ -260,21 +371,27 @@ class VehicleLink:
                 future.set_result(msg)
 
     async def _silence_watch(self) -> None:
+        """The link is lost when the vehicle says nothing for silence_s of vehicle time (in
+        real time with an allowance: a busy machine can hold a process back longer than
+        that at a high time scale). In real time it looks every 50 ms (the time scale may be
+        adopted meanwhile); in lockstep it wakes only when the silence could be over."""
+        loop = asyncio.get_running_loop()
         while self.error is None:
-            await asyncio.sleep(0.05)
-            # vehicle time, plus a wall-clock floor: at a high time scale a busy machine can
-            # hold a process back longer than the vehicle's silence limit
-            limit = self.clock.wall_delay(self.silence_s) + SILENCE_WALL_FLOOR_S
-            if time.monotonic() - self._last_rx > limit:
-                self._fail(
-                    p.LinkTimeoutError(
-                        f"vehicle silent for more than {self.silence_s:g} s (vehicle time)"
-                    )
+            limit = self.clock.wall_delay(self.silence_s) + self.clock.stall_allowance_s
+            left = self._last_rx + limit - loop.time()
+            if left > 0:
+                await asyncio.sleep(left if self.stepper is not None else 0.05)
+                continue
+            self._fail(
+                p.LinkTimeoutError(
+                    f"vehicle silent for more than {self.silence_s:g} s (vehicle time)"
                 )
+            )
 
     def _fail(self, error: p.LinkError) -> None:
         if self.error is None:
             self.error = error
+            self._disengage()  # nothing to grant to: timers run on the wall clock again
             for _, future in self._waiters:
                 if not future.done():
                     future.set_exception(error)
@@ -284,10 +401,18 @@ class VehicleLink:
     def counters(self) -> dict[str, object]:
         return self.stats.as_dict(self.stream.decoder)
 
-    async def close(self, zero_motors: bool = True) -> None:
-        """Zero the props and disarm while the link allows it, then close port and log."""
+    async def close(self, zero_motors: bool = True, leave_lockstep: bool = True) -> None:
+        """Zero the props and disarm while the link allows it, then close port and log. An
+        engaged vehicle is let go back to real time (`leave_lockstep`), or left standing
+        still where the session ended (the station's own embedded vehicle, which it stops
+        next: its truth log then ends where the session did)."""
         if zero_motors:
             await self._zero_motors()
+        if self.stepper is not None and self._writer is not None:
+            if leave_lockstep:
+                with contextlib.suppress(Exception):
+                    self._write(p.SimLockstep(False))
+            self._disengage()
         for task in self._tasks:
             task.cancel()
         for task in self._tasks:
@@ -309,7 +434,7 @@ class VehicleLink:
         with contextlib.suppress(p.LinkError, OSError):
             if self.error is None:
                 self.send(p.MotorCmd((0,) * 6))
-                await asyncio.wait_for(self.request(p.Arm(False)), self.clock.wall_delay(1) + 0.5)
+                await asyncio.wait_for(self.request(p.Arm(False)), self.clock.timeout(1) + 0.3)
                 return
             self._write(p.MotorCmd((0,) * 6))
             self._write(p.Arm(False))

@@ -91,6 +91,8 @@ class Session:
     current_mm_s: tuple[int, int, int] = (0, 0, 0)
     sim_time_scale: int = 1
     sim_args: tuple[str, ...] = ()
+    seed: int = 0  # every random draw of the embedded vehicle (line noise, tracking noise)
+    plan_s: float = 0.5  # vehicle seconds each plan costs in lockstep
     maneuvers: tuple[Maneuver, ...] = ()
     faults: tuple[Fault, ...] = ()
     checks: tuple[Check, ...] = ()
@@ -173,6 +175,34 @@ def _check_link_budget(file: str, session: Session) -> None:
         )
 
 
+# scamp-sim options the station sets itself: a session that named them would be overridden
+STATION_SIM_OPTIONS = {
+    "--seed": "[sim] seed",
+    "--time-scale": "[sim] time_scale",
+    "--lockstep": "the station's clock (scamp-station run --clock)",
+    "--truth-log": "the session folder",
+    "--summary-json": "the session folder",
+}
+
+
+def _sim_args(sim: _Reader) -> tuple[str, ...]:
+    args = sim.get("args", list, [])
+    for a in args:
+        if not isinstance(a, str):
+            raise sim._fail("args", f"must be a list of strings, got {a!r}")
+        option = a.split("=", 1)[0]
+        if option in STATION_SIM_OPTIONS:
+            raise sim._fail("args", f"{option} is set by {STATION_SIM_OPTIONS[option]}")
+    return tuple(args)
+
+
+def _seed(sim: _Reader) -> int:
+    seed = sim.get("seed", int, 0)
+    if not 0 <= seed < 2**63:
+        raise sim._fail("seed", f"must be 0 or more, got {seed!r}")
+    return int(seed)
+
+
 def _pose_samples(level1: _Reader) -> int:
     n = level1.get("pose_samples", int, 1)
     if not 1 <= n <= MAX_POSE_SAMPLES:
@@ -209,6 +239,7 @@ def load(path: str | Path) -> Session:
     sim = top.sub("sim")
     current = top.sub("current")
     level1 = top.sub("level1")
+    lockstep = top.sub("lockstep")
     session = Session(
         name=top.get("name", str, path.stem),
         path=path,
@@ -223,7 +254,9 @@ def load(path: str | Path) -> Session:
         compensate=vehicle.get("compensate", bool, True),
         current_mm_s=tuple(int(v) for v in current.numbers("mm_s", 3, (0, 0, 0))),  # type: ignore[arg-type]
         sim_time_scale=int(sim.number("time_scale", 1, positive=True) or 1),
-        sim_args=tuple(str(a) for a in sim.get("args", list, [])),
+        sim_args=_sim_args(sim),
+        seed=_seed(sim),
+        plan_s=lockstep.number("plan_s", 0.5, positive=True) or 0.5,
         maneuvers=tuple(
             _maneuver(file, i, t) for i, t in enumerate(top.get("maneuver", list, []), 1)
         ),
@@ -238,7 +271,7 @@ def load(path: str | Path) -> Session:
             pose_samples=_pose_samples(level1),
         ),
     )
-    for reader in (top, vehicle, sim, current, level1):
+    for reader in (top, vehicle, sim, current, level1, lockstep):
         reader.done()
     if not session.maneuvers:
         raise SessionError(f"{file}: maneuver: a session needs at least one [[maneuver]]")

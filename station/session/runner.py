@@ -51,6 +51,10 @@ GOOD_ENOUGH_SHARE = 0.2
 
 INTERRUPTED = "interrupted by the operator (Ctrl-C)"
 
+#: which clock a session runs on: lockstep wherever the vehicle offers it (the embedded
+#: scamp-sim does), lockstep or nothing, or real time whatever the vehicle offers
+CLOCK_CHOICES = ("auto", "lockstep", "real-time")
+
 
 class SessionAbort(p.ScampError):
     """The session cannot go on (uncontrollable after a failure, link lost): motors zeroed."""
@@ -94,9 +98,19 @@ class SessionRunner:
         out_root: str | Path = "results",
         time_scale: int | None = None,
         view: SessionView | None = None,
+        clock: str = "auto",
+        seed: int | None = None,
     ) -> None:
+        if clock not in CLOCK_CHOICES:
+            raise ValueError(f"clock must be one of {', '.join(CLOCK_CHOICES)}, got {clock!r}")
+        if time_scale is not None and clock == "auto":
+            clock = "real-time"  # a time scale is a paced run's
+        if time_scale is not None and (clock == "lockstep" or port is not None):
+            raise ValueError("a time scale is for the embedded vehicle in real time")
         self.session = session
         self.port = port
+        self.clock_choice = clock
+        self.seed = session.seed if seed is None else seed
         self.time_scale = time_scale or session.sim_time_scale
         stamp = time.strftime("%Y%m%d-%H%M%S")
         self.folder = Path(out_root) / f"{session.name}-{stamp}"
@@ -150,7 +164,7 @@ class SessionRunner:
         streamer: CommandStreamer | None = None
         stream_task: asyncio.Task[None] | None = None
         try:
-            info = await link.handshake()
+            info = await self._meet(link)
             self.view.event(
                 f"vehicle {info.firmware_id!r} on {port}: tick {info.tick_hz} Hz, "
                 f"watchdog {info.watchdog_ms} ms, time scale {info.time_scale}"
@@ -206,6 +220,31 @@ class SessionRunner:
             self.view.close()
         return result
 
+    async def _meet(self, link: VehicleLink) -> p.HelloAck:
+        """HELLO, on the clock chosen: the embedded vehicle engaged in lockstep at once (it
+        was started to offer it); a vehicle on a port met in real time first, and engaged
+        where its HELLO_ACK offers lockstep and the choice allows."""
+        plan_s = self.session.plan_s
+        if self.port is None and self.clock_choice != "real-time":
+            await link.engage(plan_s)
+        info = await link.handshake()
+        if link.engaged and not info.lockstep:
+            raise p.LinkError(
+                f"{info.firmware_id!r} took SIM_LOCKSTEP but its HELLO_ACK does not offer "
+                "lockstep (flags bit 1): it does not follow docs/protocol.md"
+            )
+        if not link.engaged and self.clock_choice != "real-time":
+            if info.lockstep:
+                await link.engage(plan_s)
+                info = await link.handshake()
+            elif self.clock_choice == "lockstep":
+                raise p.LinkError(
+                    f"vehicle {info.firmware_id!r} on {link.port} does not offer lockstep "
+                    "(its HELLO_ACK flags bit 1 is clear): run it with --clock auto or "
+                    "real-time"
+                )
+        return info
+
     def _make_folder(self) -> None:
         """A folder of the session's own: a second run started in the same second (a
         campaign, say) gets name-stamp-2, not the first one's files."""
@@ -226,9 +265,15 @@ class SessionRunner:
         try:
             port = self.port
             if port is None:
+                clock = (
+                    ("--lockstep",)
+                    if self.clock_choice != "real-time"
+                    else ("--time-scale", str(self.time_scale))
+                )
                 sim = SimProcess(
-                    "--time-scale",
-                    str(self.time_scale),
+                    *clock,
+                    "--seed",
+                    str(self.seed),
                     "--truth-log",
                     str(self.folder / "truth.jsonl"),
                     "--summary-json",
@@ -237,7 +282,12 @@ class SessionRunner:
                 )
                 sim.__enter__()
                 port = sim.port
-            link = VehicleLink(port, self.session.baud, FrameLog(self.folder / "frames.jsonl"))
+            link = VehicleLink(
+                port,
+                self.session.baud,
+                FrameLog(self.folder / "frames.jsonl"),
+                lockstep=self.clock_choice != "real-time",
+            )
             try:
                 await link.open()
             except p.LinkError:
@@ -491,7 +541,7 @@ class SessionRunner:
             eps, periods = None, None  # a substituted paper script takes its own eps and M
         loop = asyncio.get_running_loop()
         try:
-            vp = await loop.run_in_executor(
+            work = loop.run_in_executor(
                 self.pool,
                 best_leg,
                 candidates,
@@ -506,6 +556,8 @@ class SessionRunner:
                 self.link.calibration,
                 self.session.compensate,
             )
+            # in lockstep a plan costs a fixed plan_s of vehicle time, whatever the machine
+            vp = await self.link.clock.compute(work, self.session.plan_s)
         except (PlanningError, LegError) as err:
             raise SessionAbort(f"planning failed: {err}") from err
         # from the measured pose to a plan in hand: the next flight's start is set by it
@@ -716,7 +768,9 @@ class SessionRunner:
         self.lost_between_hellos = link.stream.decoder.lost - getattr(self, "hello_lost", 0)
         # a disarmed vehicle takes no MOTOR_CMD (SPEC: NOT_ARMED); zero it only if need be,
         # also when the link failed: a vehicle that fell silent may still hear
-        await link.close(zero_motors=not disarmed)
+        # the embedded vehicle is left standing still where the session ended (it is stopped
+        # next); one on a port goes back to real time
+        await link.close(zero_motors=not disarmed, leave_lockstep=self.port is not None)
 
     def _report(
         self, streamer: CommandStreamer | None, sim: SimProcess | None
@@ -726,6 +780,8 @@ class SessionRunner:
             link_stats["vehicle_rx_crc_errors"] = self.link.status.rx_crc_errors
             link_stats["vehicle_rx_bad_frames"] = self.link.status.rx_bad_frames
         out: dict[str, object] = {
+            "clock": self.link.clock.describe() | self.link.lockstep_stats(),
+            "seed": self.seed if self.port is None else None,
             "link": link_stats,
             "jitter_ms": streamer.jitter_ms() if streamer else {},
             "switches": [s.__dict__ for s in self.state.switches],

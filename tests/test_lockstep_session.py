@@ -1,0 +1,137 @@
+"""Sessions in lockstep, as a user runs them: the same session file and seed give the same
+truth log, byte for byte, and the same summary on every run, whatever else the machine is
+doing; and each way lockstep can go wrong is one line."""
+
+import contextlib
+import json
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+from station.sim_process import SimProcess
+from tests.processes import resume, stop
+from tests.session_helpers import session_folder, station_process
+
+STALL_S = 0.3
+
+
+def _without_wall_clock(value: object) -> object:
+    """A summary with what the wall clock decides taken out: fields named for it, the folder
+    (named for the second it started) and the vehicle's real-time tick lateness."""
+    if isinstance(value, dict):
+        return {
+            k: _without_wall_clock(v)
+            for k, v in value.items()
+            if "wall" not in k and k not in {"folder", "tick_jitter_ms", "late_ticks"}
+        }
+    if isinstance(value, list):
+        return [_without_wall_clock(v) for v in value]
+    return value
+
+
+@contextlib.contextmanager
+def _cpu_hogs(n: int) -> Iterator[None]:
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+
+
+def _children(pid: int) -> list[int]:
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(c) for c in path.read_text().split()] if path.exists() else []
+
+
+def _scamp_sim_of(station_pid: int) -> int:
+    for child in _children(station_pid):
+        if "firmware_sim" in Path(f"/proc/{child}/cmdline").read_text() or "scamp-sim" in (
+            Path(f"/proc/{child}/cmdline").read_text()
+        ):
+            return child
+    raise AssertionError("the station runs no scamp-sim")
+
+
+def _run(out: Path, stall: bool) -> tuple[int, str, Path]:
+    station = station_process("run", "park-yaw-failure", "--out", str(out))
+    assert station.stdout is not None
+    lines = []
+    for line in station.stdout:
+        lines.append(line)
+        if stall and " leg: " in line:  # the station streams: stop each side in turn
+            stop(station.pid)
+            time.sleep(STALL_S)
+            resume(station.pid)
+            sim = _scamp_sim_of(station.pid)
+            stop(sim)
+            time.sleep(STALL_S)
+            resume(sim)
+            stall = False
+    return station.wait(60), "".join(lines), session_folder(lines)
+
+
+def test_lockstep_gives_the_same_truth_and_summary_under_load_and_stalls(tmp_path) -> None:
+    code, text, quiet = _run(tmp_path / "quiet", stall=False)
+    assert code == 0, text
+    with _cpu_hogs(2):
+        code, text, loaded = _run(tmp_path / "loaded", stall=True)
+    assert code == 0, text
+    truth = (quiet / "truth.jsonl").read_bytes()
+    assert len(truth.splitlines()) > 4000  # the whole session, a line a tick
+    assert (loaded / "truth.jsonl").read_bytes() == truth
+    summaries = [json.loads((f / "summary.json").read_text()) for f in (quiet, loaded)]
+    assert summaries[0]["clock"]["kind"] == "lockstep" and summaries[0]["seed"] == 0
+    assert _without_wall_clock(summaries[1]) == _without_wall_clock(summaries[0])
+
+
+def test_another_seed_gives_another_noisy_run(tmp_path) -> None:
+    runs = []
+    for seed in ("1", "2"):
+        out = tmp_path / seed
+        station = subprocess.run(
+            [sys.executable, "-m", "station", "run", "tank-experiment", "--out", str(out),
+             "--seed", seed],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert station.returncode in (0, 1), station.stderr
+        folder = next(out.iterdir())
+        runs.append(json.loads((folder / "summary.json").read_text()))
+    assert [r["seed"] for r in runs] == [1, 2]
+
+
+def test_asking_lockstep_of_a_vehicle_that_does_not_offer_it_is_one_line(tmp_path) -> None:
+    with SimProcess("--time-scale", "4") as sim:  # no --lockstep
+        station = subprocess.run(
+            [sys.executable, "-m", "station", "run", "park", "--port", sim.port,
+             "--clock", "lockstep", "--out", str(tmp_path)],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+    text = station.stdout + station.stderr
+    assert "Traceback" not in text
+    assert "does not offer lockstep (its HELLO_ACK flags bit 1 is clear)" in text
+    folder = next(tmp_path.iterdir())  # kept, with what was said
+    summary = json.loads((folder / "summary.json").read_text())
+    assert "does not offer lockstep" in summary["error"]
+    assert (folder / "frames.jsonl").read_text().count('"HELLO_ACK"') >= 1
+
+
+def test_a_port_vehicle_that_offers_lockstep_is_engaged_and_let_go(tmp_path) -> None:
+    """With --port the station meets the vehicle in real time, engages where HELLO_ACK
+    offers lockstep, and at the end lets it go back to real time."""
+    summary_file = tmp_path / "sim.json"
+    with SimProcess("--lockstep", "--summary-json", str(summary_file), "--pendulum-tau", "0") as s:
+        station = subprocess.run(
+            [sys.executable, "-m", "station", "run", "park", "--port", s.port, "--out",
+             str(tmp_path / "out")],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert station.returncode == 0, station.stdout + station.stderr
+    vehicle = json.loads(summary_file.read_text())
+    assert vehicle["lockstep"]["engagements"] == 1
+    assert vehicle["lockstep"]["left"] == ["the station left lockstep"]
+    folder = next((tmp_path / "out").iterdir())
+    assert json.loads((folder / "summary.json").read_text())["clock"]["kind"] == "lockstep"
