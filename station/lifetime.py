@@ -28,8 +28,12 @@ def end_with_parent(sig: int = signal.SIGTERM) -> None:
 
 
 def planning_worker_init(parent_pid: int, niceness: int) -> None:
-    """The planning worker's start: end with the station, and yield the CPU to its stream."""
+    """The planning worker's start: end with the station, yield the CPU to its stream, and
+    import what planning needs now, while the station meets its vehicle."""
     end_with_parent()
     if os.getppid() != parent_pid:  # the station died before the request took hold
         os._exit(1)
     os.nice(niceness)
+    import scipy.signal  # noqa: F401  (the prop model's filter)
+
+    from .session import leg_planner  # noqa: F401

@@ -135,3 +135,24 @@ def test_a_port_vehicle_that_offers_lockstep_is_engaged_and_let_go(tmp_path) -> 
     assert vehicle["lockstep"]["left"] == ["the station left lockstep"]
     folder = next((tmp_path / "out").iterdir())
     assert json.loads((folder / "summary.json").read_text())["clock"]["kind"] == "lockstep"
+
+
+async def test_lockstep_and_real_time_at_time_scale_1_land_together(tmp_path) -> None:
+    """The same park, once lockstep and once paced at time scale 1 (real time, as on
+    hardware): each parks within the session's 0.5 mm Level 1 tolerance, so the two land
+    within 1 mm and 0.2 degrees of each other (truth); what they differ by is printed."""
+    import numpy as np
+
+    from tests.session_helpers import angle_deg, final_pose, run_session, truth
+
+    lockstep = await run_session("park", tmp_path / "lockstep")
+    paced = await run_session("park", tmp_path / "paced", time_scale=1)
+    assert lockstep["clock"]["kind"] == "lockstep" and paced["clock"]["kind"] == "real-time"
+    (p1, r1), (p2, r2) = final_pose(truth(lockstep)), final_pose(truth(paced))
+    apart_mm = 1000 * float(np.linalg.norm(p1 - p2))
+    apart_deg = angle_deg(r1.T @ r2)
+    print(
+        f"\npark, lockstep against real time x1: {1e6 * apart_mm:.1f} nm, {apart_deg:.5f} deg apart"
+    )
+    assert apart_mm <= 1.0
+    assert apart_deg <= 0.2

@@ -14,7 +14,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from protocol.vehicle import COMMAND_MAX, COMMAND_MIN, Calibration
 
@@ -67,6 +66,10 @@ class PropModel:
         dt = 1.0 / (rate_hz * substeps)
         delay_n = round(self.delay_s * rate_hz)
         held = np.repeat(np.vstack([np.zeros((delay_n, 6)), commands]), substeps, axis=0)
+        # imported here: scipy.signal takes most of a second to import, and only the
+        # planning worker gets this far (the station's own process never does)
+        from scipy.signal import lfilter
+
         decay = math.exp(-dt / self.lag_s) if self.lag_s > 0 else 0.0
         # y[n] = decay * y[n-1] + (1 - decay) * c[n]: the exact lag over each substep
         out = lfilter([1.0 - decay], [1.0, -decay], held.astype(float), axis=0)

@@ -107,6 +107,9 @@ class VehicleLink:
         self.splitter = OutOfBandSplitter() if lockstep else None
         self.stepper: Stepper | None = None  # while engaged in lockstep
         self._stepped: Stepper | None = None  # the one that was, once disengaged
+        # in lockstep, frames written since the last grant: the vehicle's clock stands still
+        # until the next one, which takes them in the same write (one pty write, not two)
+        self._outbox: list[bytes] = []
         # in lockstep, what came in since the last grant: handed on when SIM_CLOCK says when
         self._arrived: list[p.Message | p.Undecodable] = []
 
@@ -184,8 +187,7 @@ class VehicleLink:
         # the vehicle restarted: its SEQ begins again, and it sent what came before to nobody
         self.stream.decoder.forget_seq(p.Direction.VEHICLE_TO_STATION)
         self.status = self.pose = None
-        writer = self._writer
-        self.stepper = Stepper(loop, writer.write, self._fail)
+        self.stepper = Stepper(loop, self._write_with_grant, self._fail)
         self.clock = LockstepClock(plan_s)
         loop.engage(self.stepper, answer.time_s)
         self._last_rx = loop.time()
@@ -197,11 +199,22 @@ class VehicleLink:
         self._tasks = [t for t in self._tasks if t.get_name() != "scamp-silence"]
         self._tasks.append(asyncio.create_task(self._silence_watch(), name="scamp-silence"))
 
+    def _write_with_grant(self, grant: bytes) -> None:
+        """A grant, after what was written since the last one."""
+        assert self._writer is not None
+        outbox = self._outbox
+        self._writer.write(b"".join((*outbox, grant)) if outbox else grant)
+        outbox.clear()
+
     def _disengage(self) -> None:
         if self.stepper is not None:
             loop = self.stepper.loop
             self._stepped, self.stepper = self.stepper, None
+            self._stepped.let_go()
             loop.disengage()
+        if self._outbox and self._writer is not None and not self._writer.is_closing():
+            self._writer.write(b"".join(self._outbox))
+        self._outbox.clear()
 
     def lockstep_stats(self) -> dict[str, object]:
         """How the vehicle was granted its time, while this link was engaged (or empty)."""
@@ -221,7 +234,10 @@ class VehicleLink:
             self._writer.write(message.to_frame(0))
             return 0
         seq, wire = self.seq.frame(message)
-        self._writer.write(wire)
+        if self.stepper is not None:
+            self._outbox.append(wire)
+        else:
+            self._writer.write(wire)
         self.stats.frames_sent += 1
         self.log.write("tx", seq, message, self.clock.now())
         return seq

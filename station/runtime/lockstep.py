@@ -56,6 +56,8 @@ class Stepper:
         self.grants = 0
         self.wall_waiting_s = 0.0  # wall seconds spent waiting for the vehicle's answers
         self.wall_held_s = 0.0  # ... and for held work (planning)
+        self._wall_engaged = time.monotonic()
+        self.wall_engaged_s = 0.0  # wall seconds from engaging to letting go
 
     def hold(self, until: float, work: asyncio.Future[Any] | ConcurrentFuture[Any]) -> None:
         """Vehicle time may not pass `until` (loop time) before `work` is done."""
@@ -136,9 +138,13 @@ class Stepper:
             return
         self.loop.advance_to(clock.time_s)
 
+    def let_go(self) -> None:
+        self.wall_engaged_s = time.monotonic() - self._wall_engaged
+
     def stats(self) -> dict[str, object]:
         return {
             "grants": self.grants,
+            "wall_engaged_s": round(self.wall_engaged_s, 3),
             "wall_waiting_for_vehicle_s": round(self.wall_waiting_s, 3),
             "wall_held_for_planning_s": round(self.wall_held_s, 3),
         }

@@ -132,24 +132,25 @@ class SessionRunner:
     # ---------------------------------------------------------------------------------
     async def run(self) -> dict[str, object]:
         self._make_folder()
-        try:
-            sim, link = await self._connect()
-        except p.LinkError:
-            self.view.close()  # a live panel on a terminal gives it back
-            raise
-        port = link.port
         # planning bursts must not take the CPU from the stream (or the emulator): the worker
-        # runs at a lower priority
+        # runs at a lower priority. It starts first: it imports the planner while the
+        # station starts and meets its vehicle, not when the first leg needs it
         self.pool = ProcessPoolExecutor(
             max_workers=1,
             mp_context=mp.get_context("spawn"),
             initializer=planning_worker_init,
             initargs=(os.getpid(), 10),
         )
-        # start the worker now (it imports the planner), not when the first leg needs it
         warm = asyncio.get_running_loop().run_in_executor(
             self.pool, preferred_script, authority_left(self.session.authority)
         )
+        try:
+            sim, link = await self._connect()
+        except p.LinkError:
+            self.pool.shutdown(cancel_futures=True)
+            self.view.close()  # a live panel on a terminal gives it back
+            raise
+        port = link.port
         self.outputs = SessionOutputs(self.folder)
         self.link = link
         result: dict[str, object] = {
