@@ -41,6 +41,9 @@ class SimProcess:
                 stderr=subprocess.PIPE,
                 text=True,
                 preexec_fn=end_with_parent,  # a killed station leaves no vehicle behind
+                # out of the terminal's process group: Ctrl-C is the station's to handle,
+                # and the station disarms the vehicle before it stops it
+                start_new_session=True,
             )
         except OSError as err:
             raise LinkError(f"cannot start scamp-sim: {err}") from err

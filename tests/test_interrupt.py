@@ -34,3 +34,39 @@ def test_ctrl_c_mid_session_disarms_the_vehicle_and_keeps_the_session_folder(tmp
     ticks = [json.loads(ln) for ln in truth_file.read_text().splitlines()[1:]]
     assert ticks[-1]["mode"] == "DISARMED"
     assert ticks[-1]["cmd"] == [0] * 6
+
+
+def test_ctrl_c_to_the_process_group_still_disarms_the_embedded_vehicle(tmp_path) -> None:
+    """A terminal sends SIGINT to the whole process group: the embedded scamp-sim and the
+    planning worker are out of its reach, so the station finishes its shutdown on a vehicle
+    that still listens (lockstep, the default)."""
+    import os
+    import subprocess
+    import sys
+
+    from tests.session_helpers import SESSIONS
+
+    station = subprocess.Popen(
+        [sys.executable, "-m", "station", "run", "park-yaw-failure", "--out", str(tmp_path)],
+        cwd=SESSIONS.parent,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,  # a process group of its own, as a terminal's job
+    )
+    assert station.stdout is not None
+    lines = []
+    for line in station.stdout:
+        lines.append(line)
+        if " leg: " in line:
+            break
+    os.killpg(station.pid, signal.SIGINT)
+    lines += station.stdout.readlines()
+    code = station.wait(60)
+    text = "".join(lines)
+    assert code == 130, text
+    assert "Traceback" not in text
+    folder = session_folder(lines)
+    ticks = [json.loads(ln) for ln in (folder / "truth.jsonl").read_text().splitlines()[1:]]
+    assert ticks[-1]["mode"] == "DISARMED"
+    assert ticks[-1]["cmd"] == [0] * 6

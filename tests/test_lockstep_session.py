@@ -88,19 +88,27 @@ def test_lockstep_gives_the_same_truth_and_summary_under_load_and_stalls(tmp_pat
     assert _without_wall_clock(summaries[1]) == _without_wall_clock(summaries[0])
 
 
-def test_another_seed_gives_another_noisy_run(tmp_path) -> None:
-    runs = []
-    for seed in ("1", "2"):
-        out = tmp_path / seed
-        station = subprocess.run(
-            [sys.executable, "-m", "station", "run", "tank-experiment", "--out", str(out),
-             "--seed", seed],
-            capture_output=True, text=True, timeout=120,
-        )  # fmt: skip
-        assert station.returncode in (0, 1), station.stderr
-        folder = next(out.iterdir())
-        runs.append(json.loads((folder / "summary.json").read_text()))
-    assert [r["seed"] for r in runs] == [1, 2]
+async def test_the_seed_is_the_vehicles_and_another_gives_another_noisy_run(tmp_path) -> None:
+    """--seed (the session's [sim] seed by default) seeds every random draw of the vehicle:
+    the summary and the truth log say which; under tracking noise another seed measures
+    other poses, and the same seed the same ones."""
+    from dataclasses import replace
+
+    from tests.session_helpers import run_session
+
+    def noisy(session):  # park with a noisy tracker, without its Level 1 corrections
+        return replace(session, level1=replace(session.level1, enabled=False))
+
+    runs = [
+        await run_session("park", tmp_path / str(k), ("--pose-noise-mm", "0.5"), edit=noisy,
+                          seed=seed)
+        for k, seed in enumerate((1, 2, 1))
+    ]  # fmt: skip
+    assert [r["seed"] for r in runs] == [1, 2, 1]
+    header = json.loads((Path(runs[1]["folder"]) / "truth.jsonl").read_text().splitlines()[0])
+    assert header["config"]["seed"] == 2
+    finals = [r["final"]["position_m"] for r in runs]
+    assert finals[0] == finals[2] != finals[1]
 
 
 def test_asking_lockstep_of_a_vehicle_that_does_not_offer_it_is_one_line(tmp_path) -> None:

@@ -11,7 +11,7 @@ from protocol.vehicle import Calibration
 from station.session.config import Fault, load
 from station.session.runner import SessionRunner
 from station.session.stuck import stuck_push
-from tests.session_helpers import SESSIONS, TIME_SCALE
+from tests.session_helpers import SESSIONS
 
 
 def test_the_push_of_a_stuck_prop_in_words() -> None:
@@ -27,7 +27,7 @@ def test_the_push_of_a_stuck_prop_in_words() -> None:
 async def test_a_prop_stuck_spinning_stops_the_session_at_the_switch(tmp_path) -> None:
     session = load(SESSIONS / "park-yaw-failure.toml")
     session = replace(session, faults=(Fault(5.33, 5, FaultKind.STUCK, 20),))
-    result = await SessionRunner(session, None, tmp_path, TIME_SCALE).run()
+    result = await SessionRunner(session, None, tmp_path).run()  # lockstep
     assert not result["ok"] and not result["passed"]
     assert result["error"].startswith("prop 5 is stuck at 20 units: a constant push of yaw")
     assert "session stopped" in result["error"]
