@@ -90,6 +90,13 @@ def build_parser() -> argparse.ArgumentParser:
         "two cores; 1 runs them one after another)",
     )
     demo.set_defaults(func=run_cli.cmd_demo)
+    camp = sub.add_parser(
+        "campaign", help="run a campaign of sessions on Dask: a table and a report"
+    )
+    from .campaign import cli as campaign_cli
+
+    campaign_cli.add_arguments(camp)
+    camp.set_defaults(func=campaign_cli.run)
     watch = sub.add_parser(
         "watch", help="show what a vehicle says (STATUS, POSE, link), commanding nothing"
     )

@@ -15,10 +15,11 @@ from protocol.cli_support import time_scale
 
 from .lifetime import end_with_parent
 from .runtime.lockstep import lockstep_loop_factory
+from .session import overrides
 from .session.config import SessionError, load
 from .session.runner import CLOCK_CHOICES, SessionRunner
+from .sessions import resolve
 
-SESSIONS = Path(__file__).resolve().parent.parent / "sessions"
 DEMO_SESSIONS = ("tank-experiment", "park", "park-yaw-failure", "large-maneuver")
 # vehicle minutes each session lasts, about: the longest start first
 DEMO_VEHICLE_MINUTES = {
@@ -57,24 +58,24 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         help="seed of every random draw of the embedded vehicle (default: the session's "
         "[sim] seed, else 0)",
     )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change one key of the session file, as its errors name it (sim.ber=1e-4, "
+        "maneuver[1].tf=20, fault[1].prop=3; the first [[maneuver]] is maneuver[1]); the "
+        "value as in TOML; repeat for more",
+    )
     p.add_argument("--out", default="results", help="folder for session folders")
 
 
-def resolve(name: str) -> Path:
-    path = Path(name)
-    if path.exists():
-        return path
-    bundled = SESSIONS / f"{name.removesuffix('.toml')}.toml"
-    if bundled.exists():
-        return bundled
-    raise SessionError(
-        f"{name}: no such session file (bundled ones: "
-        f"{', '.join(sorted(f.stem for f in SESSIONS.glob('*.toml')))})"
-    )
-
-
 def run_one(args: argparse.Namespace) -> bool:
-    session = load(resolve(args.session))
+    try:
+        changes = [overrides.parse(text) for text in args.set]
+    except overrides.OverrideError as err:
+        raise SessionError(str(err)) from None
+    session = load(resolve(args.session), changes)
     if args.port is not None and args.time_scale is not None:
         raise SessionError("--time-scale is for the embedded vehicle: one on --port keeps its own")
     if args.time_scale is not None and args.clock == "lockstep":

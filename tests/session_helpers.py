@@ -17,7 +17,8 @@ from scipy.spatial.transform import Rotation
 from station.session.config import Session, load
 from station.session.runner import SessionRunner
 
-SESSIONS = Path(__file__).resolve().parent.parent / "sessions"
+ROOT = Path(__file__).resolve().parent.parent
+SESSIONS = ROOT / "station" / "bundled" / "sessions"
 # For the sessions that must run in real time: the vehicle's clock twice real time, where its
 # 500 ms watchdog is 250 ms of wall time, which a station on this virtual machine (it wakes
 # processes tens of ms late) keeps reliably.
@@ -115,7 +116,7 @@ def station_process(*args: str) -> subprocess.Popen[str]:
     ignored."""
     station = subprocess.Popen(
         [sys.executable, "-m", "station", *args],
-        cwd=SESSIONS.parent,
+        cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,

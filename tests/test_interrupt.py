@@ -44,11 +44,11 @@ def test_ctrl_c_to_the_process_group_still_disarms_the_embedded_vehicle(tmp_path
     import subprocess
     import sys
 
-    from tests.session_helpers import SESSIONS
+    from tests.session_helpers import ROOT
 
     station = subprocess.Popen(
         [sys.executable, "-m", "station", "run", "park-yaw-failure", "--out", str(tmp_path)],
-        cwd=SESSIONS.parent,
+        cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from station.sim_process import SimProcess
-from tests.processes import resume, stop
+from tests.processes import children, resume, stop
 from tests.session_helpers import session_folder, station_process
 
 STALL_S = 0.3
@@ -42,13 +42,8 @@ def _cpu_hogs(n: int) -> Iterator[None]:
             hog.wait()
 
 
-def _children(pid: int) -> list[int]:
-    path = Path(f"/proc/{pid}/task/{pid}/children")
-    return [int(c) for c in path.read_text().split()] if path.exists() else []
-
-
 def _scamp_sim_of(station_pid: int) -> int:
-    for child in _children(station_pid):
+    for child in children(station_pid):
         if "firmware_sim" in Path(f"/proc/{child}/cmdline").read_text() or "scamp-sim" in (
             Path(f"/proc/{child}/cmdline").read_text()
         ):

@@ -8,7 +8,7 @@ import pytest
 
 from station.session.config import SessionError, load
 
-SESSIONS = Path(__file__).resolve().parent.parent / "sessions"
+SESSIONS = Path(__file__).resolve().parent.parent / "station" / "bundled" / "sessions"
 
 
 @pytest.mark.parametrize("path", sorted(SESSIONS.glob("*.toml")), ids=lambda p: p.stem)

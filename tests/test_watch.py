@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 from station.sim_process import SimProcess
-from tests.session_helpers import SESSIONS, station_process
+from tests.session_helpers import ROOT, station_process
 
 
 def _watch(*args: str) -> subprocess.CompletedProcess[str]:
@@ -15,7 +15,7 @@ def _watch(*args: str) -> subprocess.CompletedProcess[str]:
         capture_output=True,
         text=True,
         timeout=60,
-        cwd=SESSIONS.parent,
+        cwd=ROOT,
     )
 
 

@@ -6,7 +6,9 @@ Every problem is one SessionError naming the key, e.g.
 
 from __future__ import annotations
 
+import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,6 +18,7 @@ from protocol import FaultKind, ScampError
 from protocol.vehicle import line_rate_bytes_per_s
 
 from ..planning.planner import SCRIPT_NAMES
+from . import overrides as ov
 
 
 class SessionError(ScampError, ValueError):
@@ -40,6 +43,11 @@ class Fault:
     prop: int
     kind: FaultKind
     value: int = 0
+    more: tuple[int, ...] = ()  # further props failing the same way at the same time
+
+    @property
+    def props(self) -> tuple[int, ...]:
+        return (self.prop, *self.more)
 
 
 @dataclass(frozen=True)
@@ -185,15 +193,61 @@ STATION_SIM_OPTIONS = {
 }
 
 
+# [sim] keys for the emulated vehicle as it is (what the station believes is [vehicle]'s):
+# key -> (scamp-sim option, lowest value, highest value or None)
+VEHICLE_OPTIONS: dict[str, tuple[str, float, float | None]] = {
+    "lag": ("--lag", 0.0, None),
+    "delay": ("--delay", 0.0, None),
+    "pendulum_tau": ("--pendulum-tau", 0.0, None),
+    "pose_noise_mm": ("--pose-noise-mm", 0.0, None),
+    "pose_noise_deg": ("--pose-noise-deg", 0.0, None),
+    "ber": ("--ber", 0.0, 0.5),
+    "drop": ("--drop", 0.0, 0.5),
+}
+
+
+def _vehicle_options(sim: _Reader) -> tuple[str, ...]:
+    args: list[str] = []
+    for key, (option, lo, hi) in VEHICLE_OPTIONS.items():
+        value = sim.number(key)
+        if value is None:
+            continue
+        if not (lo <= value and (hi is None or value <= hi)) or not math.isfinite(value):
+            allowed = f"{lo:g}..{hi:g}" if hi is not None else f"{lo:g} or more"
+            raise sim._fail(key, f"must be {allowed}, got {value!r}")
+        args += [option, repr(value)]
+    return tuple(args)
+
+
 def _sim_args(sim: _Reader) -> tuple[str, ...]:
     args = sim.get("args", list, [])
+    keyed = {option: key for key, (option, _, _) in VEHICLE_OPTIONS.items()}
     for a in args:
         if not isinstance(a, str):
             raise sim._fail("args", f"must be a list of strings, got {a!r}")
         option = a.split("=", 1)[0]
         if option in STATION_SIM_OPTIONS:
             raise sim._fail("args", f"{option} is set by {STATION_SIM_OPTIONS[option]}")
+        if option in keyed and keyed[option] in sim.table:
+            raise sim._fail("args", f"{option} is set by sim.{keyed[option]} too")
     return tuple(args)
+
+
+def _current(current: _Reader) -> tuple[int, int, int]:
+    """[current] mm_s = [x, y, z] (world frame), or speed_mm_s and heading_deg (horizontal,
+    heading from the world x axis towards y)."""
+    speed = current.number("speed_mm_s")
+    heading = current.number("heading_deg")
+    if speed is None and heading is None:
+        mm_s = current.numbers("mm_s", 3, (0, 0, 0))
+        assert mm_s is not None
+        return (round(mm_s[0]), round(mm_s[1]), round(mm_s[2]))
+    if "mm_s" in current.table:
+        raise current._fail("mm_s", "give mm_s or speed_mm_s and heading_deg, not both")
+    if speed is None or heading is None or speed < 0:
+        raise current._fail("speed_mm_s", "needs heading_deg too, and must be 0 or more")
+    h = math.radians(heading)
+    return (round(speed * math.cos(h)), round(speed * math.sin(h)), 0)
 
 
 def _seed(sim: _Reader) -> int:
@@ -225,15 +279,27 @@ def _kind_name(kind: type | tuple[type, ...]) -> str:
     return " or ".join(dict.fromkeys(names.get(k, k.__name__) for k in kinds))
 
 
-def load(path: str | Path) -> Session:
+def load(path: str | Path, overrides: Sequence[tuple[str, Any]] = ()) -> Session:
+    """The session in `path`, with each (key, value) of `overrides` set first (--set)."""
     path = Path(path)
-    file = path.name
     try:
-        data = tomllib.loads(path.read_text())
+        text = path.read_text()
     except OSError as err:
         raise SessionError(f"{path}: cannot read: {err.strerror}") from err
+    return loads(text, path, overrides)
+
+
+def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> Session:
+    file = path.name
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise SessionError(f"{file}: not valid TOML: {err}") from err
+    for key, value in overrides:
+        try:
+            ov.apply(data, key, value)
+        except ov.OverrideError as err:
+            raise SessionError(f"{file}: {err}") from None
     top = _Reader(file, "", data)
     vehicle = top.sub("vehicle")
     sim = top.sub("sim")
@@ -252,9 +318,9 @@ def load(path: str | Path) -> Session:
         lag=vehicle.number("lag", 0.3) or 0.0,
         delay=vehicle.number("delay", 0.1) or 0.0,
         compensate=vehicle.get("compensate", bool, True),
-        current_mm_s=tuple(int(v) for v in current.numbers("mm_s", 3, (0, 0, 0))),  # type: ignore[arg-type]
+        current_mm_s=_current(current),
         sim_time_scale=int(sim.number("time_scale", 1, positive=True) or 1),
-        sim_args=_sim_args(sim),
+        sim_args=_vehicle_options(sim) + _sim_args(sim),
         seed=_seed(sim),
         plan_s=lockstep.number("plan_s", 0.5, positive=True) or 0.5,
         maneuvers=tuple(
@@ -331,17 +397,33 @@ def _fault(file: str, i: int, t: object) -> Fault:
         fault_kind = FaultKind[kind.upper()]
     except KeyError:
         raise r._fail("kind", f"must be DEAD, STUCK, WEAK or RECOVER, got {kind!r}") from None
-    prop = int(r.number("prop", required=True) or 0)
-    if not 1 <= prop <= 6:
-        raise r._fail("prop", f"must be 1..6, got {prop}")
+    props = _fault_props(r)
     f = Fault(
         at=r.number("at", required=True) or 0.0,
-        prop=prop,
+        prop=props[0],
         kind=fault_kind,
         value=int(r.number("value", 0) or 0),
+        more=props[1:],
     )
     r.done()
     return f
+
+
+def _fault_props(r: _Reader) -> tuple[int, ...]:
+    """prop = N, or props = [N, ...]: the props that fail together."""
+    if ("prop" in r.table) == ("props" in r.table):
+        raise r._fail("prop", "give prop (one prop) or props (a list of them), not both or neither")
+    if "prop" in r.table:
+        raw: list[object] = [r.get("prop", int)]
+    else:
+        raw = r.get("props", list)
+    props = tuple(raw)
+    if not props or not all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 6
+                            for v in props):  # fmt: skip
+        raise r._fail("props" if "props" in r.table else "prop", f"must be 1..6, got {raw!r}")
+    if len(set(props)) != len(props):
+        raise r._fail("props", f"names a prop twice: {raw!r}")
+    return props  # type: ignore[return-value]
 
 
 def _check(file: str, i: int, t: object) -> Check:

@@ -20,8 +20,9 @@ if TYPE_CHECKING:
 
 
 class SessionOutputs:
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, plot: bool = True) -> None:
         self.folder = folder
+        self.plot = plot
         self._csv_file = open(folder / "telemetry.csv", "w", newline="")  # noqa: SIM115
         self._csv = csv.writer(self._csv_file)
         self._csv.writerow(
@@ -98,7 +99,7 @@ class SessionOutputs:
             )
         (self.folder / "summary.txt").write_text("\n".join(lines) + "\n")
         result["summary_lines"] = lines
-        if self.rows:
+        if self.rows and self.plot:
             with contextlib.suppress(ImportError):
                 self._plot(result)
 

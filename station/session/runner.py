@@ -11,7 +11,7 @@ import multiprocessing as mp
 import os
 import shutil
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -88,6 +88,18 @@ class RunState:
     rearmed_at: float = -1.0  # vehicle time of the last re-ARM: older FAILSAFE reports are stale
     planned_ok: int = 0b111111  # the prop health the current authority was derived from
     first_leg: asyncio.Event = field(default_factory=asyncio.Event)
+    corrections: int = 0  # Level 1's, at the ends of maneuvers
+
+
+def new_planning_pool() -> ProcessPoolExecutor:
+    """One planning worker process. Planning bursts must not take the CPU from the stream
+    (or the emulator): it runs at a lower priority, and ends with the station."""
+    return ProcessPoolExecutor(
+        max_workers=1,
+        mp_context=mp.get_context("spawn"),
+        initializer=planning_worker_init,
+        initargs=(os.getpid(), 10),
+    )
 
 
 class SessionRunner:
@@ -100,7 +112,12 @@ class SessionRunner:
         view: SessionView | None = None,
         clock: str = "auto",
         seed: int | None = None,
+        planner: Executor | None = None,
+        plot: bool = True,
     ) -> None:
+        """`planner`: a planning worker pool to use (and leave running), as a campaign does
+        for its many sessions; by default the session starts its own. `plot`: draw
+        session.png."""
         if clock not in CLOCK_CHOICES:
             raise ValueError(f"clock must be one of {', '.join(CLOCK_CHOICES)}, got {clock!r}")
         if time_scale is not None and clock == "auto":
@@ -110,6 +127,9 @@ class SessionRunner:
         self.session = session
         self.port = port
         self.clock_choice = clock
+        self._own_pool = planner is None
+        self.pool = planner if planner is not None else new_planning_pool()
+        self.plot = plot
         self.seed = session.seed if seed is None else seed
         self.time_scale = time_scale or session.sim_time_scale
         stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -132,26 +152,19 @@ class SessionRunner:
     # ---------------------------------------------------------------------------------
     async def run(self) -> dict[str, object]:
         self._make_folder()
-        # planning bursts must not take the CPU from the stream (or the emulator): the worker
-        # runs at a lower priority. It starts first: it imports the planner while the
+        # the planning worker started with the runner: it imports the planner while the
         # station starts and meets its vehicle, not when the first leg needs it
-        self.pool = ProcessPoolExecutor(
-            max_workers=1,
-            mp_context=mp.get_context("spawn"),
-            initializer=planning_worker_init,
-            initargs=(os.getpid(), 10),
-        )
         warm = asyncio.get_running_loop().run_in_executor(
             self.pool, preferred_script, authority_left(self.session.authority)
         )
         try:
             sim, link = await self._connect()
         except p.LinkError:
-            self.pool.shutdown(cancel_futures=True)
+            self._shutdown_pool()
             self.view.close()  # a live panel on a terminal gives it back
             raise
         port = link.port
-        self.outputs = SessionOutputs(self.folder)
+        self.outputs = SessionOutputs(self.folder, plot=self.plot)
         self.link = link
         result: dict[str, object] = {
             "session": self.session.name,
@@ -212,7 +225,7 @@ class SessionRunner:
                 sim.__exit__(None, None, None)
             with contextlib.suppress(Exception):
                 await warm
-            self.pool.shutdown(cancel_futures=True)
+            self._shutdown_pool()
             result |= self._report(streamer, sim)
             result["t_start"] = getattr(self, "t_start", 0.0)
             result["checks"] = evaluate(self.session.checks, result)
@@ -220,6 +233,10 @@ class SessionRunner:
             self.outputs.close(result, self.state)
             self.view.close()
         return result
+
+    def _shutdown_pool(self) -> None:
+        if self._own_pool:
+            self.pool.shutdown(cancel_futures=True)
 
     async def _meet(self, link: VehicleLink) -> p.HelloAck:
         """HELLO, on the clock chosen: the embedded vehicle engaged in lockstep at once (it
@@ -361,11 +378,13 @@ class SessionRunner:
                 self.view.event(f"fault at {fault.at:g} s skipped: the vehicle is not a simulator")
                 continue
             t = self.link.clock.now()
-            await self.link.expect_ok(p.SimFault(fault.prop, fault.kind, fault.value))
-            self.state.fault_times.append((t, fault.prop, fault.kind.name))
-            self.view.event(
-                f"t={t - self.t_start:7.2f}s injected {fault.kind.name} on prop {fault.prop}"
-            )
+            for prop in fault.props:
+                t = self.link.clock.now()
+                await self.link.expect_ok(p.SimFault(prop, fault.kind, fault.value))
+                self.state.fault_times.append((t, prop, fault.kind.name))
+                self.view.event(
+                    f"t={t - self.t_start:7.2f}s injected {fault.kind.name} on prop {prop}"
+                )
 
     # --------------------------------------------------------------------------------- flying
     async def _maneuver(self, m: Maneuver) -> None:
@@ -464,6 +483,7 @@ class SessionRunner:
             if dp <= lv.tolerance_mm and da <= lv.tolerance_deg:
                 return
             self.view.event(f"Level 1: {dp:.2f} mm, {da:.3f} deg off target: correction {n + 1}")
+            self.state.corrections += 1
             tf = lv.correction_tf
             self._schedule()
             # several durations, each aimed upstream of the current for its own length
@@ -787,6 +807,7 @@ class SessionRunner:
             "jitter_ms": streamer.jitter_ms() if streamer else {},
             "switches": [s.__dict__ for s in self.state.switches],
             "watchdog_trips": [round(t, 3) for t in self.state.watchdog_trips],
+            "corrections": self.state.corrections,
             "faults": [
                 {"t": t - getattr(self, "t_start", 0.0), "prop": pr, "kind": k}
                 for t, pr, k in self.state.fault_times

@@ -33,9 +33,14 @@ def progress_text(now: float, start: float, t_f: float, width: int = 20) -> str:
 
 
 class SessionView:
-    def __init__(self, name: str, live: bool | None = None, console: Any = None) -> None:
+    """`quiet`: keep the events (`events`) and print nothing, as a campaign's runs do."""
+
+    def __init__(
+        self, name: str, live: bool | None = None, console: Any = None, quiet: bool = False
+    ) -> None:
         self.name = name
-        self.live_mode = sys.stdout.isatty() if live is None else live
+        self.quiet = quiet
+        self.live_mode = not quiet and (sys.stdout.isatty() if live is None else live)
         self._live: Any = None
         self._status: p.Status | None = None
         self._pose: p.Pose | None = None
@@ -57,10 +62,16 @@ class SessionView:
 
     def event(self, text: str) -> None:
         self._events.append(text)
+        if self.quiet:
+            return
         if self._live is None:
             print(f"[{self.name}] {text}", flush=True)
         else:
             self._live.update(self._render())
+
+    @property
+    def events(self) -> list[str]:
+        return list(self._events)
 
     def status(
         self,

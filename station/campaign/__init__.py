@@ -1,0 +1,1 @@
+"""Campaigns: thousands of tank-test sessions on Dask, with the answers as tables and plots."""

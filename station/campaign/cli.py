@@ -1,0 +1,126 @@
+"""`scamp-station campaign FILE [--workers N] [--scheduler ADDRESS] [--out DIR] [--resume]`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from protocol.cli_support import positive_int
+
+from ..session.config import SessionError
+from ..sessions import resolve
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("campaign", help="a campaign file (TOML), or the name of a bundled one")
+    p.add_argument(
+        "--workers",
+        type=positive_int,
+        help="worker processes of the LocalCluster started on this machine (default: the "
+        "cores); not with --scheduler",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="submit to the Dask cluster of this scheduler (tcp://host:8786), whose "
+        "workers have this project installed",
+    )
+    p.add_argument("--out", help="the campaign's folder (default: campaigns/NAME)")
+    p.add_argument(
+        "--resume", action="store_true", help="run only what the folder does not hold yet"
+    )
+    p.add_argument(
+        "--keep-all",
+        action="store_true",
+        help="keep every run's session folder (by default those of the failed and the worst runs)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from .report import WORST, worst_runs, write_report
+    from .runner import assemble, prune_folders, run_campaign
+    from .spec import CampaignError, load_campaign
+
+    if args.workers is not None and args.scheduler is not None:
+        print("scamp-station campaign: --workers is for the local cluster", file=sys.stderr)
+        return 2
+    try:
+        campaign = load_campaign(resolve(args.campaign, "campaigns"))
+    except (CampaignError, SessionError) as err:
+        print(f"scamp-station campaign: {err}", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else Path("campaigns") / campaign.name
+    total = len(campaign.runs)
+    print(f"campaign {campaign.name}: {total} runs of {campaign.base_name}, into {out}")
+    progress, on_row = _progress(total)
+    try:
+        with progress:
+            outcome = run_campaign(campaign, out, args.workers, args.scheduler, args.resume, on_row)
+    except FileExistsError as err:
+        print(f"scamp-station campaign: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        table = assemble(out)
+        done = 0 if table is None else table.num_rows
+        print(f"scamp-station campaign: interrupted; {done} finished runs kept in {out} "
+              "(--resume goes on)", file=sys.stderr)  # fmt: skip
+        return 130
+    except (OSError, RuntimeError) as err:  # distributed's own: the cluster failed
+        print(f"scamp-station campaign: the cluster failed: {err}", file=sys.stderr)
+        return 3
+    table = assemble(out)
+    report = write_report(campaign, out, table)
+    rows = table.to_pylist()
+    if not args.keep_all:
+        keep = {r["index"] for r in worst_runs(rows, WORST)} | {
+            r["index"] for r in rows if not r["passed"]
+        }
+        prune_folders(out, keep)
+    passed = sum(r["passed"] for r in rows)
+    print(
+        f"{passed} passed, {len(rows) - passed} failed ({outcome.ran} run now, "
+        f"{outcome.skipped} before, {outcome.wall_s:.0f} s); table {out / 'results.parquet'}, "
+        f"report {report}"
+    )
+    return 0 if passed == len(rows) else 1
+
+
+def _progress(total: int) -> tuple[Any, Any]:
+    """A rich progress bar (done, failed, rate, ETA) on a terminal; plain lines elsewhere."""
+    try:
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
+    except ImportError:  # pragma: no cover - rich is in the campaign extra
+        import contextlib
+
+        return contextlib.nullcontext(), None
+    progress = Progress(
+        TextColumn("runs"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[failed]} failed, {task.fields[rate]}"),
+        TimeRemainingColumn(),
+        disable=not sys.stdout.isatty(),
+    )
+    task = progress.add_task("runs", total=total, failed=0, rate="")
+    counts = {"done": 0, "failed": 0}
+    import time
+
+    started = time.perf_counter()
+
+    def on_row(run: Any, row: dict[str, Any]) -> None:
+        counts["done"] += 1
+        counts["failed"] += not row["passed"]
+        rate = counts["done"] / max(1e-9, time.perf_counter() - started)
+        progress.update(task, advance=1, failed=counts["failed"], rate=f"{rate:.2f} runs/s")
+        if progress.disable and counts["done"] % 10 == 0:
+            print(f"{counts['done']} of {total} runs, {counts['failed']} failed", flush=True)
+
+    return progress, on_row

@@ -1,0 +1,54 @@
+"""What a campaign records of each run: a flat row read off the session's summary."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+#: metric -> what it is; with "check.NAME" (each check's observed value) and
+#: "check.NAME.passed" for every check of the base session
+METRICS = {
+    "position_error_mm": "final position error against the target (measured)",
+    "attitude_error_deg": "final attitude error against the target (measured)",
+    "net_yaw_deg": "net yaw from start to end (measured)",
+    "switches": "Level 2 switches",
+    "watchdog_trips": "watchdog trips, each re-armed",
+    "corrections": "Level 1 corrections",
+    "lost": "frames lost on the link (by SEQ)",
+    "crc_errors": "frames with a bad CRC at the station",
+    "undecodable": "frames with a good CRC the station could not read",
+}
+
+
+def _number(value: Any) -> float:
+    return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else math.nan
+
+
+def row_of(result: dict[str, Any], wanted: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The run's metrics (all of them, or those `wanted`), `passed` and `error`."""
+    final = result.get("final") or {}
+    link = result.get("link") or {}
+    values: dict[str, Any] = {
+        "position_error_mm": _number(final.get("position_error_mm")),
+        "attitude_error_deg": _number(final.get("attitude_error_deg")),
+        "net_yaw_deg": _number(final.get("net_yaw_deg")),
+        "switches": float(len(result.get("switches") or [])),
+        "watchdog_trips": float(len(result.get("watchdog_trips") or [])),
+        "corrections": float(result.get("corrections") or 0),
+        "lost": _number(link.get("lost")),
+        "crc_errors": _number(link.get("crc_errors")),
+        "undecodable": _number(link.get("undecodable")),
+    }
+    for check in result.get("checks") or []:
+        values[f"check.{check['name']}"] = _number(check.get("observed"))
+        values[f"check.{check['name']}.passed"] = bool(check.get("passed"))
+    if wanted:
+        values = {
+            k: v
+            for k, v in values.items()
+            if k in wanted or any(k == w or k.startswith(w + ".") for w in wanted)
+        }
+    return values | {
+        "passed": bool(result.get("passed")),
+        "error": str(result.get("error") or ""),
+    }

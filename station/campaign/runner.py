@@ -1,0 +1,221 @@
+"""Running a campaign on Dask: a LocalCluster of worker processes on this machine, or a
+cluster given by its scheduler's address (`dask scheduler`, `dask worker` on other hosts).
+
+Each run is one task: a lockstep session with its own scamp-sim, on whichever worker Dask
+gives it. Dask retries a run whose worker died on another one; a run that fails (a planner
+refusal, an uncontrollable authority, a link that broke) is a row with its reason. Each
+finished run is written at once as a Parquet part of its own (`runs/run-NNNNN.parquet`),
+so that a crash or Ctrl-C loses no finished run, and `--resume` runs only what is missing;
+`results.parquet` is all of them, in order.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import math
+import os
+import shutil
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .metrics import row_of
+from .spec import Campaign, Run
+
+PARTS = "runs"
+SESSIONS = "sessions"
+RESULTS = "results.parquet"
+
+_planner: ThreadPoolExecutor | None = None
+
+
+def _worker_planner() -> ThreadPoolExecutor:
+    """The planning pool of this worker process, for all the runs it flies. A thread, not a
+    process: a Dask worker may not have children of its own, and in lockstep the plan's
+    cost in vehicle time is fixed however the CPU is shared."""
+    global _planner
+    if _planner is None:
+        _planner = ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner")
+    return _planner
+
+
+def fly(base: str, values: tuple[tuple[str, Any], ...], seed: int, folder: str,
+        metrics: tuple[str, ...]) -> dict[str, Any]:  # fmt: skip
+    """One run, on a worker: the base session with `values` set, lockstep, vehicle `seed`."""
+    from ..runtime.lockstep import lockstep_loop_factory
+    from ..session.config import load
+    from ..session.runner import SessionRunner
+    from ..session.view import SessionView
+
+    started = time.perf_counter()
+    row: dict[str, Any]
+    try:
+        session = load(Path(base), values)
+        runner = SessionRunner(
+            session,
+            None,
+            folder,
+            seed=seed,
+            view=SessionView(session.name, quiet=True),
+            planner=_worker_planner(),
+            plot=False,
+        )
+        with asyncio.Runner(loop_factory=lockstep_loop_factory) as loop:
+            result = loop.run(runner.run())
+        row = row_of(result, metrics) | {"folder": str(result.get("folder", ""))}
+    except Exception as err:  # a run that fails is a row with its reason
+        row = {"passed": False, "error": f"{type(err).__name__}: {err}", "folder": ""}
+    return row | {"wall_s": time.perf_counter() - started}
+
+
+def _column(values: list[Any]) -> Callable[[Any], Any]:
+    """How a varied key is stored: as a number where every value is one, else as text."""
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return float
+    return lambda v: v if isinstance(v, str) else json.dumps(v)
+
+
+def _part(out: Path, index: int) -> Path:
+    return out / PARTS / f"run-{index:05d}.parquet"
+
+
+def finished(out: Path) -> set[int]:
+    """Indices of the runs already written in `out`."""
+    return {int(p.stem.split("-")[1]) for p in (out / PARTS).glob("run-*.parquet")}
+
+
+def write_row(out: Path, campaign: Campaign, run: Run, row: dict[str, Any]) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    kinds = {k: _column([dict(r.values)[k] for r in campaign.runs]) for k in campaign.keys}
+    record = {"index": run.index, "seed": run.seed}
+    record |= {k: kinds[k](v) for k, v in run.values}
+    record |= row
+    table = pa.Table.from_pylist([record])
+    final = _part(out, run.index)
+    partial = final.with_suffix(".partial")
+    pq.write_table(table, partial)
+    partial.replace(final)  # whole or not there: a crash mid-write leaves no part
+
+
+def assemble(out: Path) -> Any:
+    """Every part, one table in run order, written as results.parquet."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    parts = sorted((out / PARTS).glob("run-*.parquet"))
+    if not parts:
+        return None
+    table = pa.concat_tables([pq.read_table(p) for p in parts], promote_options="default")
+    table = table.sort_by("index")
+    pq.write_table(table, out / RESULTS)
+    return table
+
+
+@dataclass
+class Outcome:
+    total: int
+    ran: int
+    failed: int
+    skipped: int  # already done (--resume)
+    wall_s: float
+
+
+def _ignore_ctrl_c() -> None:
+    """In each worker: Ctrl-C at a terminal reaches the whole process group, and is the
+    campaign's to handle (it keeps what finished and shuts the cluster down)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextlib.contextmanager
+def _client(workers: int, scheduler: str | None) -> Iterator[Any]:
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        with Client(scheduler, timeout="10s") as client:
+            yield client
+        return
+    with (
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.CRITICAL,  # a worker that dies is retried, and said so here
+            host="127.0.0.1",
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        client.run(_ignore_ctrl_c)
+        yield client
+
+
+def run_campaign(
+    campaign: Campaign,
+    out: Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    on_row: Callable[[Run, dict[str, Any]], None] | None = None,
+) -> Outcome:
+    """Fly every run not yet finished in `out`, writing each as it finishes."""
+    from distributed import as_completed
+
+    started = time.perf_counter()
+    (out / PARTS).mkdir(parents=True, exist_ok=True)
+    done = finished(out)
+    if done and not resume:
+        raise FileExistsError(
+            f"{out} already holds {len(done)} finished run(s) of a campaign: --resume to "
+            "run only what is missing, or another --out"
+        )
+    todo = [r for r in campaign.runs if r.index not in done]
+    failed = 0
+    with _client(workers or os.cpu_count() or 1, scheduler) as client:
+        futures = {
+            client.submit(
+                fly,
+                str(campaign.base),
+                run.values,
+                run.seed,
+                str(out / SESSIONS / f"run-{run.index:05d}"),
+                campaign.metrics,
+                key=f"{campaign.name}-run-{run.index}-{campaign.seed}",
+                pure=False,
+            ): run
+            for run in todo
+        }
+        for future in as_completed(futures):
+            run = futures[future]
+            try:
+                row = future.result()
+            except Exception as err:  # the run's task itself was lost (its workers died)
+                row = {"passed": False, "error": f"{type(err).__name__}: {err}", "folder": ""}
+            write_row(out, campaign, run, row)
+            failed += not row["passed"]
+            if on_row is not None:
+                on_row(run, row)
+    return Outcome(len(campaign.runs), len(todo), failed, len(done), time.perf_counter() - started)
+
+
+def prune_folders(out: Path, keep: set[int]) -> None:
+    """Remove the session folders of runs not in `keep` (the report's worst runs, and
+    every failed one): a campaign of a thousand runs would keep gigabytes of truth logs."""
+    for folder in (out / SESSIONS).glob("run-*"):
+        if int(folder.name.split("-")[1]) not in keep:
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def finite(value: Any) -> bool:
+    return isinstance(value, float) and math.isfinite(value)

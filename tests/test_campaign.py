@@ -1,0 +1,197 @@
+"""Campaigns as a researcher runs them: `scamp-station campaign` on a LocalCluster over
+loopback, its runs each repeatable alone, a table that survives Ctrl-C and a worker killed
+mid-run, and a bad campaign file named before anything runs."""
+
+import json
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from station.campaign.report import rerun_command
+from station.campaign.spec import CampaignError, load_campaign
+from station.sessions import bundled
+from tests.processes import children
+from tests.session_helpers import ROOT
+
+# a short park: 4 s of maneuver and no Level 1, so that a run takes about a second
+BASE = """
+name = "short-park"
+authority = "a"
+[sim]
+args = ["--pendulum-tau", "0"]
+[[maneuver]]
+script = "park-a"
+gamma = [0, 0, 0, 0, 0.01, 0]
+tf = 4
+eps = 0.2
+M = 2
+[level1]
+enabled = false
+[[check]]
+kind = "position_error_mm"
+max = 1.0
+"""
+
+
+def _campaign(tmp_path: Path, runs: int = 5, extra: str = "") -> Path:
+    (tmp_path / "short-park.toml").write_text(BASE)
+    path = tmp_path / "small.toml"
+    path.write_text(
+        f"""
+name = "small"
+base = "short-park.toml"
+seed = 11
+runs = {runs}
+[[param]]
+key = "sim.pose_noise_mm"
+values = [0.0, 0.4]
+[[param]]
+key = "current.speed_mm_s"
+uniform = [0.0, 3.0]
+[[param]]
+key = "current.heading_deg"
+uniform = [0.0, 360.0]
+{extra}
+"""
+    )
+    return path
+
+
+def _station(*args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "station", *args],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def test_a_campaign_on_a_local_cluster_and_two_of_its_runs_alone(tmp_path) -> None:
+    out = tmp_path / "out"
+    station = _station("campaign", str(_campaign(tmp_path, runs=10)), "--workers", "2",
+                       "--out", str(out), "--keep-all")  # fmt: skip
+    text, _ = station.communicate(timeout=600)
+    assert station.returncode in (0, 1), text
+    assert "Traceback" not in text
+    table = pq.read_table(out / "results.parquet").to_pylist()
+    assert [r["index"] for r in table] == list(range(20))  # 2 cells x 10 runs, in order
+    assert {r["sim.pose_noise_mm"] for r in table} == {0.0, 0.4}
+    assert all(r["error"] == "" for r in table)
+    assert (out / "report.md").read_text().count("rerun alone: `scamp-station run ") == 10
+    campaign = load_campaign(tmp_path / "small.toml")
+    for row in (table[3], table[14]):  # each repeated alone, by the command the report gives
+        command = shlex.split(rerun_command(campaign, row))
+        assert command[:2] == ["scamp-station", "run"]
+        alone = tmp_path / f"alone-{row['index']}"
+        subprocess.run([sys.executable, "-m", "station", *command[1:], "--out", str(alone)],
+                       capture_output=True, text=True, timeout=120, cwd=tmp_path)  # fmt: skip
+        folder = next(alone.iterdir())
+        truth = (folder / "truth.jsonl").read_bytes()
+        assert truth == (Path(row["folder"]) / "truth.jsonl").read_bytes()
+        summary = json.loads((folder / "summary.json").read_text())
+        assert summary["final"]["position_error_mm"] == row["position_error_mm"]
+
+
+def test_the_same_seed_gives_the_same_table_with_one_worker(tmp_path) -> None:
+    tables = []
+    for workers in ("1", "2"):
+        out = tmp_path / workers
+        station = _station("campaign", str(_campaign(tmp_path, runs=2)), "--workers", workers,
+                           "--out", str(out))  # fmt: skip
+        station.communicate(timeout=600)
+        rows = pq.read_table(out / "results.parquet").to_pylist()
+        tables.append([{k: v for k, v in r.items() if k not in ("wall_s", "folder")}
+                       for r in rows])  # fmt: skip
+    assert tables[0] == tables[1]
+
+
+def _parts(out: Path) -> int:
+    return len(list((out / "runs").glob("run-*.parquet")))
+
+
+def test_ctrl_c_keeps_every_finished_run_and_resume_runs_the_rest(tmp_path) -> None:
+    out = tmp_path / "out"
+    campaign = str(_campaign(tmp_path, runs=6))
+    station = _station("campaign", campaign, "--workers", "1", "--out", str(out))
+    deadline = time.monotonic() + 300
+    while (not out.exists() or _parts(out) < 3) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    os.killpg(station.pid, signal.SIGINT)
+    text, _ = station.communicate(timeout=120)
+    assert station.returncode == 130, text
+    assert "finished runs kept" in text and "Traceback" not in text
+    kept = _parts(out)
+    assert 3 <= kept < 12
+    again = _station("campaign", campaign, "--workers", "2", "--out", str(out), "--resume")
+    text, _ = again.communicate(timeout=600)
+    assert f"({12 - kept} run now, {kept} before" in text, text
+    assert [r["index"] for r in pq.read_table(out / "results.parquet").to_pylist()] == list(
+        range(12)
+    )
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_text()
+    except OSError:
+        return ""
+
+
+def test_a_worker_killed_mid_run_has_its_run_flown_elsewhere(tmp_path) -> None:
+    out = tmp_path / "out"
+    station = _station("campaign", str(_campaign(tmp_path, runs=4)), "--workers", "2",
+                       "--out", str(out))  # fmt: skip
+    killed = None
+    deadline = time.monotonic() + 300
+    while killed is None and time.monotonic() < deadline:
+        for child in children(station.pid):  # a worker flying a run has a scamp-sim
+            if any("scamp-sim" in _cmdline(c) for c in children(child)):
+                os.kill(child, signal.SIGKILL)
+                killed = child
+                break
+        time.sleep(0.05)
+    assert killed is not None
+    text, _ = station.communicate(timeout=600)
+    assert "Traceback" not in text, text
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert [r["index"] for r in rows] == list(range(8))
+    assert all(r["error"] == "" for r in rows), [r["error"] for r in rows]
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ('[[param]]\nkey = "sim.warp"\nvalues = [1]', "sim.warp: is not a key this table knows"),
+        ('[[param]]\nkey = "sim.ber"\nuniform = [0.3, 0.1]', "param[4].uniform: needs lo < hi"),
+        ('[[param]]\nkey = "sim.ber"\ngauss = [0, 1]', "param[4].gauss: is not a key"),
+        ('[[param]]\nkey = "sim.ber"\nvalues = [2.0]', "sim.ber: must be 0..0.5, got 2.0"),
+        ('[[param]]\nkey = "maneuver[0].tf"\nvalues = [2.0]', "tables are counted from 1"),
+    ],
+)
+def test_a_bad_campaign_file_is_one_line_before_anything_runs(tmp_path, extra, message) -> None:
+    station = _station("campaign", str(_campaign(tmp_path, extra=extra)), "--out",
+                       str(tmp_path / "out"))  # fmt: skip
+    text, _ = station.communicate(timeout=120)
+    assert station.returncode == 2, text
+    assert message in text and len(text.strip().splitlines()) == 1, text
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_bundled_campaigns_read_and_expand(tmp_path) -> None:
+    campaigns = bundled("campaigns")
+    assert set(campaigns) == {"level2-robustness", "tank-experiment"}
+    robustness = load_campaign(campaigns["level2-robustness"])
+    assert len(robustness.runs) == 1000
+    assert len(load_campaign(campaigns["tank-experiment"]).runs) == 25
+    (tmp_path / "no-base.toml").write_text("runs = 3\n")
+    with pytest.raises(CampaignError, match="base: is required"):
+        load_campaign(tmp_path / "no-base.toml")
