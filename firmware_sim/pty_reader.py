@@ -47,6 +47,20 @@ class WriterPace:
 SYNC = bytes((0xA5, 0x5A))  # SPEC.md: every frame starts so
 
 
+def read_what_came(fd: int, size: int = 4096) -> bytes | None:
+    """What the station wrote to the pty, or None when nothing can be read now (nothing
+    there; or no process has the slave open, EIO, which it waits out for 1 ms)."""
+    try:
+        return os.read(fd, size)
+    except BlockingIOError:
+        return None
+    except OSError as err:
+        if err.errno != errno.EIO:
+            raise
+        time.sleep(0.001)
+        return None
+
+
 def presumed_writes(
     data: bytes, read_at: float, since: float, rate: float
 ) -> list[tuple[float, bytes]]:
@@ -104,19 +118,14 @@ class PtyReader(threading.Thread):
                 since = time.monotonic()
                 continue
             try:
-                data = os.read(self.fd, 4096)
-            except BlockingIOError:
-                continue
+                data = read_what_came(self.fd)
             except OSError as err:
                 if err.errno == errno.EBADF:  # closed under us: the server is stopping
                     return
-                if err.errno != errno.EIO:  # EIO: no process has the slave open right now
-                    raise
-                time.sleep(0.001)
-                since = time.monotonic()
-                continue
+                raise
             read_at = time.monotonic()
             if not data:
+                since = read_at
                 continue
             pieces = presumed_writes(data, read_at, since, self.pace.rate())
             self.pace.add(read_at, len(data))

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import errno
 import math
 import os
 import pty
@@ -23,7 +22,7 @@ from protocol.vehicle import line_rate_bytes_per_s
 from .clock import ScaledClock
 from .emulator import Emulator
 from .lockstep import Lockstep
-from .pty_reader import PtyReader
+from .pty_reader import PtyReader, read_what_came
 
 DEFAULT_SPIN_S = 0.006  # above time scale 1
 SWITCH_INTERVAL_S = 0.0002
@@ -191,16 +190,9 @@ class PtyServer:
                         "after it: its station does not know lockstep"
                     )
                 continue
-            try:
-                data = os.read(self.master, 65536)
-            except BlockingIOError:
-                continue
-            except OSError as err:
-                if err.errno != errno.EIO:  # EIO: no process has the slave open right now
-                    raise
-                time.sleep(0.001)
-                continue
-            self._take_in(data, self.lockstep.now_s)
+            data = read_what_came(self.master, 65536)
+            if data:
+                self._take_in(data, self.lockstep.now_s)
 
     def _take_in(self, data: bytes, at: float) -> None:
         """Bytes the station wrote at vehicle time `at`: in-band bytes to the vehicle's port,

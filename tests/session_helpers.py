@@ -110,10 +110,11 @@ def assert_session_folder(result: dict) -> None:
         assert f"Level 2 at t={s['time_s']:.3f} s: {s['reason']}" in text
 
 
-def station_process(*args: str) -> subprocess.Popen[str]:
+def station_process(*args: str, own_group: bool = False) -> subprocess.Popen[str]:
     """`scamp-station ARGS` as its own process, its output (both streams) piped. Ctrl-C
     (SIGINT) reaches it as at a terminal: a shell starts background jobs with SIGINT
-    ignored."""
+    ignored. With `own_group`, in a process group of its own, as a terminal's job: a test
+    then signals the whole group (os.killpg), as the terminal does."""
     station = subprocess.Popen(
         [sys.executable, "-m", "station", *args],
         cwd=ROOT,
@@ -121,15 +122,18 @@ def station_process(*args: str) -> subprocess.Popen[str]:
         stderr=subprocess.STDOUT,
         text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        start_new_session=own_group,
     )
     assert station.stdout is not None
     return station
 
 
-def station_run_to_first_leg(*args: str) -> tuple[subprocess.Popen[str], list[str]]:
+def station_run_to_first_leg(
+    *args: str, own_group: bool = False
+) -> tuple[subprocess.Popen[str], list[str]]:
     """`scamp-station run ARGS` as its own process, and its output up to the line that
     starts the first leg (the station is then streaming)."""
-    station = station_process("run", *args)
+    station = station_process("run", *args, own_group=own_group)
     assert station.stdout is not None
     lines = []
     for line in station.stdout:

@@ -18,7 +18,7 @@ from station.campaign.report import rerun_command
 from station.campaign.spec import CampaignError, load_campaign
 from station.sessions import bundled
 from tests.processes import children
-from tests.session_helpers import ROOT
+from tests.session_helpers import station_process
 
 # a short park: 4 s of maneuver and no Level 1, so that a run takes about a second
 BASE = """
@@ -65,14 +65,7 @@ uniform = [0.0, 360.0]
 
 
 def _station(*args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen(
-        [sys.executable, "-m", "station", *args],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,
-    )
+    return station_process(*args, own_group=True)
 
 
 def test_a_campaign_on_a_local_cluster_and_two_of_its_runs_alone(tmp_path) -> None:

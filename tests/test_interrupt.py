@@ -41,25 +41,11 @@ def test_ctrl_c_to_the_process_group_still_disarms_the_embedded_vehicle(tmp_path
     planning worker are out of its reach, so the station finishes its shutdown on a vehicle
     that still listens (lockstep, the default)."""
     import os
-    import subprocess
-    import sys
 
-    from tests.session_helpers import ROOT
-
-    station = subprocess.Popen(
-        [sys.executable, "-m", "station", "run", "park-yaw-failure", "--out", str(tmp_path)],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,  # a process group of its own, as a terminal's job
+    station, lines = station_run_to_first_leg(
+        "park-yaw-failure", "--out", str(tmp_path), own_group=True
     )
     assert station.stdout is not None
-    lines = []
-    for line in station.stdout:
-        lines.append(line)
-        if " leg: " in line:
-            break
     os.killpg(station.pid, signal.SIGINT)
     lines += station.stdout.readlines()
     code = station.wait(60)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from station.sim_process import SimProcess
 from tests.processes import children, resume, stop
-from tests.session_helpers import session_folder, station_process
+from tests.session_helpers import session_folder, station_run_to_first_leg
 
 STALL_S = 0.3
 
@@ -52,20 +52,17 @@ def _scamp_sim_of(station_pid: int) -> int:
 
 
 def _run(out: Path, stall: bool) -> tuple[int, str, Path]:
-    station = station_process("run", "park-yaw-failure", "--out", str(out))
+    station, lines = station_run_to_first_leg("park-yaw-failure", "--out", str(out))
     assert station.stdout is not None
-    lines = []
-    for line in station.stdout:
-        lines.append(line)
-        if stall and " leg: " in line:  # the station streams: stop each side in turn
-            stop(station.pid)
-            time.sleep(STALL_S)
-            resume(station.pid)
-            sim = _scamp_sim_of(station.pid)
-            stop(sim)
-            time.sleep(STALL_S)
-            resume(sim)
-            stall = False
+    if stall:  # the station streams: stop each side in turn
+        stop(station.pid)
+        time.sleep(STALL_S)
+        resume(station.pid)
+        sim = _scamp_sim_of(station.pid)
+        stop(sim)
+        time.sleep(STALL_S)
+        resume(sim)
+    lines += station.stdout.readlines()
     return station.wait(60), "".join(lines), session_folder(lines)
 
 

@@ -32,6 +32,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--resume", action="store_true", help="run only what the folder does not hold yet"
     )
     p.add_argument(
+        "--limit",
+        type=positive_int,
+        metavar="N",
+        help="fly only the first N runs (of a campaign of draws, a random sample of it); "
+        "--resume without --limit flies the rest",
+    )
+    p.add_argument(
         "--keep-all",
         action="store_true",
         help="keep every run's session folder (by default those of the failed and the worst runs)",
@@ -43,6 +50,16 @@ def run(args: argparse.Namespace) -> int:
     from .runner import assemble, prune_folders, run_campaign
     from .spec import CampaignError, load_campaign
 
+    try:
+        import distributed  # noqa: F401
+        import pyarrow  # noqa: F401
+    except ImportError as err:
+        print(
+            f"scamp-station campaign: needs {err.name}: pip install 'scamp-station[campaign]' "
+            "(or -e '.[campaign]' in a checkout)",
+            file=sys.stderr,
+        )
+        return 2
     if args.workers is not None and args.scheduler is not None:
         print("scamp-station campaign: --workers is for the local cluster", file=sys.stderr)
         return 2
@@ -52,6 +69,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"scamp-station campaign: {err}", file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else Path("campaigns") / campaign.name
+    if args.limit is not None:
+        campaign = campaign.first(args.limit)
     total = len(campaign.runs)
     print(f"campaign {campaign.name}: {total} runs of {campaign.base_name}, into {out}")
     progress, on_row = _progress(total)

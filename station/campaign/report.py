@@ -102,6 +102,22 @@ def _error_plot(rows: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
+def _metric_plot(rows: list[dict[str, Any]], key: str, metric: str, path: Path) -> None:
+    """A metric against a varied key, a point a run (coloured by another grid key, if any)."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    xs = [r[key] for r in rows]
+    ys = [r.get(metric, math.nan) for r in rows]
+    ax.scatter(xs, ys, c=["C2" if r["passed"] else "C3" for r in rows], s=16)
+    ax.set_xlabel(key)
+    ax.set_ylabel(metric)
+    ax.set_title(f"{metric} against {key} (green: passed, red: failed)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def _fault_map(rows: list[dict[str, Any]], at: str, prop: str, path: Path) -> None:
     """Level 2 at a glance: when the fault came (x) and which prop (y), passed or not."""
     import matplotlib.pyplot as plt
@@ -135,6 +151,12 @@ def write_report(campaign: Campaign, out: Path, table: Any) -> Path:
             name = f"pass-rate-{_safe(key)}.png"
             _pass_rate_plot(rows, key, folder / name)
             plots.append(name)
+        for metric in campaign.plot:
+            for key in campaign.keys:
+                if _numeric(rows, key):
+                    name = f"{_safe(metric)}-against-{_safe(key)}.png"
+                    _metric_plot(rows, key, metric, folder / name)
+                    plots.append(name)
         _error_plot(rows, folder / "errors.png")
         plots.append("errors.png")
         ats = [k for k in campaign.keys if re.fullmatch(r"fault\[\d+\]\.at", k)]

@@ -13,6 +13,8 @@
     uniform = [0.0, 16.0]      # also normal = [mean, sd], loguniform = [lo, hi],
                                # choice = [...], and round = true for whole numbers
 
+    plot = ["net_yaw_deg"]     # metrics drawn against each varied key in the report
+
 Run i (0, 1, ...) draws from numpy's generator seeded with (seed, i) and flies with the
 vehicle seed drawn there too, so any run can be repeated alone. Every run's session is read
 (the base with its values set) before anything runs: a bad key, value or distribution is
@@ -83,6 +85,7 @@ class Campaign:
     params: tuple[Param, ...]
     metrics: tuple[str, ...] = ()
     description: str = ""
+    plot: tuple[str, ...] = ()  # metrics drawn against each varied key in the report
     _runs: tuple[Run, ...] = field(default=(), repr=False)
 
     @property
@@ -92,6 +95,12 @@ class Campaign:
     @property
     def keys(self) -> tuple[str, ...]:
         return tuple(p.key for p in self.params)
+
+    def first(self, n: int) -> Campaign:
+        """The same campaign, its first n runs only."""
+        from dataclasses import replace
+
+        return replace(self, _runs=self._runs[:n])
 
 
 def _fail(file: str, where: str, problem: str) -> CampaignError:
@@ -175,7 +184,7 @@ def load_campaign(path: str | Path) -> Campaign:
         raise CampaignError(f"{path}: cannot read: {err.strerror}") from err
     except tomllib.TOMLDecodeError as err:
         raise CampaignError(f"{file}: not valid TOML: {err}") from err
-    known = {"name", "description", "base", "seed", "runs", "param", "metrics"}
+    known = {"name", "description", "base", "seed", "runs", "param", "metrics", "plot"}
     unknown = sorted(set(data) - known)
     if unknown:
         raise _fail(file, unknown[0], "is not a key a campaign file knows")
@@ -195,8 +204,10 @@ def load_campaign(path: str | Path) -> Campaign:
     if not isinstance(params, list):
         raise _fail(file, "param", "must be [[param]] tables")
     metrics = data.get("metrics", [])
-    if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
-        raise _fail(file, "metrics", "must be a list of metric names")
+    plot = data.get("plot", [])
+    for key, names in (("metrics", metrics), ("plot", plot)):
+        if not isinstance(names, list) or not all(isinstance(m, str) for m in names):
+            raise _fail(file, key, "must be a list of metric names")
     campaign = Campaign(
         name=str(data.get("name", path.stem)),
         path=path,
@@ -207,6 +218,7 @@ def load_campaign(path: str | Path) -> Campaign:
         params=tuple(_param(file, i, t) for i, t in enumerate(params, 1)),
         metrics=tuple(metrics),
         description=str(data.get("description", "")),
+        plot=tuple(plot),
     )
     keys = campaign.keys
     if len(set(keys)) != len(keys):
@@ -214,9 +226,10 @@ def load_campaign(path: str | Path) -> Campaign:
         raise _fail(file, "param", f"{dup} is varied twice")
     from .metrics import METRICS
 
-    for m in campaign.metrics:
-        if m not in METRICS and not m.startswith("check."):
-            raise _fail(file, "metrics", f"unknown metric {m!r}; one of {', '.join(METRICS)}")
+    for key, names in (("metrics", campaign.metrics), ("plot", campaign.plot)):
+        for m in names:
+            if m not in METRICS and not m.startswith("check."):
+                raise _fail(file, key, f"unknown metric {m!r}; one of {', '.join(METRICS)}")
     all_runs = expand(campaign)
     for run in all_runs:  # every session it will fly, read now: a bad value is named first
         try:
