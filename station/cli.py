@@ -33,6 +33,32 @@ def cmd_conformance_demo(args: argparse.Namespace) -> int:
     return 0 if results and passed == len(results) else 1
 
 
+def cmd_sessions(args: argparse.Namespace) -> int:
+    """The bundled sessions (or campaigns) with their descriptions, or one of them whole."""
+    from .sessions import bundled, description
+
+    kind = "campaigns" if args.campaigns else "sessions"
+    files = bundled(kind)
+    if args.action == "show":
+        if args.name not in files:
+            print(
+                f"scamp-station sessions: no bundled {kind[:-1]} {args.name!r} (bundled ones: "
+                f"{', '.join(files)})",
+                file=sys.stderr,
+            )
+            return 2
+        sys.stdout.write(files[args.name].read_text())
+        return 0
+    if args.name is not None:
+        print(f"scamp-station sessions: {args.name!r}: did you mean 'show {args.name}'?",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    width = max(map(len, files), default=0)
+    for name, path in files.items():
+        print(f"{name:{width}}  {description(path)}")
+    return 0
+
+
 def cmd_figures(args: argparse.Namespace) -> int:
     from .planning.figures import paper_figures
 
@@ -70,6 +96,14 @@ def build_parser() -> argparse.ArgumentParser:
     acc = sub.add_parser("accuracy", help="terminal error of scripts (a) and (b) against eps")
     acc.add_argument("--plot", metavar="PNG", help="also write the log-log plot")
     acc.set_defaults(func=cmd_accuracy)
+    sessions = sub.add_parser(
+        "sessions",
+        help="list the bundled sessions (or, with 'show NAME', print one to copy and edit)",
+    )
+    sessions.add_argument("action", nargs="?", choices=["show"], help="show NAME: print one")
+    sessions.add_argument("name", nargs="?", help="the bundled session (or campaign) to show")
+    sessions.add_argument("--campaigns", action="store_true", help="the bundled campaigns instead")
+    sessions.set_defaults(func=cmd_sessions)
     run = sub.add_parser("run", help="run a tank-test session file")
     run_cli.add_run_arguments(run)
     run.set_defaults(func=run_cli.cmd_run)

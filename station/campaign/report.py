@@ -123,13 +123,17 @@ def _fault_map(rows: list[dict[str, Any]], at: str, prop: str, path: Path) -> No
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 3.8))
+    # props = [5, 6] (stored as text) or prop = 5: each a row of the map, in order
+    labels = sorted({str(r[prop]) for r in rows}, key=lambda v: (len(v), v))
+    height = {v: i for i, v in enumerate(labels)}
     for passed, colour, label in ((True, "C2", "passed"), (False, "C3", "failed")):
-        pts = [(r[at], r[prop]) for r in rows if r["passed"] == passed]
+        pts = [(r[at], height[str(r[prop])]) for r in rows if r["passed"] == passed]
         if pts:
             xs, ys = zip(*pts, strict=True)
             ax.scatter(xs, ys, c=colour, s=14, label=label, alpha=0.7)
+    ax.set_yticks(range(len(labels)), labels)
     ax.set_xlabel(f"{at}: fault time after the first leg starts (s)")
-    ax.set_ylabel(f"{prop}: the prop that fails")
+    ax.set_ylabel(f"{prop}: what fails")
     ax.legend(loc="upper right", fontsize="small")
     ax.set_title("Level 2: fault time against prop")
     fig.tight_layout()
@@ -160,7 +164,7 @@ def write_report(campaign: Campaign, out: Path, table: Any) -> Path:
         _error_plot(rows, folder / "errors.png")
         plots.append("errors.png")
         ats = [k for k in campaign.keys if re.fullmatch(r"fault\[\d+\]\.at", k)]
-        props = [k for k in campaign.keys if re.fullmatch(r"fault\[\d+\]\.prop", k)]
+        props = [k for k in campaign.keys if re.fullmatch(r"fault\[\d+\]\.props?", k)]
         if ats and props:
             _fault_map(rows, ats[0], props[0], folder / "fault-map.png")
             plots.append("fault-map.png")
