@@ -6,6 +6,7 @@ import argparse
 import csv
 import json
 import sys
+from typing import cast
 
 import numpy as np
 
@@ -116,24 +117,24 @@ def print_text(d: dict[str, object]) -> None:
         f"T = {d['T']:.6g} s  omega = {d['omega']:.6g} rad/s  M = {d['M']:g}  eps = {d['eps']}  "
         f"t_f = {d['t_f']:.6g} s"
     )
-    times = d["segment_times"]
+    times = cast("dict[str, float] | None", d["segment_times"])
     if times:
-        print("segments: " + "  ".join(f"{k} = {v:.4g}" for k, v in times.items()))  # type: ignore[union-attr]
-    amps = d["amplitudes"]
-    print("amplitudes: " + "  ".join(f"{k} = {v:+.6g}" for k, v in amps.items()))  # type: ignore[union-attr]
-    c = d["commands"]
+        print("segments: " + "  ".join(f"{k} = {v:.4g}" for k, v in times.items()))
+    amps = cast("dict[str, float]", d["amplitudes"])
+    print("amplitudes: " + "  ".join(f"{k} = {v:+.6g}" for k, v in amps.items()))
+    c = cast("dict[str, float]", d["commands"])
     print(
         f"8-bit commands: {c['min']:.1f} .. {c['max']:.1f} ({'fits' if c['fits'] else 'SATURATES'})"
-    )  # type: ignore[index]
-    g = ", ".join(f"{v:+.6g}" for v in d["gamma_final"])  # type: ignore[union-attr]
+    )
+    g = ", ".join(f"{v:+.6g}" for v in cast("list[float]", d["gamma_final"]))
     print(f"gamma(t_f), exact flow: ({g})")
     print(
         f"terminal error |gamma(t_f) - gamma_f| = {d['error']:.3e}"
         + (f" after {d['newton_steps']} Newton steps" if d["newton_steps"] is not None else "")
     )
-    q = d["quantization_error"]
-    print(f"8-bit quantization at {q['rate_hz']:g} Hz moves the end point by {q['error']:.3e}")  # type: ignore[index]
-    for note in d["notes"]:  # type: ignore[union-attr]
+    q = cast("dict[str, float]", d["quantization_error"])
+    print(f"8-bit quantization at {q['rate_hz']:g} Hz moves the end point by {q['error']:.3e}")
+    for note in cast("list[str]", d["notes"]):
         print(f"note: {note}")
 
 

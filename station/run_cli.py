@@ -10,6 +10,7 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import cast
 
 from protocol.cli_support import time_scale
 
@@ -91,7 +92,7 @@ def run_one(args: argparse.Namespace) -> bool:
     except KeyboardInterrupt:  # the session zeroed the props and wrote its folder first
         print(f"session folder: {runner.folder}", flush=True)
         raise
-    for line in result.get("summary_lines", []):
+    for line in cast(list[str], result.get("summary_lines", [])):
         print(line)
     print(f"session folder: {result['folder']}")
     return bool(result.get("passed"))

@@ -67,7 +67,7 @@ def _pass_rate_plot(rows: list[dict[str, Any]], key: str, path: Path) -> None:
         values = sorted({str(r[key]) for r in rows})
         rates = [np.mean([r["passed"] for r in rows if str(r[key]) == v]) for v in values]
         counts = [sum(str(r[key]) == v for r in rows) for v in values]
-        centres = np.arange(len(values))
+        centres = np.arange(len(values), dtype=float)
         ax.bar(centres, rates, color="C0")
         ax.set_xticks(centres, values, rotation=30 if len(values) > 6 else 0)
         labels = [f"{c}" for c in counts]

@@ -156,7 +156,7 @@ def expand(campaign: Campaign) -> tuple[Run, ...]:
     the generator seeded with (campaign seed, i)."""
     grid = [p for p in campaign.params if p.values is not None]
     cells = list(itertools.product(*(p.values or () for p in grid))) if grid else [()]
-    runs = []
+    runs: list[Run] = []
     for cell in cells:
         for _ in range(campaign.runs_per_cell):
             index = len(runs)

@@ -50,7 +50,7 @@ class PropModel:
     ) -> Array:
         """The commands before rounding and saturation."""
         n = max(1, round(script.t_f * rate_hz))
-        mid = (np.arange(n) + 0.5) / rate_hz
+        mid: Array = (np.arange(n, dtype=float) + 0.5) / rate_hz
         speeds = prop_speeds(script, authority, mid, calibration)
         if compensate and self.lag_s > 0:
             h = 0.25 / rate_hz
@@ -72,8 +72,8 @@ class PropModel:
 
         decay = math.exp(-dt / self.lag_s) if self.lag_s > 0 else 0.0
         # y[n] = decay * y[n-1] + (1 - decay) * c[n]: the exact lag over each substep
-        out = lfilter([1.0 - decay], [1.0, -decay], held.astype(float), axis=0)
-        times = (np.arange(len(held)) + 1) * dt
+        out: Array = lfilter([1.0 - decay], [1.0, -decay], held.astype(float), axis=0)
+        times: Array = (np.arange(len(held), dtype=float) + 1) * dt
         return times, out
 
     def predicted_gamma(

@@ -90,7 +90,7 @@ class Authority:
                         s = np.zeros(N_PROPS)
                         s[prop - 1] = cal.rot_units_per_rad_s  # per unit: 1/2 rad/s of rotation
                         names.append(f"P{prop}")
-                        rows.append(np.array(cal.twist_from_speeds(s)))
+                        rows.append(np.array(cal.twist_from_speeds(s.tolist())))
                         speeds.append(s)
         order = sorted(range(len(names)), key=lambda i: _sort_key(names[i]))
         if not rows:

@@ -133,16 +133,18 @@ def to_commands(speeds: Array) -> Array:
     lag filters it out. Saturation clips each command without winding the error up."""
     rows = np.asarray(speeds, dtype=float)
     if rows.ndim < 2:
-        return np.clip(np.rint(rows), COMMAND_MIN, COMMAND_MAX).astype(int)
+        single: Array = np.clip(np.rint(rows), COMMAND_MIN, COMMAND_MAX).astype(int)
+        return single
     rounded_sum = np.rint(np.cumsum(rows, axis=0))
     steps = np.diff(rounded_sum, axis=0, prepend=np.zeros((1, *rows.shape[1:])))
-    return np.clip(steps, COMMAND_MIN, COMMAND_MAX).astype(int)
+    commands: Array = np.clip(steps, COMMAND_MIN, COMMAND_MAX).astype(int)
+    return commands
 
 
 def held_speeds_gamma(speeds: Array, dt: float, calibration: Calibration | None = None) -> Array:
     """gamma of X after each row of prop speeds is held for dt in turn: the exact motion."""
     cal = calibration or Calibration()
-    mixing = np.array([cal.twist_from_speeds(row) for row in np.eye(6)])  # it is linear
+    mixing = np.array([cal.twist_from_speeds(row.tolist()) for row in np.eye(6)])  # linear
     twist = np.asarray(speeds, dtype=float) @ mixing
     h = np.full(len(twist), dt)
     # constant twist per interval: every Gauss point sees the same twist

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -15,7 +17,7 @@ from .script import MotionScript
 GAMMA_LABELS = [f"$\\gamma_{i}$" for i in range(1, 7)]
 
 
-def _pyplot():  # type: ignore[no-untyped-def]
+def _pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -63,7 +65,7 @@ def plot_script(script: MotionScript, path: str | Path) -> None:
     plt.close(fig)
 
 
-PAPER_FIGURES = {
+PAPER_FIGURES: dict[int, tuple[str, Callable[[], MotionScript], str]] = {
     3: ("yaw maneuver: controls", lambda: yaw([0, 0, 0.2, 0, 0, 0], 22, 0.1, 10), "controls"),
     4: ("yaw maneuver: gamma(t)", lambda: yaw([0, 0, 0.2, 0, 0, 0], 22, 0.1, 10), "gamma"),
     5: (
@@ -122,8 +124,8 @@ def accuracy_table(epsilons: tuple[float, ...] = EPSILONS) -> dict[str, list[tup
     rows: dict[str, list[tuple[float, float]]] = {"a": [], "b": []}
     for eps in epsilons:
         m = math.ceil(1 / (math.pi * eps))
-        sa = script_a(eps * SHAPE_A, PERIOD * (m + 1.5), eps, m)
-        sb = script_b(eps**2 * SHAPE_B, PERIOD * (3 * (m + 1) + 0.5), eps, m)
+        sa = script_a((eps * SHAPE_A).tolist(), PERIOD * (m + 1.5), eps, m)
+        sb = script_b((eps**2 * SHAPE_B).tolist(), PERIOD * (3 * (m + 1) + 0.5), eps, m)
         for key, s in (("a", sa), ("b", sb)):
             err = float(np.linalg.norm(se3.gamma(exact_flow(s)) - np.array(s.gamma_f)))
             rows[key].append((eps, err))

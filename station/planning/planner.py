@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -81,9 +82,9 @@ def plan(
         raise PlanningError(f"unknown script {name!r}; choose one of {', '.join(SCRIPT_NAMES)}")
     d = PAPER_DEFAULTS[name]
     g = np.asarray(gamma_f if gamma_f is not None else d["gamma"], dtype=float)
-    tf = float(t_f if t_f is not None else d["t_f"])  # type: ignore[arg-type]
-    e = float(eps if eps is not None else d["eps"])  # type: ignore[arg-type]
-    mm = m if m is not None else d["M"]
+    tf = float(t_f if t_f is not None else cast(float, d["t_f"]))
+    e = float(eps if eps is not None else cast(float, d["eps"]))
+    mm = m if m is not None else cast(float | None, d["M"])
     g_total = g
     if legs != 1:
         g = leg_target(g_total, legs)

@@ -157,7 +157,8 @@ def wei_norman_rhs(g: ArrayLike, u: ArrayLike) -> Array:
             [-g5, g4, 0, 0, 0, 1],
         ]
     )
-    return m @ u
+    twist: Array = m @ u
+    return twist
 
 
 def product(mats: Array) -> Array:
@@ -171,4 +172,5 @@ def product(mats: Array) -> Array:
             m = np.concatenate([m[:-1:2] @ m[1::2], tail])
         else:
             m = m[0::2] @ m[1::2]
-    return m[0]
+    whole: Array = m[0]
+    return whole

@@ -278,12 +278,12 @@ class VehicleLink:
         type_ = int(message.TYPE)
         for attempt in range(1, attempts + 1):
             seq_next = self.seq.next_seq
+
+            def answers(m: Received, seq: int = seq_next) -> bool:
+                return isinstance(m, p.Ack) and m.seq == seq and m.type == type_
+
             try:
-                ack = await self.send_and_wait(
-                    message,
-                    lambda m, s=seq_next: isinstance(m, p.Ack) and m.seq == s and m.type == type_,
-                    timeout_s,
-                )
+                ack = await self.send_and_wait(message, answers, timeout_s)
             except NoAnswer:
                 if attempt == attempts:
                     raise

@@ -147,7 +147,7 @@ class _Reader:
     def numbers(self, key: str, n: int, default: Any = None) -> tuple[float, ...] | None:
         value = self.get(key, list, default)
         if value is default:
-            return default
+            return None if default is None else tuple(default)
         if len(value) != n or not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
         ):

@@ -47,7 +47,7 @@ def _matrix(attitude: Sequence[float], position: Sequence[float]) -> np.ndarray:
 def target_matrix(x: float, y: float, z: float, yaw_deg: float) -> np.ndarray:
     c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
     out = np.eye(4)
-    out[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+    out[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     out[:3, 3] = (x, y, z)
     return out
 

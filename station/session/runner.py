@@ -228,8 +228,9 @@ class SessionRunner:
             self._shutdown_pool()
             result |= self._report(streamer, sim)
             result["t_start"] = getattr(self, "t_start", 0.0)
-            result["checks"] = evaluate(self.session.checks, result)
-            result["passed"] = bool(result["ok"]) and all(c["passed"] for c in result["checks"])
+            checks = evaluate(self.session.checks, result)
+            result["checks"] = checks
+            result["passed"] = bool(result["ok"]) and all(c["passed"] for c in checks)
             self.outputs.close(result, self.state)
             self.view.close()
         return result
@@ -358,10 +359,12 @@ class SessionRunner:
         after = link.clock.now() - 1e-3 if link.clock.synced else -1.0
         poses: list[p.Pose] = []
         for _ in range(self.session.level1.pose_samples):
+
+            def stamped_after(m: p.Message | p.Undecodable, after: float = after) -> bool:
+                return isinstance(m, p.Pose) and m.time_ms / 1000.0 >= after
+
             msg = await link.send_and_wait(
-                p.Heartbeat(),
-                lambda m, after=after: isinstance(m, p.Pose) and m.time_ms / 1000.0 >= after,
-                timeout_s=5 * self.session.pose_ms / 1000 + 1,
+                p.Heartbeat(), stamped_after, timeout_s=5 * self.session.pose_ms / 1000 + 1
             )
             assert isinstance(msg, p.Pose)
             poses.append(msg)
