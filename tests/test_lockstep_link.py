@@ -30,9 +30,9 @@ class _ThreadVehicle(threading.Thread):
     """Answers HELLO, engages, and answers the first `honest` grants; after them it answers
     each grant with `then` (None: not at all)."""
 
-    def __init__(self, master: int, honest: int, then: p.Result | None) -> None:
+    def __init__(self, master: int, honest: int, then: p.Result | None, junk: bytes = b"") -> None:
         super().__init__(daemon=True)
-        self.master, self.honest, self.then = master, honest, then
+        self.master, self.honest, self.then, self.junk = master, honest, then, junk
         self.heard: list[p.Message] = []
         self.stopping = False
 
@@ -61,16 +61,18 @@ class _ThreadVehicle(threading.Thread):
                     grants += 1
                     if grants <= self.honest:
                         now = msg.until_us
-                        os.write(self.master, p.SimClock(now).to_frame(0))
+                        os.write(self.master, self.junk + p.SimClock(now).to_frame(0))
                     elif self.then is not None:
                         os.write(self.master, p.SimClock(now, self.then).to_frame(0))
 
 
 @contextlib.contextmanager
-def _vehicle(honest: int, then: p.Result | None) -> Iterator[tuple[_ThreadVehicle, str]]:
+def _vehicle(
+    honest: int, then: p.Result | None, junk: bytes = b""
+) -> Iterator[tuple[_ThreadVehicle, str]]:
     master, slave = pty.openpty()
     tty.setraw(slave)
-    vehicle = _ThreadVehicle(master, honest, then)
+    vehicle = _ThreadVehicle(master, honest, then, junk)
     vehicle.start()
     try:
         yield vehicle, os.ttyname(slave)
@@ -126,6 +128,21 @@ async def test_a_vehicle_that_stops_answering_grants_is_named(monkeypatch) -> No
         # once the link has failed its timers run on the wall clock again, and the motors
         # are commanded to zero all the same (a vehicle that stalls may still hear)
         assert _heard_zero_and_disarm(vehicle)
+
+
+async def test_malformed_out_of_band_frames_are_counted_and_survived() -> None:
+    """Before each answer the vehicle sends a SIM_STEP (the station's to send) and a
+    SIM_CLOCK one byte short: each is counted, and the grants go on."""
+    short = p.encode(0, p.MsgType.SIM_CLOCK, bytes(8))
+    junk = p.SimStep(5).to_frame(0) + short
+    with _vehicle(honest=1000, then=None, junk=junk) as (_, port):
+        link = await _engaged(port)
+        for _ in range(5):
+            await link.clock.sleep(0.1)
+        assert link.error is None and link.stepper is not None
+        assert link.stepper.grants >= 5
+        assert link.stats.undecodable == 2 * link.stepper.grants  # two before each answer
+        await link.close()
 
 
 async def test_engaging_a_vehicle_that_does_not_offer_lockstep_is_one_line() -> None:

@@ -340,14 +340,18 @@ class VehicleLink:
             self._dispatch(msg, now)
 
     def _out_of_band(self, frame: p.Frame) -> None:
+        """A SIM_CLOCK: the vehicle's answer to SIM_LOCKSTEP or to a grant. Anything else
+        out of band (a frame that cannot be read, or one that is the station's to send) is
+        counted and survived, like any malformed frame; were it a grant's answer, the
+        grant's watchdog names the silence."""
         try:
             msg = p.decode(frame)
         except p.ProtocolError as err:
-            self.stats.undecodable += 1
-            self._fail(p.LinkError(f"vehicle sent an out-of-band frame that cannot be read: {err}"))
+            self._undecodable(p.Undecodable(frame, err))
             return
         if not isinstance(msg, p.SimClock):
-            self._fail(p.LinkError(f"vehicle sent {msg.TYPE.name}, which is the station's"))
+            wrong = p.ProtocolError(f"{msg.TYPE.name} from the vehicle: it is the station's")
+            self._undecodable(p.Undecodable(frame, wrong))
             return
         if self.stepper is None:  # engaging (or a grant's answer after the link failed)
             self._answer_waiters(msg)
@@ -360,10 +364,13 @@ class VehicleLink:
         for m in arrived:
             self._dispatch(m, now)
 
+    def _undecodable(self, msg: p.Undecodable) -> None:
+        self.stats.undecodable += 1
+        self.log.write("rx", msg.frame.seq, msg, self.clock.now())
+
     def _dispatch(self, msg: p.Message | p.Undecodable, received_at: float) -> None:
         if isinstance(msg, p.Undecodable):  # counted and survived, never fatal
-            self.stats.undecodable += 1
-            self.log.write("rx", msg.frame.seq, msg, self.clock.now())
+            self._undecodable(msg)
             self._answer_waiters(msg)  # the handshake names a HELLO_ACK it cannot read
             return
         self.stats.frames_received += 1

@@ -54,6 +54,7 @@ class Stepper:
         self._holds: list[tuple[float, int, asyncio.Future[Any] | ConcurrentFuture[Any]]] = []
         self._hold_count = 0
         self.grants = 0
+        self.unasked = 0  # SIM_CLOCKs with no grant out, counted and left aside
         self.wall_waiting_s = 0.0  # wall seconds spent waiting for the vehicle's answers
         self.wall_held_s = 0.0  # ... and for held work (planning)
         self._wall_engaged = time.monotonic()
@@ -125,8 +126,8 @@ class Stepper:
                 )
             )
             return
-        if granted is None:
-            self._fail(p.LinkError(f"vehicle sent SIM_CLOCK t={clock.time_s:.6f} s unasked"))
+        if granted is None:  # unasked: the clock is where the last answer said
+            self.unasked += 1
             return
         if not self.loop.time() <= clock.time_s <= granted / 1e6:
             self._fail(
@@ -144,6 +145,7 @@ class Stepper:
     def stats(self) -> dict[str, object]:
         return {
             "grants": self.grants,
+            "unasked_answers": self.unasked,
             "wall_engaged_s": round(self.wall_engaged_s, 3),
             "wall_waiting_for_vehicle_s": round(self.wall_waiting_s, 3),
             "wall_held_for_planning_s": round(self.wall_held_s, 3),
