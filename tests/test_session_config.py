@@ -44,6 +44,42 @@ def test_bundled_sessions_load(path: Path) -> None:
         ),
         ("[[maneuver]]\ngamma = [0,0,0,0,0,0]\ncolour = 'red'\n", "colour: is not a key"),
         (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[[fault]]\nat = 1\nprop = 2\nkind = 'WEAK'\n",
+            "fault[1].value: WEAK needs the thrust left, 0..100 (%), got None",
+        ),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[[fault]]\nat = 1\nprop = 2\nkind = 'WEAK'"
+            "\nvalue = 150\n",
+            "fault[1].value: WEAK needs the thrust left, 0..100 (%), got 150",
+        ),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[[fault]]\nat = 1\nprop = 2\nkind = 'STUCK'"
+            "\nvalue = 200\n",
+            "fault[1].value: STUCK needs the speed held, -128..127, got 200",
+        ),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[[fault]]\nat = 1\nprop = 2\nkind = 'DEAD'"
+            "\nvalue = 3\n",
+            "fault[1].value: DEAD takes no value, got 3",
+        ),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[[fault]]\nat = 1e9\nprop = 2\nkind = 'DEAD'\n",
+            "fault[1].at: must be 0..3600 s after the first leg, got 1000000000.0",
+        ),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\ntf = inf\n",
+            "maneuver[1].tf: must be at most 3600 s",
+        ),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[level1]\nmax_corrections = -1\n",
+            "level1.max_corrections: must be 0..100, got -1",
+        ),
+        (
+            "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[[fault]]\nat = 1\nprops = [5, 5]\n"
+            "kind = 'DEAD'\n",
+            "fault[1].props: names a prop twice",
+        ),
+        (
             "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[vehicle]\nstream_hz = 100\n",
             "vehicle.stream_hz: 100 Hz needs 1300 bytes/s; at 9600 baud the line carries 960: "
             "at most 71.6 Hz",

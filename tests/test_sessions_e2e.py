@@ -164,3 +164,16 @@ async def test_a_silent_weak_prop_is_corrected_by_level_1(tmp_path) -> None:
     assert 1000 * float(np.linalg.norm(aim[3:])) > 2.0
     assert error_mm <= 2.0
     assert angle_deg(r) <= 0.5
+
+
+async def test_a_fault_timed_after_the_session_ends_is_reported_not_injected(tmp_path) -> None:
+    late = Fault(900.0, 5, FaultKind.DEAD)
+    result = await run_session(
+        "park",
+        tmp_path,
+        edit=lambda s: replace(s, faults=(late,), level1=replace(s.level1, enabled=False)),
+    )
+    (missed,) = result["faults_not_injected"]
+    assert missed["at"] == 900.0 and missed["props"] == [5]
+    assert missed["why"].startswith("ended at ")
+    assert result["faults"] == []  # nothing was injected

@@ -71,6 +71,7 @@ CHECK_KINDS = {
 
 
 MAX_POSE_SAMPLES = 50  # POSEs averaged for one measurement, at most
+MAX_SESSION_S = 3600.0  # vehicle seconds: a maneuver's tf, a fault's time, at most
 
 
 @dataclass(frozen=True)
@@ -257,6 +258,13 @@ def _seed(sim: _Reader) -> int:
     return int(seed)
 
 
+def _max_corrections(level1: _Reader) -> int:
+    n = level1.get("max_corrections", int, 3)
+    if not 0 <= n <= 100:
+        raise level1._fail("max_corrections", f"must be 0..100, got {n!r}")
+    return int(n)
+
+
 def _pose_samples(level1: _Reader) -> int:
     n = level1.get("pose_samples", int, 1)
     if not 1 <= n <= MAX_POSE_SAMPLES:
@@ -332,7 +340,7 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
             enabled=level1.get("enabled", bool, True),
             tolerance_mm=level1.number("tolerance_mm", 1.0, positive=True) or 1.0,
             tolerance_deg=level1.number("tolerance_deg", 0.2, positive=True) or 0.2,
-            max_corrections=int(level1.number("max_corrections", 3) or 0),
+            max_corrections=_max_corrections(level1),
             correction_tf=level1.number("correction_tf", 12.0, positive=True) or 12.0,
             pose_samples=_pose_samples(level1),
         ),
@@ -380,7 +388,7 @@ def _maneuver(file: str, i: int, t: object) -> Maneuver:
         script=script,
         gamma=gamma,
         target=target,  # type: ignore[arg-type]
-        tf=r.number("tf", 20.0, positive=True) or 20.0,
+        tf=_tf(r),
         eps=r.number("eps", None, positive=True),
         m=r.number("M", None, positive=True),
         refine=r.get("refine", bool, True),
@@ -388,6 +396,13 @@ def _maneuver(file: str, i: int, t: object) -> Maneuver:
     )
     r.done()
     return m
+
+
+def _tf(r: _Reader) -> float:
+    tf = r.number("tf", 20.0, positive=True) or 20.0
+    if not tf <= MAX_SESSION_S:  # also inf and nan
+        raise r._fail("tf", f"must be at most {MAX_SESSION_S:g} s, got {tf!r}")
+    return tf
 
 
 def _fault(file: str, i: int, t: object) -> Fault:
@@ -398,15 +413,29 @@ def _fault(file: str, i: int, t: object) -> Fault:
     except KeyError:
         raise r._fail("kind", f"must be DEAD, STUCK, WEAK or RECOVER, got {kind!r}") from None
     props = _fault_props(r)
-    f = Fault(
-        at=r.number("at", required=True) or 0.0,
-        prop=props[0],
-        kind=fault_kind,
-        value=int(r.number("value", 0) or 0),
-        more=props[1:],
-    )
+    at = r.number("at", required=True) or 0.0
+    if not 0 <= at < MAX_SESSION_S:
+        raise r._fail("at", f"must be 0..{MAX_SESSION_S:g} s after the first leg, got {at!r}")
+    f = Fault(at=at, prop=props[0], kind=fault_kind, value=_fault_value(r, fault_kind),
+              more=props[1:])  # fmt: skip
     r.done()
     return f
+
+
+def _fault_value(r: _Reader, kind: FaultKind) -> int:
+    """What the vehicle will take (SPEC.md's SIM_FAULT): WEAK a thrust of 0..100%, STUCK a
+    speed that fits an i8; DEAD and RECOVER take none. A fault that the vehicle would refuse,
+    or that would mean something else than it says, is refused here, before anything runs."""
+    value = r.get("value", (int, float))
+    if kind is FaultKind.WEAK:
+        if value is None or not isinstance(value, int) or not 0 <= value <= 100:
+            raise r._fail("value", f"WEAK needs the thrust left, 0..100 (%), got {value!r}")
+    elif kind is FaultKind.STUCK:
+        if value is None or not isinstance(value, int) or not -128 <= value <= 127:
+            raise r._fail("value", f"STUCK needs the speed held, -128..127, got {value!r}")
+    elif value not in (None, 0):
+        raise r._fail("value", f"{kind.name} takes no value, got {value!r}")
+    return int(value or 0)
 
 
 def _fault_props(r: _Reader) -> tuple[int, ...]:

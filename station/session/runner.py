@@ -89,6 +89,8 @@ class RunState:
     planned_ok: int = 0b111111  # the prop health the current authority was derived from
     first_leg: asyncio.Event = field(default_factory=asyncio.Event)
     corrections: int = 0  # Level 1's, at the ends of maneuvers
+    faults_done: int = 0  # faults of the session file injected (or begun), in time order
+    faults_not_done: list[dict[str, object]] = field(default_factory=list)
 
 
 def new_planning_pool() -> ProcessPoolExecutor:
@@ -206,6 +208,7 @@ class SessionRunner:
                     await self._maneuver(maneuver)
             finally:
                 faults.cancel()
+            self._note_faults_not_injected()
             streamer.source = self._hold
             final = await self._fresh_pose()
             result |= self._final(final)
@@ -379,8 +382,11 @@ class SessionRunner:
             await self.link.clock.sleep_until(self.t_start + fault.at)
             if not simulator:
                 self.view.event(f"fault at {fault.at:g} s skipped: the vehicle is not a simulator")
+                self.state.faults_not_done.append(
+                    {"at": fault.at, "props": list(fault.props), "why": "not a simulator"}
+                )
                 continue
-            t = self.link.clock.now()
+            self.state.faults_done += 1
             for prop in fault.props:
                 t = self.link.clock.now()
                 await self.link.expect_ok(p.SimFault(prop, fault.kind, fault.value))
@@ -388,6 +394,21 @@ class SessionRunner:
                 self.view.event(
                     f"t={t - self.t_start:7.2f}s injected {fault.kind.name} on prop {prop}"
                 )
+
+    def _note_faults_not_injected(self) -> None:
+        """A fault whose time came after the last maneuver ended was never injected: said,
+        and in the summary, so that a session that passes does not pass for a fault it never
+        saw."""
+        ended = self.link.clock.now() - self.t_start
+        tried = self.state.faults_done + len(self.state.faults_not_done)
+        for fault in sorted(self.session.faults, key=lambda f: f.at)[tried:]:
+            self.view.event(
+                f"fault at {fault.at:g} s on prop(s) {', '.join(map(str, fault.props))} not "
+                f"injected: the maneuvers ended at t={ended:.2f} s"
+            )
+            self.state.faults_not_done.append(
+                {"at": fault.at, "props": list(fault.props), "why": f"ended at {ended:.2f} s"}
+            )
 
     # --------------------------------------------------------------------------------- flying
     async def _maneuver(self, m: Maneuver) -> None:
@@ -811,6 +832,7 @@ class SessionRunner:
             "switches": [s.__dict__ for s in self.state.switches],
             "watchdog_trips": [round(t, 3) for t in self.state.watchdog_trips],
             "corrections": self.state.corrections,
+            "faults_not_injected": self.state.faults_not_done,
             "faults": [
                 {"t": t - getattr(self, "t_start", 0.0), "prop": pr, "kind": k}
                 for t, pr, k in self.state.fault_times
