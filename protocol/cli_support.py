@@ -4,11 +4,28 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import NoReturn
+from typing import Any, NoReturn
+
+# Exit statuses, one convention for every console script of the project
+EXIT_PASSED = 0  # it ran, and every check passed
+EXIT_FAILED = 1  # it ran, and a check failed (or the session stopped short of its end)
+EXIT_BAD_INPUT = 2  # bad input, or nothing could be started (no vehicle answered)
+EXIT_LINK_FAILED = 3  # the link failed mid-session
+EXIT_INTERRUPTED = 130  # Ctrl-C
+
+EXIT_STATUSES = (
+    "exit status: 0 passed, 1 a check failed, 2 bad input or nothing could be started, "
+    "3 the link failed mid-session, 130 interrupted"
+)
 
 
 class OneLineParser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line naming the problem (and exit status 2)."""
+    """argparse, but a usage error is one line naming the problem (and exit status 2), and
+    --help ends with the exit statuses."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("epilog", EXIT_STATUSES)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         sys.stderr.write(f"{self.prog}: {message} (see {self.prog} --help)\n")

@@ -12,7 +12,14 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import cast
 
-from protocol.cli_support import time_scale
+from protocol.cli_support import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_LINK_FAILED,
+    EXIT_PASSED,
+    time_scale,
+)
 
 from .lifetime import end_with_parent
 from .runtime.lockstep import lockstep_loop_factory
@@ -71,7 +78,18 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="results", help="folder for session folders")
 
 
-def run_one(args: argparse.Namespace) -> bool:
+#: how a session ended (its summary's "ended") -> the exit status
+EXIT_OF_ENDING = {
+    "passed": EXIT_PASSED,
+    "failed": EXIT_FAILED,
+    "stopped": EXIT_FAILED,
+    "not-started": EXIT_BAD_INPUT,
+    "link-failed": EXIT_LINK_FAILED,
+    "interrupted": EXIT_INTERRUPTED,
+}
+
+
+def run_one(args: argparse.Namespace) -> int:
     try:
         changes = [overrides.parse(text) for text in args.set]
     except overrides.OverrideError as err:
@@ -95,15 +113,15 @@ def run_one(args: argparse.Namespace) -> bool:
     for line in cast(list[str], result.get("summary_lines", [])):
         print(line)
     print(f"session folder: {result['folder']}")
-    return bool(result.get("passed"))
+    return EXIT_OF_ENDING.get(str(result.get("ended")), EXIT_FAILED)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     try:
-        return 0 if run_one(args) else 1
+        return run_one(args)
     except SessionError as err:
         print(f"scamp-station run: {err}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
 
 
 def cmd_demo(args: argparse.Namespace) -> int:

@@ -26,7 +26,7 @@ def test_a_vehicle_silent_mid_session_stops_it_by_name_and_is_disarmed(tmp_path)
             resume(sim._proc.pid)
         time.sleep(0.5)  # the vehicle reads what was said to it meanwhile
     text = "".join(lines)
-    assert code == 1, text
+    assert code == 3, text  # the link failed mid-session
     assert "Traceback" not in text
     stopped = [ln for ln in lines if "session stopped:" in ln]
     assert len(stopped) == 1 and "vehicle silent for more than 1.5 s" in stopped[0], text

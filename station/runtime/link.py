@@ -405,9 +405,13 @@ class VehicleLink:
             if left > 0:
                 await asyncio.sleep(left if self.stepper is not None else 0.05)
                 continue
+            heard = self.stats.frames_received + self.stats.undecodable + self.stats.bytes_received
             self._fail(
                 p.LinkTimeoutError(
                     f"vehicle silent for more than {self.silence_s:g} s (vehicle time)"
+                    if heard
+                    else f"nothing answered on {self.port}: no vehicle there, or not one that "
+                    "speaks the SCAMP link"
                 )
             )
 

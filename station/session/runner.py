@@ -215,9 +215,19 @@ class SessionRunner:
             result["ok"] = True
         except (p.ScampError, PlanningError) as err:
             result["error"] = str(err)
+            # nothing started (no vehicle answered, or not as asked), the link failed, or the
+            # session stopped short (a plan refused, an authority left uncontrollable)
+            result["ended"] = (
+                "not-started"
+                if streamer is None
+                else "link-failed"
+                if link.error is not None
+                else "stopped"
+            )
             self.view.event(f"session stopped: {err}")
         except asyncio.CancelledError:  # Ctrl-C: asyncio.run cancels the session
             result["error"] = INTERRUPTED
+            result["ended"] = "interrupted"
             self.view.event(f"session stopped: {INTERRUPTED}")
             raise
         finally:
@@ -234,6 +244,8 @@ class SessionRunner:
             checks = evaluate(self.session.checks, result)
             result["checks"] = checks
             result["passed"] = bool(result["ok"]) and all(c["passed"] for c in checks)
+            if "ended" not in result:
+                result["ended"] = "passed" if result["passed"] else "failed"
             self.outputs.close(result, self.state)
             self.view.close()
         return result

@@ -1,0 +1,44 @@
+"""One convention of exit statuses for every console script: 0 passed, 1 a check failed,
+2 bad input or nothing could be started, 3 the link failed mid-session, 130 interrupted;
+each script's --help says so."""
+
+import os
+import pty
+import subprocess
+import sys
+import tty
+
+import pytest
+
+from protocol.cli_support import EXIT_STATUSES
+
+
+@pytest.mark.parametrize(
+    "command",
+    [["-m", "station", "run"], ["-m", "station", "campaign"], ["-m", "firmware_sim"],
+     ["-c", "import sys; from protocol.conformance.cli import main; sys.exit(main())"]],
+    ids=["run", "campaign", "scamp-sim", "scamp-conformance"],
+)  # fmt: skip
+def test_every_console_script_states_the_exit_statuses(command: list[str]) -> None:
+    help_text = subprocess.run(
+        [sys.executable, *command, "--help"], capture_output=True, text=True, timeout=60
+    ).stdout
+    assert " ".join(EXIT_STATUSES.split()) in " ".join(help_text.split())
+
+
+def test_a_port_where_nothing_answers_is_nothing_started(tmp_path) -> None:
+    master, slave = pty.openpty()  # nobody on the far end
+    tty.setraw(slave)
+    try:
+        run = subprocess.run(
+            [sys.executable, "-m", "station", "run", "park", "--port", os.ttyname(slave),
+             "--out", str(tmp_path)],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert "Traceback" not in run.stdout + run.stderr
+    stopped = [ln for ln in run.stdout.splitlines() if "session stopped:" in ln]
+    assert len(stopped) == 1 and "nothing answered on" in stopped[0]
