@@ -177,3 +177,22 @@ async def test_a_fault_timed_after_the_session_ends_is_reported_not_injected(tmp
     assert missed["at"] == 900.0 and missed["props"] == [5]
     assert missed["why"].startswith("ended at ")
     assert result["faults"] == []  # nothing was injected
+
+
+async def test_without_matplotlib_the_summary_says_there_is_no_plot(tmp_path, monkeypatch) -> None:
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_matplotlib(name, *args, **kwargs):
+        if name.startswith("matplotlib"):
+            raise ImportError(f"No module named {name!r}", name=name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_matplotlib)
+    result = await run_session(
+        "park", tmp_path, edit=lambda s: replace(s, level1=replace(s.level1, enabled=False))
+    )
+    folder = Path(result["folder"])
+    assert not (folder / "session.png").exists()
+    assert "no session.png: matplotlib is not installed" in (folder / "summary.txt").read_text()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import json
 from pathlib import Path
@@ -97,11 +96,13 @@ class SessionOutputs:
                 f"stream jitter (vehicle time): p50 {j['p50']:.2f} ms, p99 "
                 f"{j['p99']:.2f} ms, max {j['max']:.2f} ms"
             )
+        if self.rows and self.plot:
+            try:
+                self._plot(result)
+            except ImportError:
+                lines.append("no session.png: matplotlib is not installed (pip install '.[plot]')")
         (self.folder / "summary.txt").write_text("\n".join(lines) + "\n")
         result["summary_lines"] = lines
-        if self.rows and self.plot:
-            with contextlib.suppress(ImportError):
-                self._plot(result)
 
     def _plot(self, result: dict[str, Any]) -> None:
         import matplotlib
