@@ -134,7 +134,7 @@ def _fault_map(rows: list[dict[str, Any]], at: str, prop: str, path: Path) -> No
     ax.set_yticks(range(len(labels)), labels)
     ax.set_xlabel(f"{at}: fault time after the first leg starts (s)")
     ax.set_ylabel(f"{prop}: what fails")
-    ax.legend(loc="upper right", fontsize="small")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")  # off the data
     ax.set_title("Level 2: fault time against prop")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
