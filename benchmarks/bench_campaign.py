@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import socket
 import subprocess
 import sys
@@ -40,7 +41,13 @@ def campaign(out: Path, runs: int, *extra: str) -> tuple[float, list[dict[str, o
     if proc.returncode not in (0, 1):
         raise SystemExit(f"campaign failed: {proc.stdout}{proc.stderr}")
     rows = pq.read_table(out / "results.parquet").to_pylist()
-    return wall, [{k: v for k, v in r.items() if k not in WALL} for r in rows]
+    return wall, [{k: _same(v) for k, v in r.items() if k not in WALL} for r in rows]
+
+
+def _same(value: object) -> object:
+    """A value as compared across tables: NaN (a metric of a run that stopped) as itself,
+    since NaN != NaN would make every table differ from every other."""
+    return "nan" if isinstance(value, float) and math.isnan(value) else value
 
 
 def _free_port() -> int:

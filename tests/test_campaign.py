@@ -102,8 +102,8 @@ def test_the_same_seed_gives_the_same_table_with_one_worker(tmp_path) -> None:
                            "--out", str(out))  # fmt: skip
         station.communicate(timeout=600)
         rows = pq.read_table(out / "results.parquet").to_pylist()
-        tables.append([{k: v for k, v in r.items() if k not in ("wall_s", "folder")}
-                       for r in rows])  # fmt: skip
+        tables.append([{k: "nan" if v != v else v for k, v in r.items()  # NaN as itself
+                        if k not in ("wall_s", "folder")} for r in rows])  # fmt: skip
     assert tables[0] == tables[1]
 
 

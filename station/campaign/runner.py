@@ -15,7 +15,6 @@ import asyncio
 import contextlib
 import json
 import logging
-import math
 import os
 import shutil
 import time
@@ -90,11 +89,17 @@ def finished(out: Path) -> set[int]:
     return {int(p.stem.split("-")[1]) for p in (out / PARTS).glob("run-*.parquet")}
 
 
-def write_row(out: Path, campaign: Campaign, run: Run, row: dict[str, Any]) -> None:
+def column_kinds(campaign: Campaign) -> dict[str, Callable[[Any], Any]]:
+    """How each varied key is stored, from every value the campaign gives it."""
+    return {k: _column([dict(r.values)[k] for r in campaign.runs]) for k in campaign.keys}
+
+
+def write_row(
+    out: Path, run: Run, row: dict[str, Any], kinds: dict[str, Callable[[Any], Any]]
+) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    kinds = {k: _column([dict(r.values)[k] for r in campaign.runs]) for k in campaign.keys}
     record = {"index": run.index, "seed": run.seed}
     record |= {k: kinds[k](v) for k, v in run.values}
     record |= row
@@ -181,6 +186,7 @@ def run_campaign(
             "run only what is missing, or another --out"
         )
     todo = [r for r in campaign.runs if r.index not in done]
+    kinds = column_kinds(campaign)
     failed = 0
     with _client(workers or os.cpu_count() or 1, scheduler) as client:
         futures = {
@@ -202,7 +208,7 @@ def run_campaign(
                 row = future.result()
             except Exception as err:  # the run's task itself was lost (its workers died)
                 row = {"passed": False, "error": f"{type(err).__name__}: {err}", "folder": ""}
-            write_row(out, campaign, run, row)
+            write_row(out, run, row, kinds)
             failed += not row["passed"]
             if on_row is not None:
                 on_row(run, row)
@@ -215,7 +221,3 @@ def prune_folders(out: Path, keep: set[int]) -> None:
     for folder in (out / SESSIONS).glob("run-*"):
         if int(folder.name.split("-")[1]) not in keep:
             shutil.rmtree(folder, ignore_errors=True)
-
-
-def finite(value: Any) -> bool:
-    return isinstance(value, float) and math.isfinite(value)
