@@ -17,6 +17,7 @@ from .pty_server import PtyServer, announce
 def build_parser() -> argparse.ArgumentParser:
     d = EmulatorConfig()
     ap = OneLineParser(
+        version=True,
         prog="scamp-sim",
         description="Emulated SCAMP vehicle: opens a pty, prints 'pty: PATH' and serves the "
         "SCAMP link protocol until SIGINT/SIGTERM.",

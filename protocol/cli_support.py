@@ -23,9 +23,23 @@ class OneLineParser(argparse.ArgumentParser):
     """argparse, but a usage error is one line naming the problem (and exit status 2), and
     --help ends with the exit statuses."""
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, version: bool = False, **kwargs: Any) -> None:
         kwargs.setdefault("epilog", EXIT_STATUSES)
         super().__init__(*args, **kwargs)
+        if version:
+            self.add_argument(
+                "--version", action="version", version=f"%(prog)s {package_version()}"
+            )
+
+
+def package_version() -> str:
+    """The installed scamp-station's version (a checkout run without installing: unknown)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("scamp-station")
+    except PackageNotFoundError:
+        return "(not installed)"
 
     def error(self, message: str) -> NoReturn:
         sys.stderr.write(f"{self.prog}: {message} (see {self.prog} --help)\n")

@@ -85,7 +85,7 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = OneLineParser(prog="scamp-station", description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="scamp-station", description=__doc__.splitlines()[0], version=True)
     sub = ap.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     plan = sub.add_parser("plan", help="plan a motion script and report its exact end point")
     plan_cli.add_arguments(plan)

@@ -26,6 +26,15 @@ def test_every_console_script_states_the_exit_statuses(command: list[str]) -> No
     assert " ".join(EXIT_STATUSES.split()) in " ".join(help_text.split())
 
 
+@pytest.mark.parametrize("script", ["scamp-station", "scamp-sim", "scamp-conformance"])
+def test_every_console_script_says_its_version(script: str) -> None:
+    from protocol.cli_support import package_version
+
+    run = subprocess.run([script, "--version"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0 and run.stdout.strip() == f"{script} {package_version()}"
+    assert package_version()[0].isdigit()
+
+
 def test_a_port_where_nothing_answers_is_nothing_started(tmp_path) -> None:
     master, slave = pty.openpty()  # nobody on the far end
     tty.setraw(slave)

@@ -156,3 +156,24 @@ async def test_lockstep_and_real_time_at_time_scale_1_land_together(tmp_path) ->
     )
     assert apart_mm <= 1.0
     assert apart_deg <= 0.2
+
+
+def test_the_folder_keeps_the_session_as_flown_and_running_it_repeats_it(tmp_path) -> None:
+    """session.toml in the folder has the --set values and the seed written in, so that
+    `scamp-station run FOLDER/session.toml` flies the same session again; the summary names
+    the versions of the station and the vehicle."""
+    from protocol.cli_support import package_version
+
+    def run(*args: str, out: Path) -> Path:
+        subprocess.run([sys.executable, "-m", "station", "run", *args, "--out", str(out)],
+                       capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
+        return next(out.iterdir())
+
+    first = run("park", "--seed", "5", "--set", "sim.pose_noise_mm=0.3", "--set",
+                "level1.enabled=false", out=tmp_path / "first")  # fmt: skip
+    kept = (first / "session.toml").read_text()
+    assert "pose_noise_mm = 0.3" in kept and "seed = 5" in kept
+    again = run(str(first / "session.toml"), out=tmp_path / "again")
+    assert (again / "truth.jsonl").read_bytes() == (first / "truth.jsonl").read_bytes()
+    summary = json.loads((first / "summary.json").read_text())
+    assert summary["versions"] == {"station": package_version(), "vehicle": "SCAMPSIM"}

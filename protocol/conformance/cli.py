@@ -11,6 +11,7 @@ from .checks import CheckResult, run_suite
 
 def main(argv: list[str] | None = None) -> int:
     ap = OneLineParser(
+        version=True,
         prog="scamp-conformance",
         description="Run SPEC.md's vehicle-behaviour checks against a vehicle on a serial port.",
     )

@@ -106,6 +106,8 @@ class Session:
     faults: tuple[Fault, ...] = ()
     checks: tuple[Check, ...] = ()
     level1: Level1 = field(default_factory=Level1)
+    # the file's tables as read, --set values applied: what the session folder keeps
+    tables: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
 
 class _Reader:
@@ -336,6 +338,7 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         ),
         faults=tuple(_fault(file, i, t) for i, t in enumerate(top.get("fault", list, []), 1)),
         checks=tuple(_check(file, i, t) for i, t in enumerate(top.get("check", list, []), 1)),
+        tables=data,
         level1=Level1(
             enabled=level1.get("enabled", bool, True),
             tolerance_mm=level1.number("tolerance_mm", 1.0, positive=True) or 1.0,

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import protocol as p
+from protocol.cli_support import package_version
 
 from ..lifetime import planning_worker_init
 from ..planning import se3
@@ -154,6 +155,7 @@ class SessionRunner:
     # ---------------------------------------------------------------------------------
     async def run(self) -> dict[str, object]:
         self._make_folder()
+        self._keep_session_file()
         # the planning worker started with the runner: it imports the planner while the
         # station starts and meets its vehicle, not when the first leg needs it
         warm = asyncio.get_running_loop().run_in_executor(
@@ -249,6 +251,20 @@ class SessionRunner:
             self.outputs.close(result, self.state)
             self.view.close()
         return result
+
+    def _keep_session_file(self) -> None:
+        """session.toml in the folder: the session as flown, its --set values applied and
+        its seed written in, so that `scamp-station run FOLDER/session.toml` repeats it."""
+        import tomli_w
+
+        tables = dict(self.session.tables)
+        if self.port is None:
+            tables["sim"] = dict(tables.get("sim", {})) | {"seed": self.seed}
+        head = (
+            f"# {self.session.name} as flown by scamp-station {package_version()} on "
+            f"{time.strftime('%Y-%m-%d %H:%M:%S')}, from {self.session.path}\n"
+        )
+        (self.folder / "session.toml").write_text(head + tomli_w.dumps(tables))
 
     def _shutdown_pool(self) -> None:
         if self._own_pool:
@@ -836,7 +852,12 @@ class SessionRunner:
         if self.link.status is not None:
             link_stats["vehicle_rx_crc_errors"] = self.link.status.rx_crc_errors
             link_stats["vehicle_rx_bad_frames"] = self.link.status.rx_bad_frames
+        info = self.link.info
         out: dict[str, object] = {
+            "versions": {
+                "station": package_version(),
+                "vehicle": info.firmware_id if info is not None else None,
+            },
             "clock": self.link.clock.describe() | self.link.lockstep_stats(),
             "seed": self.seed if self.port is None else None,
             "link": link_stats,
