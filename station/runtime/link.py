@@ -200,8 +200,11 @@ class VehicleLink:
         self._tasks.append(asyncio.create_task(self._silence_watch(), name="scamp-silence"))
 
     def _write_with_grant(self, grant: bytes) -> None:
-        """A grant, after what was written since the last one."""
-        assert self._writer is not None
+        """A grant, after what was written since the last one. A port already closed
+        fails the link at once: no answer can come."""
+        if self._writer is None or self._writer.is_closing():
+            self._fail(p.LinkError(f"{self.port} is closed"))
+            return
         outbox = self._outbox
         self._writer.write(b"".join((*outbox, grant)) if outbox else grant)
         outbox.clear()

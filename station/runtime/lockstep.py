@@ -213,7 +213,8 @@ class LockstepLoop(asyncio.SelectorEventLoop):
 
     def _rebase(self, vehicle_t: float | None) -> None:
         """Move to another clock; each pending timer keeps its distance from now (the heap
-        of timers keeps its order under a common shift)."""
+        of timers keeps its order under a common shift). The one place that reads CPython's
+        BaseEventLoop internals: its heap of timers, `_scheduled`, and each one's `_when`."""
         old = self.time()
         self._virtual = vehicle_t
         shift = self.time() - old
