@@ -32,6 +32,25 @@ class OneLineParser(argparse.ArgumentParser):
             )
 
 
+def writable_folder(path: str, option: str = "--out") -> str:
+    """The folder named by `option`, made if need be and checked writable before anything
+    starts: one line naming it (an OSError's reason) where it cannot be."""
+    import os
+    import tempfile
+
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise argparse.ArgumentTypeError(f"{option} {path}: is a file, not a folder")
+    try:
+        os.makedirs(path, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as err:
+        raise argparse.ArgumentTypeError(
+            f"{option} {path}: cannot write there: {err.strerror or err}"
+        ) from None
+    return path
+
+
 def package_version() -> str:
     """The installed scamp-station's version (a checkout run without installing: unknown)."""
     from importlib.metadata import PackageNotFoundError, version

@@ -19,6 +19,7 @@ from protocol.cli_support import (
     EXIT_LINK_FAILED,
     EXIT_PASSED,
     time_scale,
+    writable_folder,
 )
 
 from .lifetime import end_with_parent
@@ -89,11 +90,19 @@ EXIT_OF_ENDING = {
 }
 
 
+def _writable(out: str) -> None:
+    try:
+        writable_folder(out)
+    except argparse.ArgumentTypeError as err:
+        raise SessionError(str(err)) from None
+
+
 def run_one(args: argparse.Namespace) -> int:
     try:
         changes = [overrides.parse(text) for text in args.set]
     except overrides.OverrideError as err:
         raise SessionError(str(err)) from None
+    _writable(args.out)
     session = load(resolve(args.session), changes)
     if args.port is not None and args.time_scale is not None:
         raise SessionError("--time-scale is for the embedded vehicle: one on --port keeps its own")
@@ -127,6 +136,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     """The bundled sessions, `--jobs` at a time, each `scamp-station run` in its own process
     with its own scamp-sim; their lines are printed as they come (each names its session)."""
+    try:
+        _writable(args.out)
+    except SessionError as err:
+        print(f"scamp-station demo: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     started = time.monotonic()
     # the longest first, so that the lanes finish together
     order = sorted(DEMO_SESSIONS, key=lambda name: -DEMO_VEHICLE_MINUTES.get(name, 0.0))

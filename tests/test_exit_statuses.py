@@ -51,3 +51,16 @@ def test_a_port_where_nothing_answers_is_nothing_started(tmp_path) -> None:
     assert "Traceback" not in run.stdout + run.stderr
     stopped = [ln for ln in run.stdout.splitlines() if "session stopped:" in ln]
     assert len(stopped) == 1 and "nothing answered on" in stopped[0]
+
+
+@pytest.mark.parametrize("command", [["run", "park"], ["demo"], ["campaign", "tank-experiment"]])
+def test_a_results_folder_that_is_a_file_is_one_line(tmp_path, command: list[str]) -> None:
+    taken = tmp_path / "a-file"
+    taken.write_text("")
+    run = subprocess.run(
+        [sys.executable, "-m", "station", *command, "--out", str(taken)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert run.returncode == 2
+    assert run.stderr.strip().endswith(f"--out {taken}: is a file, not a folder")
+    assert len(run.stderr.strip().splitlines()) == 1 and not run.stdout

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from protocol.cli_support import positive_int
+from protocol.cli_support import positive_int, writable_folder
 
 from ..session.config import SessionError
 from ..sessions import resolve
@@ -69,6 +69,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"scamp-station campaign: {err}", file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else Path("campaigns") / campaign.name
+    try:
+        writable_folder(str(out))
+    except argparse.ArgumentTypeError as err:
+        print(f"scamp-station campaign: {err}", file=sys.stderr)
+        return 2
     if args.limit is not None:
         campaign = campaign.first(args.limit)
     total = len(campaign.runs)
