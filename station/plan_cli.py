@@ -138,7 +138,8 @@ def print_text(d: dict[str, object]) -> None:
         print(f"note: {note}")
 
 
-def write_samples(path: str, p: Plan, rate: float) -> None:
+def write_samples(path: str, p: Plan, rate: float) -> str:
+    """The script's controls sampled at `rate` as CSV; returns what was written, in words."""
     n = max(1, round(p.script.t_f * rate))
     t = np.arange(n + 1) / rate
     twist = p.script.twist(t)
@@ -147,6 +148,10 @@ def write_samples(path: str, p: Plan, rate: float) -> None:
         w.writerow(["t", "u1", "u2", "u3", "u4", "u5", "u6"])
         for ti, row in zip(t, twist, strict=True):
             w.writerow([f"{ti:.6f}", *(f"{v:.9g}" for v in row)])
+    return (
+        f"wrote {n + 1} samples of t, u1..u6 (the controls, before the prop mixing) at "
+        f"{rate:g} Hz, t = 0 .. {t[-1]:g} s, to {path}"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -164,8 +169,7 @@ def run(args: argparse.Namespace) -> int:
             legs=args.legs,
         )
         d = as_dict(p, args.rate)
-        if args.samples:
-            write_samples(args.samples, p, args.rate)
+        wrote = write_samples(args.samples, p, args.rate) if args.samples else None
         if args.plot:
             from .planning.figures import plot_script
 
@@ -180,4 +184,6 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(d))
     else:
         print_text(d)
+    if wrote is not None:  # on stderr: --json keeps stdout a JSON document
+        print(wrote, file=sys.stderr)
     return 0

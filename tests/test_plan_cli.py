@@ -103,7 +103,13 @@ def test_stretch_makes_park_b_fit(tmp_path) -> None:
 
 def test_samples_csv(tmp_path) -> None:
     path = tmp_path / "yaw.csv"
-    assert station("plan", "yaw", "--samples", str(path), "--rate", "20").returncode == 0
+    run = station("plan", "yaw", "--samples", str(path), "--rate", "20")
+    assert run.returncode == 0
+    # it says what it wrote
+    assert run.stderr.strip() == (
+        f"wrote 441 samples of t, u1..u6 (the controls, before the prop mixing) at 20 Hz, "
+        f"t = 0 .. 22 s, to {path}"
+    )
     rows = list(csv.reader(path.open()))
     assert rows[0] == ["t", "u1", "u2", "u3", "u4", "u5", "u6"]
     assert len(rows) == 1 + 22 * 20 + 1
