@@ -158,8 +158,7 @@ class PtyServer:
             while not self._stop:
                 emu = self.emulator
                 deadline = clock.wall_time_of(emu.tick_index * tick_s)
-                self._wait_until(deadline)
-                if self._stop:
+                if not self._wait_until(deadline):
                     break
                 self.jitter.add(time.monotonic() - deadline, emu.tick_index * tick_s, deadline)
                 for written, data in self.reader.arrived(by=deadline):
@@ -246,17 +245,18 @@ class PtyServer:
                 continue
             view = view[n:]
 
-    def _wait_until(self, deadline: float) -> None:
+    def _wait_until(self, deadline: float) -> bool:
         """Until the deadline, write what the vehicle's port puts on the line as it goes:
         sleep, then poll the last spin_s. Polling never sleeps (a sleeping process on a
         virtual machine can wake tens of ms late, even for a sleep of 0) but yields, so
-        that the reader thread gets the interpreter when bytes come."""
+        that the reader thread gets the interpreter when bytes come. False if the server
+        was stopped first."""
         while not self._stop:
             now = time.monotonic()
             due = self._write_due(now)
             left = deadline - now
             if left <= 0:
-                return
+                return True
             wait = left - self.spin_s
             if due is not None:  # wake when the next frame out is whole on the line
                 wait = min(wait, due - now)
@@ -264,6 +264,7 @@ class PtyServer:
                 time.sleep(wait)
             else:
                 os.sched_yield()
+        return False
 
     def _write_due(self, now: float) -> float | None:
         """Write what the vehicle's port has put on the line by wall time `now`, byte by byte

@@ -31,6 +31,10 @@ class OneLineParser(argparse.ArgumentParser):
                 "--version", action="version", version=f"%(prog)s {package_version()}"
             )
 
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{self.prog}: {message} (see {self.prog} --help)\n")
+        sys.exit(2)
+
 
 def writable_folder(path: str, option: str = "--out") -> str:
     """The folder named by `option`, made if need be and checked writable before anything
@@ -59,10 +63,6 @@ def package_version() -> str:
         return version("scamp-station")
     except PackageNotFoundError:
         return "(not installed)"
-
-    def error(self, message: str) -> NoReturn:
-        sys.stderr.write(f"{self.prog}: {message} (see {self.prog} --help)\n")
-        sys.exit(2)
 
 
 def _whole_number(text: str) -> int:
