@@ -10,18 +10,12 @@ after the bytes that left the vehicle's port by then.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import protocol as p
 
 from .emulator import Emulator
-
-
-def to_us(t: float) -> int:
-    """Vehicle seconds as whole microseconds, rounded up (a frame whole at t is whole then)."""
-    return math.ceil(t * 1e6 - 1e-6)
 
 
 @dataclass(slots=True)
@@ -66,7 +60,7 @@ class Lockstep:
                 self.stats.engagements += 1
                 return emu, _clock(0)
             if not self.engaged:
-                return emu, _clock(to_us(emu.time_s))
+                return emu, _clock(p.microseconds(emu.time_s))
             self.leave("the station left lockstep")
             return emu, _clock(self.now_us)
         if isinstance(msg, p.SimStep):
@@ -81,12 +75,12 @@ class Lockstep:
     def _step(self, until_us: int, emu: Emulator) -> bytes:
         if not self.engaged:
             self.stats.refused += 1
-            return _clock(to_us(emu.time_s), p.Result.DENIED)
+            return _clock(p.microseconds(emu.time_s), p.Result.DENIED)
         if until_us < self.now_us:
             self.stats.refused += 1
             return _clock(self.now_us, p.Result.BAD_VALUE)
         reached = emu.advance(self.now_s, until_us / 1e6)
-        self.now_us = max(self.now_us, min(until_us, to_us(reached)))
+        self.now_us = max(self.now_us, min(until_us, p.microseconds(reached)))
         self.stats.grants += 1
         return emu.take_output(self.now_s) + _clock(self.now_us)
 

@@ -121,8 +121,7 @@ class PtyServer:
         self.clock = ScaledClock(emulator.config.time_scale)
         self.jitter = TickJitter()
         self.bytes_unread = 0  # output dropped because nobody read the pty
-        cfg = emulator.config
-        self.reader = PtyReader(self.master, line_rate_bytes_per_s(cfg.baud) * cfg.time_scale)
+        self.reader = self._new_reader()
         self._stop = False
 
     def stop(self, *_: object) -> None:
@@ -131,6 +130,10 @@ class PtyServer:
     def install_signal_handlers(self) -> None:
         signal.signal(signal.SIGINT, self.stop)
         signal.signal(signal.SIGTERM, self.stop)
+
+    def _new_reader(self) -> PtyReader:
+        cfg = self.emulator.config
+        return PtyReader(self.master, line_rate_bytes_per_s(cfg.baud) * cfg.time_scale)
 
     @property
     def engaged(self) -> bool:
@@ -151,8 +154,7 @@ class PtyServer:
         tick_s = self.emulator.config.tick_s
         clock = self.clock
         if self.reader.ident is not None:  # a thread runs once: a new one after lockstep
-            cfg = self.emulator.config
-            self.reader = PtyReader(self.master, line_rate_bytes_per_s(cfg.baud) * cfg.time_scale)
+            self.reader = self._new_reader()
         self.reader.start()
         try:
             while not self._stop:

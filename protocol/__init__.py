@@ -56,6 +56,7 @@ from .messages import (
     SimStep,
     Status,
     decode,
+    microseconds,
 )
 from .sequence import SeqCounter
 from .stream import MessageDecoder, Undecodable
@@ -109,4 +110,5 @@ __all__ = [
     "decode",
     "encode",
     "is_out_of_band",
+    "microseconds",
 ]

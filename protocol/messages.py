@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -496,6 +497,12 @@ class SimLockstep(Message):
 
     def _fields(self) -> tuple[int, ...]:
         return (int(self.engage),)
+
+
+def microseconds(t: float) -> int:
+    """Vehicle seconds as lockstep's frames carry them: whole microseconds, rounded up (a
+    frame whole at t is whole then; a timer due at t is due by then)."""
+    return math.ceil(t * 1e6 - 1e-6)
 
 
 @dataclass(frozen=True, slots=True)

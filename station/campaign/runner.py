@@ -69,8 +69,13 @@ def fly(base: str, values: tuple[tuple[str, Any], ...], seed: int, folder: str,
             result = loop.run(runner.run())
         row = row_of(result, metrics) | {"folder": str(result.get("folder", ""))}
     except Exception as err:  # a run that fails is a row with its reason
-        row = {"passed": False, "error": f"{type(err).__name__}: {err}", "folder": ""}
+        row = failed_row(err)
     return row | {"wall_s": time.perf_counter() - started}
+
+
+def failed_row(err: BaseException) -> dict[str, Any]:
+    """A run that did not fly to its end: its reason."""
+    return {"passed": False, "error": f"{type(err).__name__}: {err}", "folder": ""}
 
 
 def _column(values: list[Any]) -> Callable[[Any], Any]:
@@ -207,7 +212,7 @@ def run_campaign(
             try:
                 row = future.result()
             except Exception as err:  # the run's task itself was lost (its workers died)
-                row = {"passed": False, "error": f"{type(err).__name__}: {err}", "folder": ""}
+                row = failed_row(err)
             write_row(out, run, row, kinds)
             failed += not row["passed"]
             if on_row is not None:

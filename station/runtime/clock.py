@@ -58,7 +58,7 @@ class VehicleClock:
         """The loop seconds to wait for an answer due within `vehicle_seconds`."""
         return self.wall_delay(vehicle_seconds) + WAIT_ALLOWANCE_S
 
-    async def compute(self, work: asyncio.Future[T], vehicle_seconds: float) -> T:
+    async def compute(self, work: asyncio.Future[T]) -> T:
         """Work done outside the loop (a plan in a worker process): in real time it takes
         what it takes."""
         return await work
@@ -91,8 +91,11 @@ class LockstepClock(VehicleClock):
 
     def __init__(self, plan_s: float) -> None:
         super().__init__(1.0)
-        self.plan_s = plan_s
-        self._offset = 0.0
+        self.plan_s = plan_s  # vehicle seconds a plan costs
+
+    @property
+    def synced(self) -> bool:
+        return True  # the loop's time is the vehicle's: nothing to estimate
 
     def observe(self, vehicle_ms: int, received_at: float | None = None) -> None:
         pass
@@ -108,8 +111,8 @@ class LockstepClock(VehicleClock):
         if left > 0:
             await asyncio.sleep(left)
 
-    async def compute(self, work: asyncio.Future[T], vehicle_seconds: float) -> T:
-        """Work done outside the loop costs exactly `vehicle_seconds` of vehicle time: the
+    async def compute(self, work: asyncio.Future[T]) -> T:
+        """Work done outside the loop costs exactly plan_s of vehicle time: the
         vehicle runs on meanwhile (drifting in a current while the station thinks), and
         time stands still at the end until the work is done, however long the machine
         takes for it."""
@@ -117,8 +120,8 @@ class LockstepClock(VehicleClock):
 
         loop = running_lockstep_loop()
         if loop is not None and loop.stepper is not None:
-            loop.stepper.hold(loop.time() + vehicle_seconds, work)
-        await asyncio.sleep(vehicle_seconds)
+            loop.stepper.hold(loop.time() + self.plan_s, work)
+        await asyncio.sleep(self.plan_s)
         return await work
 
     def describe(self) -> dict[str, object]:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import asyncio
 import heapq
-import math
 import selectors
 import time
 from collections.abc import Callable, Mapping
@@ -29,11 +28,6 @@ IDLE_GRANT_S = 1.0  # vehicle seconds granted when the station has no timer at a
 REPLY_POLL_S = 0.05  # wall seconds between checks while the vehicle runs a grant
 HOLD_POLL_S = 0.05  # wall seconds between checks while time stands still for held work
 GRANT_TIMEOUT_S = 10.0  # wall seconds a vehicle may take to answer a grant before it is lost
-
-
-def to_us(t: float) -> int:
-    """Vehicle seconds as whole microseconds, rounded up (a timer at t is due by then)."""
-    return math.ceil(t * 1e6 - 1e-6)
 
 
 class Stepper:
@@ -90,7 +84,7 @@ class Stepper:
                     self.wall_held_s += time.monotonic() - started
                     return events
                 target = hold
-            self._grant(max(to_us(now) + 1, to_us(target)))
+            self._grant(max(p.microseconds(now) + 1, p.microseconds(target)))
         return self._wait(inner)
 
     def _grant(self, until_us: int) -> None:

@@ -630,7 +630,7 @@ class SessionRunner:
                 self.session.compensate,
             )
             # in lockstep a plan costs a fixed plan_s of vehicle time, whatever the machine
-            vp = await self.link.clock.compute(work, self.session.plan_s)
+            vp = await self.link.clock.compute(work)
         except (PlanningError, LegError) as err:
             raise SessionAbort(f"planning failed: {err}") from err
         # from the measured pose to a plan in hand: the next flight's start is set by it
