@@ -15,7 +15,7 @@ from protocol import LinkError
 from protocol.cli_support import OneLineParser, positive_int, time_scale
 from protocol.conformance import CheckResult, run_suite
 
-from . import plan_cli, run_cli, watch_cli
+from . import plan_cli, run_cli, show_cli, watch_cli
 from .sim_process import SimProcess
 
 
@@ -131,6 +131,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     campaign_cli.add_arguments(camp)
     camp.set_defaults(func=campaign_cli.run)
+    show = sub.add_parser(
+        "show", help="a session folder again: its summary, and its pictures drawn anew"
+    )
+    show_cli.add_arguments(show)
+    show.set_defaults(func=show_cli.run)
     watch = sub.add_parser(
         "watch", help="show what a vehicle says (STATUS, POSE, link), commanding nothing"
     )

@@ -26,6 +26,7 @@ from .lifetime import end_with_parent
 from .runtime.lockstep import lockstep_loop_factory
 from .session import overrides
 from .session.config import SessionError, load
+from .session.live_view import add_foxglove_argument
 from .session.runner import CLOCK_CHOICES, SessionRunner
 from .sessions import resolve
 
@@ -77,6 +78,7 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         "value as in TOML; repeat for more",
     )
     p.add_argument("--out", default="results", help="folder for session folders")
+    add_foxglove_argument(p)
 
 
 #: how a session ended (its summary's "ended") -> the exit status
@@ -111,7 +113,13 @@ def run_one(args: argparse.Namespace) -> int:
     if args.port is not None and args.seed is not None:
         raise SessionError("--seed is for the embedded vehicle: one on --port has its own")
     runner = SessionRunner(
-        session, args.port, args.out, args.time_scale, clock=args.clock, seed=args.seed
+        session,
+        args.port,
+        args.out,
+        args.time_scale,
+        clock=args.clock,
+        seed=args.seed,
+        foxglove_port=args.foxglove,
     )
     try:
         with asyncio.Runner(loop_factory=lockstep_loop_factory) as loop_runner:

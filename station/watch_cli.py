@@ -8,11 +8,15 @@ from __future__ import annotations
 import argparse
 import asyncio
 import math
+import sys
 
 import protocol as p
-from protocol.cli_support import positive_float, positive_int, time_scale
+from protocol.cli_support import EXIT_BAD_INPUT, positive_float, positive_int, time_scale
 
 from .runtime.link import VehicleLink
+from .session.config import SessionError
+from .session.foxglove_record import FoxgloveRecord
+from .session.live_view import LiveView, add_foxglove_argument
 from .session.view import health_text, props_text
 from .sim_process import SimProcess
 
@@ -41,6 +45,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument(
         "--time-scale", type=time_scale, default=1, help="for the embedded scamp-sim (default 1)"
     )
+    add_foxglove_argument(ap)
 
 
 def vehicle_line(info: p.HelloAck, port: str) -> str:
@@ -77,9 +82,12 @@ def status_line(status: p.Status | None, pose: p.Pose | None, link: dict[str, ob
     return " | ".join(parts)
 
 
-async def watch(args: argparse.Namespace, port: str) -> None:
+async def watch(args: argparse.Namespace, port: str, live: LiveView | None = None) -> None:
     link = VehicleLink(port, args.baud)
     await link.open()
+    record = FoxgloveRecord(None, live.context) if live is not None else None
+    if record is not None:
+        link.add_wire_listener(record.wire)
     try:
         info = await link.handshake()
         print(vehicle_line(info, port), flush=True)
@@ -114,12 +122,23 @@ async def watch(args: argparse.Namespace, port: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Watch until --seconds or Ctrl-C (the usual end of a watch: exit 0, counters shown)."""
+    live = None
+    if args.foxglove is not None:
+        try:
+            live = LiveView.start(args.foxglove, "watch")
+        except SessionError as err:
+            print(f"scamp-station watch: {err}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        print(f"Foxglove live view: connect to {live.url}", flush=True)
     try:
         if args.port is not None:
-            asyncio.run(watch(args, args.port))
+            asyncio.run(watch(args, args.port, live))
             return 0
         with SimProcess("--time-scale", str(args.time_scale)) as sim:
-            asyncio.run(watch(args, sim.port))
+            asyncio.run(watch(args, sim.port, live))
     except KeyboardInterrupt:
         pass
+    finally:
+        if live is not None:
+            live.stop()
     return 0

@@ -1,6 +1,7 @@
 """End to end: the station runs bundled sessions against scamp-sim on a pty (time scale 2);
 every assertion is on the emulator's ground-truth log, not on the station's own belief."""
 
+import csv
 import itertools
 import json
 from dataclasses import replace
@@ -56,8 +57,10 @@ async def test_park_with_a_yaw_failure_parks_and_switches_within_200_ms(tmp_path
     vehicle = json.loads((Path(result["folder"]) / "sim-summary.json").read_text())
     assert vehicle["violations"] == {}
     assert_session_folder(result)
-    rows = (Path(result["folder"]) / "telemetry.csv").read_text().splitlines()
-    assert rows[-1].endswith(",15")  # props 5 and 6 failed: prop_ok 0b001111 to the end
+    with open(Path(result["folder"]) / "telemetry.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert rows[-1]["prop_ok"] == "15"  # props 5 and 6 failed: prop_ok 0b001111 to the end
+    assert [float(rows[-1][f"target_{a}"]) for a in "xyz"] == [0.0, 0.05, 0.0]
 
 
 async def test_session_under_link_faults_counts_what_the_emulator_damaged(tmp_path) -> None:

@@ -106,7 +106,7 @@ def test_a_trip_while_the_props_spin_down_ends_the_flight_as_flown(tmp_path) -> 
     commands were 0 already, so the yaw is the forecast's."""
     summary, records, lines = _run_stalled(tmp_path, "tank-experiment", _after_the_script(58.0))
     assert len(summary["watchdog_trips"]) == 1, "".join(lines)
-    assert summary["watchdog_trips"][0] >= 58.0
+    assert summary["watchdog_trips"][0] >= summary["t_start"] + 58.0  # vehicle time
     assert any("the script had been flown whole" in ln for ln in lines)
     _, r = final_pose(records)
     predicted = float(np.degrees(summary["plans"][0]["predicted_gamma"][2]))

@@ -36,13 +36,17 @@ class FrameLog:
     ) -> None:
         if self._out is None:
             return
-        record = {
+        record: dict[str, object] = {
             "wall": round(time.time(), 6),
             "vehicle_t": round(vehicle_t, 4),
             "dir": direction,
             "seq": seq,
-            **describe(message),
         }
+        described = describe(message)
+        name = str(described["msg"])
+        for key, value in described.items():
+            # a field named like the frame's own keys (ACK's seq) is prefixed: ack_seq
+            record[f"{name.lower()}_{key}" if key in record else key] = value
         self._out.write(json.dumps(record, default=list) + "\n")
         self._out.flush()
 

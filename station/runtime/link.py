@@ -30,6 +30,9 @@ from .lockstep import Stepper, running_lockstep_loop
 
 Listener = Callable[[p.Message, float], None]
 Received = p.Message | p.Undecodable  # what a waiter may be handed
+#: what a wire listener is handed for each in-band frame, either way: direction ("tx" or
+#: "rx"), SEQ, the message, vehicle time, the frame's bytes
+WireListener = Callable[[str, int, Received, float, bytes], None]
 
 DEFAULT_SILENCE_S = 1.5  # vehicle seconds without a frame before the link is declared lost
 ANSWER_TIMEOUT_S = 1.0  # vehicle seconds to wait for an ACK
@@ -98,6 +101,10 @@ class VehicleLink:
         self.pose: p.Pose | None = None
         self.error: p.LinkError | None = None
         self._listeners: list[Listener] = []
+        self._wire_listeners: list[WireListener] = []
+        # a second framer over the same bytes from the start, for wire listeners: each
+        # frame's own bytes, one for each message the stream decoder returns (same rules)
+        self._tap = p.Decoder()
         self._waiters: list[tuple[Callable[[Received], bool], asyncio.Future[Received]]] = []
         self._reader: asyncio.StreamReader | None = None
         self._writer: asyncio.StreamWriter | None = None
@@ -111,7 +118,7 @@ class VehicleLink:
         # until the next one, which takes them in the same write (one pty write, not two)
         self._outbox: list[bytes] = []
         # in lockstep, what came in since the last grant: handed on when SIM_CLOCK says when
-        self._arrived: list[p.Message | p.Undecodable] = []
+        self._arrived: list[tuple[Received, bytes]] = []
 
     @property
     def engaged(self) -> bool:
@@ -242,7 +249,10 @@ class VehicleLink:
         else:
             self._writer.write(wire)
         self.stats.frames_sent += 1
-        self.log.write("tx", seq, message, self.clock.now())
+        now = self.clock.now()
+        self.log.write("tx", seq, message, now)
+        for listener in self._wire_listeners:
+            listener("tx", seq, message, now, wire)
         return seq
 
     async def send_and_wait(
@@ -310,6 +320,11 @@ class VehicleLink:
     def add_listener(self, listener: Listener) -> None:
         self._listeners.append(listener)
 
+    def add_wire_listener(self, listener: WireListener) -> None:
+        """`listener` is handed every in-band frame sent or received, with its bytes, as the
+        frame log records it (a recorder's raw wire channel)."""
+        self._wire_listeners.append(listener)
+
     async def _read_loop(self) -> None:
         assert self._reader is not None
         loop = asyncio.get_running_loop()
@@ -335,12 +350,13 @@ class VehicleLink:
         """In-band bytes: in lockstep they came in while the vehicle ran a grant, and are
         handed on once its SIM_CLOCK says where its clock stands."""
         messages = self.stream.feed(data)
+        raw = [f.to_bytes() for f in self._tap.feed(data)]
         if self.stepper is not None:
-            self._arrived += messages
+            self._arrived += zip(messages, raw, strict=True)
             return
         self._last_rx = now
-        for msg in messages:
-            self._dispatch(msg, now)
+        for msg, wire in zip(messages, raw, strict=True):
+            self._dispatch(msg, now, wire)
 
     def _out_of_band(self, frame: p.Frame) -> None:
         """A SIM_CLOCK: the vehicle's answer to SIM_LOCKSTEP or to a grant. Anything else
@@ -364,14 +380,17 @@ class VehicleLink:
         arrived, self._arrived = self._arrived, []
         if arrived:
             self._last_rx = now
-        for m in arrived:
-            self._dispatch(m, now)
+        for m, wire in arrived:
+            self._dispatch(m, now, wire)
 
     def _undecodable(self, msg: p.Undecodable) -> None:
         self.stats.undecodable += 1
-        self.log.write("rx", msg.frame.seq, msg, self.clock.now())
+        now = self.clock.now()
+        self.log.write("rx", msg.frame.seq, msg, now)
+        for listener in self._wire_listeners:
+            listener("rx", msg.frame.seq, msg, now, msg.frame.to_bytes())
 
-    def _dispatch(self, msg: p.Message | p.Undecodable, received_at: float) -> None:
+    def _dispatch(self, msg: Received, received_at: float, wire: bytes) -> None:
         if isinstance(msg, p.Undecodable):  # counted and survived, never fatal
             self._undecodable(msg)
             self._answer_waiters(msg)  # the handshake names a HELLO_ACK it cannot read
@@ -386,7 +405,10 @@ class VehicleLink:
             else:
                 self.pose = msg
         vt = self.clock.now()
-        self.log.write("rx", None, msg, vt)
+        seq = wire[3]  # SYNC1 SYNC2 LEN SEQ
+        self.log.write("rx", seq, msg, vt)
+        for wire_listener in self._wire_listeners:
+            wire_listener("rx", seq, msg, vt, wire)
         self._answer_waiters(msg)
         for listener in self._listeners:
             listener(msg, vt)

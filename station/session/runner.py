@@ -32,9 +32,11 @@ from ..runtime.streamer import CommandStreamer
 from ..sim_process import SimProcess
 from .authority_left import authority_left
 from .checks import evaluate
-from .config import MAX_POSE_SAMPLES, Maneuver, Session
+from .config import MAX_POSE_SAMPLES, Maneuver, Session, SessionError
 from .current import StillWaterCurrent
+from .foxglove_record import FoxgloveRecord
 from .leg_planner import LegError, best_leg, preferred_script
+from .live_view import LiveView
 from .outputs import SessionOutputs
 from .poses import errors, mean_pose, relative_gamma, target_matrix
 from .stuck import stuck_push
@@ -92,6 +94,7 @@ class RunState:
     corrections: int = 0  # Level 1's, at the ends of maneuvers
     faults_done: int = 0  # faults of the session file injected (or begun), in time order
     faults_not_done: list[dict[str, object]] = field(default_factory=list)
+    level1_stops: list[dict[str, object]] = field(default_factory=list)  # short of tolerance
 
 
 def new_planning_pool() -> ProcessPoolExecutor:
@@ -117,10 +120,12 @@ class SessionRunner:
         seed: int | None = None,
         planner: Executor | None = None,
         plot: bool = True,
+        foxglove_port: int | None = None,
     ) -> None:
         """`planner`: a planning worker pool to use (and leave running), as a campaign does
         for its many sessions; by default the session starts its own. `plot`: draw
-        session.png."""
+        session.png. `foxglove_port`: serve the session live to Foxglove on this localhost
+        port (0: any free one) while it runs."""
         if clock not in CLOCK_CHOICES:
             raise ValueError(f"clock must be one of {', '.join(CLOCK_CHOICES)}, got {clock!r}")
         if time_scale is not None and clock == "auto":
@@ -133,6 +138,10 @@ class SessionRunner:
         self._own_pool = planner is None
         self.pool = planner if planner is not None else new_planning_pool()
         self.plot = plot
+        self.foxglove_port = foxglove_port
+        self.live: LiveView | None = None
+        self.record: FoxgloveRecord | None = None  # session.mcap, once the link is open
+        self._lateness_seen = 0  # stream lateness figures already in session.mcap
         self.seed = session.seed if seed is None else seed
         self.time_scale = time_scale or session.sim_time_scale
         stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -154,6 +163,12 @@ class SessionRunner:
 
     # ---------------------------------------------------------------------------------
     async def run(self) -> dict[str, object]:
+        if self.foxglove_port is not None:
+            try:
+                self.live = LiveView.start(self.foxglove_port, self.session.name)
+            except SessionError:
+                self._shutdown_pool()
+                raise
         self._make_folder()
         self._keep_session_file()
         # the planning worker started with the runner: it imports the planner while the
@@ -166,6 +181,8 @@ class SessionRunner:
         except p.LinkError:
             self._shutdown_pool()
             self.view.close()  # a live panel on a terminal gives it back
+            if self.live is not None:
+                self.live.stop()
             raise
         port = link.port
         self.outputs = SessionOutputs(self.folder, plot=self.plot)
@@ -182,10 +199,13 @@ class SessionRunner:
         streamer: CommandStreamer | None = None
         stream_task: asyncio.Task[None] | None = None
         try:
+            if self.live is not None:
+                self._say(f"Foxglove live view: connect to {self.live.url}", timed=False)
             info = await self._meet(link)
-            self.view.event(
+            self._say(
                 f"vehicle {info.firmware_id!r} on {port}: tick {info.tick_hz} Hz, "
-                f"watchdog {info.watchdog_ms} ms, time scale {info.time_scale}"
+                f"watchdog {info.watchdog_ms} ms, time scale {info.time_scale}",
+                timed=False,
             )
             self.hello_lost = link.stream.decoder.lost
             if info.simulator:
@@ -226,11 +246,11 @@ class SessionRunner:
                 if link.error is not None
                 else "stopped"
             )
-            self.view.event(f"session stopped: {err}")
+            self._say(f"session stopped: {err}", "error")
         except asyncio.CancelledError:  # Ctrl-C: asyncio.run cancels the session
             result["error"] = INTERRUPTED
             result["ended"] = "interrupted"
-            self.view.event(f"session stopped: {INTERRUPTED}")
+            self._say(f"session stopped: {INTERRUPTED}", "error")
             raise
         finally:
             if streamer is not None:
@@ -238,6 +258,10 @@ class SessionRunner:
             await self._finish(link, streamer, stream_task)
             if sim is not None:
                 sim.__exit__(None, None, None)
+            if self.record is not None:
+                self.record.close()  # after the vehicle ended: its truth log is whole
+            if self.live is not None:
+                self.live.stop()
             with contextlib.suppress(Exception):
                 await warm
             self._shutdown_pool()
@@ -343,6 +367,12 @@ class SessionRunner:
             except p.LinkError:
                 link.log.close()
                 raise
+            self.record = FoxgloveRecord(
+                self.folder / "session.mcap",
+                self.live.context if self.live is not None else None,
+                self.folder / "truth.jsonl" if sim is not None else None,
+            )
+            link.add_wire_listener(self.record.wire)
         except p.LinkError:
             if sim is not None:
                 sim.__exit__(None, None, None)
@@ -353,6 +383,21 @@ class SessionRunner:
     # --------------------------------------------------------------------------------- helpers
     def _hold(self, t: float) -> tuple[int, ...] | None:
         return (0,) * 6
+
+    def _say(
+        self, text: str, level: str = "info", when: float | None = None, timed: bool = True
+    ) -> None:
+        """One event of the session, on the operator's view and in session.mcap's log: `when`
+        it happened (by default now), in vehicle time, the one time base of the session
+        folder. `timed=False` for one said before the vehicle's clock is known."""
+        link: VehicleLink | None = getattr(self, "link", None)  # none yet: nothing to time
+        clock = link.clock if link is not None else None
+        t = when if when is not None else clock.now() if clock and clock.synced else None
+        if timed and t is not None:
+            text = f"t={t:7.2f}s {text}"
+        self.view.event(text)
+        if self.record is not None:
+            self.record.event(t or 0.0, text, level)
 
     def _on_message(self, msg: p.Message, vt: float) -> None:
         if isinstance(msg, p.Status):
@@ -372,6 +417,10 @@ class SessionRunner:
                 self.state.health_changed.set()
             sent = self.streamer.last_command if hasattr(self, "streamer") else None
             self.view.status(msg, self.link.counters(), self.state, sent)
+            if self.record is not None:
+                lateness = self.streamer.lateness if hasattr(self, "streamer") else []
+                self.record.link(vt, self.link.counters(), lateness[self._lateness_seen :])
+                self._lateness_seen = len(lateness)
         elif isinstance(msg, p.Pose):
             self.current.pose(msg.time_ms / 1000.0, np.array(msg.position_m))
             self.outputs.pose(
@@ -409,7 +458,7 @@ class SessionRunner:
         for fault in sorted(self.session.faults, key=lambda f: f.at):
             await self.link.clock.sleep_until(self.t_start + fault.at)
             if not simulator:
-                self.view.event(f"fault at {fault.at:g} s skipped: the vehicle is not a simulator")
+                self._say(f"fault at {fault.at:g} s skipped: the vehicle is not a simulator")
                 self.state.faults_not_done.append(
                     {"at": fault.at, "props": list(fault.props), "why": "not a simulator"}
                 )
@@ -417,11 +466,9 @@ class SessionRunner:
             self.state.faults_done += 1
             for prop in fault.props:
                 t = self.link.clock.now()
+                self._say(f"injecting {fault.kind.name} on prop {prop}", "warning", t)
                 await self.link.expect_ok(p.SimFault(prop, fault.kind, fault.value))
                 self.state.fault_times.append((t, prop, fault.kind.name))
-                self.view.event(
-                    f"t={t - self.t_start:7.2f}s injected {fault.kind.name} on prop {prop}"
-                )
 
     def _note_faults_not_injected(self) -> None:
         """A fault whose time came after the last maneuver ended was never injected: said,
@@ -430,9 +477,10 @@ class SessionRunner:
         ended = self.link.clock.now() - self.t_start
         tried = self.state.faults_done + len(self.state.faults_not_done)
         for fault in sorted(self.session.faults, key=lambda f: f.at)[tried:]:
-            self.view.event(
+            self._say(
                 f"fault at {fault.at:g} s on prop(s) {', '.join(map(str, fault.props))} not "
-                f"injected: the maneuvers ended at t={ended:.2f} s"
+                f"injected: the maneuvers ended {ended:.2f} s after the first leg began",
+                "warning",
             )
             self.state.faults_not_done.append(
                 {"at": fault.at, "props": list(fault.props), "why": f"ended at {ended:.2f} s"}
@@ -448,11 +496,15 @@ class SessionRunner:
             target = here @ se3.from_gamma(np.asarray(m.gamma))
         self.state.target = target
         self.outputs.target(target)
+        if self.record is not None:
+            self.record.target(self.link.clock.now(), target)
         legs_left = m.legs
         first = True
         while legs_left > 0:
             # Level 1: where the next intermediate target point is, from where we are now
             leg_goal = here @ se3.from_gamma(leg_target(relative_gamma(here, target), legs_left))
+            if self.record is not None and legs_left > 1:
+                self.record.target_point(self.link.clock.now(), leg_goal)
             script = m.script if first and m.gamma is not None and m.legs == 1 else "general"
             tf = m.tf / m.legs
             self._schedule()
@@ -524,17 +576,27 @@ class SessionRunner:
         return [round(1000 * float(v), 4) for v in self.drift]
 
     async def _correct(self, target: np.ndarray) -> None:
-        """Level 1 at the end: measure, re-plan from there, until within tolerance."""
+        """Level 1 at the end: measure, re-plan from there, until within tolerance. Stopping
+        short of it, it says why (and the summary's level1_stops)."""
         lv = self.session.level1
         if not lv.enabled:
             return
         here = await self._fresh_pose()
         self._warn_of_tracking_noise()
-        for n in range(lv.max_corrections):
+        history: list[float] = []  # position error before each correction, mm
+        for n in range(lv.max_corrections + 1):
             dp, da = errors(here, target)
             if dp <= lv.tolerance_mm and da <= lv.tolerance_deg:
                 return
-            self.view.event(f"Level 1: {dp:.2f} mm, {da:.3f} deg off target: correction {n + 1}")
+            history.append(dp)
+            if n == lv.max_corrections:
+                self._stopped_short(
+                    f"out of corrections ({lv.max_corrections}, [level1] max_corrections)",
+                    history,
+                    da,
+                )
+                return
+            self._say(f"Level 1: {dp:.2f} mm, {da:.3f} deg off target: correction {n + 1}")
             self.state.corrections += 1
             tf = lv.correction_tf
             self._schedule()
@@ -551,13 +613,46 @@ class SessionRunner:
             landing[:3, 3] += self.drift * self._drift_span(pl.script.t_f)  # the current
             predicted_mm = 1000 * float(np.linalg.norm(landing[:3, 3] - target[:3, 3]))
             if predicted_mm >= dp and da <= lv.tolerance_deg:
-                self.view.event(
-                    f"Level 1: the best correction is predicted to land "
-                    f"{predicted_mm:.2f} mm off: staying here"
+                self._stopped_short(
+                    f"the best correction is predicted to land {predicted_mm:.2f} mm off, no "
+                    "closer: staying here",
+                    history,
+                    da,
                 )
                 return
             await self._fly(pl, "correction")
             here = await self._fresh_pose()
+
+    def _stopped_short(self, reason: str, history: list[float], da: float) -> None:
+        """Level 1 ends outside its tolerance: why, with what made it worse and the noise."""
+        lv = self.session.level1
+        why = [reason]
+        if len(history) >= 2 and history[-1] > history[-2]:
+            why.append(
+                f"the last correction made it worse ({history[-2]:.2f} -> {history[-1]:.2f} mm)"
+            )
+        sigma_mm = 1000 * self.current.tracking_noise()
+        off_mm = sigma_mm * math.sqrt(3 / lv.pose_samples)
+        if off_mm > lv.tolerance_mm / 4:
+            why.append(
+                f"the tracking noise leaves each measurement about {off_mm:.2f} mm off, against "
+                f"a {lv.tolerance_mm:g} mm tolerance"
+            )
+        text = "; ".join(why)
+        self._say(
+            f"Level 1 stops {history[-1]:.2f} mm, {da:.3f} deg off target (tolerance "
+            f"{lv.tolerance_mm:g} mm, {lv.tolerance_deg:g} deg): {text}",
+            "warning",
+        )
+        self.state.level1_stops.append(
+            {
+                "t": round(self.link.clock.now(), 3),
+                "maneuver": self.state.maneuver_index,
+                "position_error_mm": round(history[-1], 4),
+                "attitude_error_deg": round(da, 4),
+                "why": text,
+            }
+        )
 
     def _warn_of_tracking_noise(self) -> None:
         """Say so when the tracking system's noise, as the still POSEs scatter, leaves a
@@ -574,10 +669,11 @@ class SessionRunner:
                 else f"even {MAX_POSE_SAMPLES} POSEs (the most) need a tolerance of "
                 f"{2 * sigma_mm * math.sqrt(3 / MAX_POSE_SAMPLES):.2f} mm"
             )
-            self.view.event(
+            self._say(
                 f"Level 1: the tracking system's noise ({sigma_mm:.2f} mm a POSE on each axis) "
                 f"leaves a measurement of {lv.pose_samples} POSE(s) {off_mm:.2f} mm off, more "
-                f"than half the {lv.tolerance_mm:g} mm tolerance: {advice}"
+                f"than half the {lv.tolerance_mm:g} mm tolerance: {advice}",
+                "warning",
             )
 
     async def _plan_or_resume(
@@ -588,7 +684,7 @@ class SessionRunner:
         reach rotations only), the cut script goes on from where the trip cut it instead."""
         cut, self._cut = self._cut, None
         if cut is not None and not controllability(self.state.authority).controllable:
-            self.view.event(
+            self._say(
                 f"{self.state.authority} cannot be planned for from the measured pose: "
                 f"{cut.script.name} goes on from where the watchdog cut it"
             )
@@ -637,7 +733,7 @@ class SessionRunner:
         self._plan_s = self.link.clock.now() - self._planned_from_t
         self.state.plans.append(
             {
-                "t": round(self.link.clock.now() - self.t_start, 3),
+                "t": round(self.link.clock.now(), 3),
                 "script": vp.script.name,
                 "authority": list(auth.names),
                 "t_f": vp.script.t_f,
@@ -671,11 +767,12 @@ class SessionRunner:
             self.state.first_leg.set()
         self.state.phase = f"{what}: {pl.script.name}"
         self.state.flight = (start, pl.script.t_f)
-        self.view.event(
-            f"t={start - self.t_start:7.2f}s {what}: {pl.script.name} on "
+        self._say(
+            f"{what}: {pl.script.name} on "
             f"{self.state.authority}, {pl.script.t_f:.1f} s, commands "
             f"{int(cmds.min())}..{int(cmds.max())}, predicted miss "
-            f"{pl.predicted_error:.2e}"
+            f"{pl.predicted_error:.2e}",
+            when=start,
         )
         self.current.commanding(start, start + pl.script.t_f)
         streamer.source = source
@@ -720,13 +817,14 @@ class SessionRunner:
         if len(self.state.watchdog_trips) >= MAX_WATCHDOG_REARMS:
             raise SessionAbort(
                 f"the vehicle's watchdog tripped {len(self.state.watchdog_trips) + 1} times "
-                f"(FAILSAFE at t={t - self.t_start:.2f} s): the command stream keeps stalling "
+                f"(FAILSAFE at t={t:.2f} s): the command stream keeps stalling "
                 f"past {watchdog} ms; session stopped"
             )
-        self.state.watchdog_trips.append(t - self.t_start)
-        self.view.event(
-            f"t={t - self.t_start:7.2f}s the vehicle's watchdog tripped (no command for "
-            f"{watchdog} ms): re-arming, and {then}"
+        self.state.watchdog_trips.append(t)
+        self._say(
+            f"the vehicle's watchdog tripped (no command for {watchdog} ms): re-arming, and {then}",
+            "warning",
+            t,
         )
         await self.link.arm()
         self.state.rearmed_at = self.link.clock.now()
@@ -742,12 +840,10 @@ class SessionRunner:
         t = self.link.clock.now()
         old = self.state.authority
         fault_t = max((ft for ft, _, _ in self.state.fault_times if ft <= t), default=None)
-        switch = Switch(
-            t - self.t_start, "", str(old), "", None if fault_t is None else fault_t - self.t_start
-        )
+        switch = Switch(t, "", str(old), "", fault_t)
         self.state.switches.append(switch)
         ok = self.state.prop_ok
-        self._adopt(switch, before, ok, f"t={t - self.t_start:7.2f}s Level 2")
+        self._adopt(switch, before, ok, "Level 2")
         # let the props spin down before measuring where the vehicle is; a further change of
         # health meanwhile (the second prop of a pair, say) joins the same switch
         await self.link.clock.sleep(self.settle_s)
@@ -782,8 +878,9 @@ class SessionRunner:
             [f"prop {i} failed" for i in failed] + [f"prop {i} recovered" for i in back]
         )
         switch.new = str(new)
-        self.view.event(
-            f"{label}: {switch.reason}: all commands zeroed; authority {switch.old} -> {new}"
+        self._say(
+            f"{label}: {switch.reason}: all commands zeroed; authority {switch.old} -> {new}",
+            "warning",
         )
         c = controllability(new)
         if not c.controllable:
@@ -865,11 +962,9 @@ class SessionRunner:
             "switches": [s.__dict__ for s in self.state.switches],
             "watchdog_trips": [round(t, 3) for t in self.state.watchdog_trips],
             "corrections": self.state.corrections,
+            "level1_stops": self.state.level1_stops,
             "faults_not_injected": self.state.faults_not_done,
-            "faults": [
-                {"t": t - getattr(self, "t_start", 0.0), "prop": pr, "kind": k}
-                for t, pr, k in self.state.fault_times
-            ],
+            "faults": [{"t": t, "prop": pr, "kind": k} for t, pr, k in self.state.fault_times],
             "plans": self.state.plans,
         }
         sim_summary = self.folder / "sim-summary.json"

@@ -1,0 +1,157 @@
+"""A session folder read back: what a session left, whole or cut off by a crash. Each file
+is read as far as it is whole, and what is missing or cut off is said in one line."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .plots import Telemetry, marks_from, path_figure, session_figure, telemetry_from
+
+#: the files a session folder may hold; one of the first three makes a folder a session's
+SESSION_FILES = ("frames.jsonl", "telemetry.csv", "summary.json", "session.toml")
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+class FolderError(Exception):
+    """The folder cannot be read as a session folder at all."""
+
+
+@dataclass
+class SessionFolder:
+    path: Path
+    name: str
+    summary: dict[str, Any] | None
+    summary_text: str | None
+    telemetry: Telemetry
+    truth: np.ndarray | None  # (n, 4): t, x, y, z, where the emulator's truth log is
+    frames: int  # whole lines of frames.jsonl
+    notes: list[str] = field(default_factory=list)  # what is missing or cut off
+
+    @classmethod
+    def read(cls, path: Path) -> SessionFolder:
+        if not path.exists():
+            raise FolderError(f"{path}: no such folder")
+        if not path.is_dir():
+            raise FolderError(f"{path} is a file, not a session folder")
+        if not any((path / f).exists() for f in SESSION_FILES[:3]):
+            raise FolderError(
+                f"{path} is not a session folder (it has none of {', '.join(SESSION_FILES[:3])})"
+            )
+        notes: list[str] = []
+        summary = _summary(path, notes)
+        text_path = path / "summary.txt"
+        summary_text = text_path.read_text() if text_path.exists() else None
+        name = str(summary["session"]) if summary else path.name.rsplit("-", 2)[0]
+        telemetry = _telemetry(path, notes)
+        frames = _count_lines(path / "frames.jsonl", notes)
+        truth = _truth(path, notes)
+        _check_mcap(path / "session.mcap", notes)
+        return cls(path, name, summary, summary_text, telemetry, truth, frames, notes)
+
+    def draw(self) -> list[Path]:
+        """session.png and path.png in the folder, from its files (needs matplotlib)."""
+        marks = marks_from(self.summary, self.name, self.telemetry)
+        session_png, path_png = self.path / "session.png", self.path / "path.png"
+        session_figure(self.telemetry, marks, session_png)
+        path_figure(self.telemetry, self.truth, marks, path_png)
+        return [session_png, path_png]
+
+
+def _summary(path: Path, notes: list[str]) -> dict[str, Any] | None:
+    f = path / "summary.json"
+    if not f.exists():
+        notes.append("no summary.json: the session did not finish (it crashed or was killed)")
+        return None
+    try:
+        summary = json.loads(f.read_text())
+    except ValueError as err:
+        notes.append(f"summary.json cannot be read ({err}): shown without it")
+        return None
+    return summary if isinstance(summary, dict) else None
+
+
+def _whole_lines(f: Path, notes: list[str]) -> list[str]:
+    """The lines of a file written line by line, without a last line cut off."""
+    text = f.read_text(errors="replace")
+    lines = text.splitlines()
+    if text and not text.endswith("\n"):
+        notes.append(f"{f.name} ends in a line cut off (line {len(lines)}): read up to it")
+        lines.pop()
+    return lines
+
+
+def _count_lines(f: Path, notes: list[str]) -> int:
+    if not f.exists():
+        notes.append(f"no {f.name}")
+        return 0
+    lines = _whole_lines(f, notes)
+    for n, line in enumerate(lines, 1):
+        try:
+            json.loads(line)
+        except ValueError:
+            notes.append(f"{f.name} line {n} is not JSON: read up to it")
+            return n - 1
+    return len(lines)
+
+
+def _telemetry(path: Path, notes: list[str]) -> Telemetry:
+    f = path / "telemetry.csv"
+    rows: list[list[str]] = []
+    header: list[str] = ["vehicle_t"]
+    if f.exists():
+        lines = _whole_lines(f, notes)
+        table = list(csv.reader(lines))
+        if table:
+            header, rows = table[0], table[1:]
+    else:
+        notes.append("no telemetry.csv: no POSE was recorded")
+    if "target_x" not in header:  # a folder from before the targets were in it
+        header = [*header, "target_x"]
+    try:
+        return telemetry_from(header, rows)
+    except ValueError as err:
+        notes.append(f"telemetry.csv cannot be read ({err})")
+        return telemetry_from(header, [])
+
+
+def _truth(path: Path, notes: list[str]) -> np.ndarray | None:
+    f = path / "truth.jsonl"
+    if not f.exists():
+        return None  # a vehicle on a port: no truth to show
+    out = []
+    for line in _whole_lines(f, notes):
+        try:
+            record = json.loads(line)
+        except ValueError:
+            notes.append("truth.jsonl has a line that is not JSON: read up to it")
+            break
+        if isinstance(record, dict) and "t" in record:
+            out.append([record["t"], *record["p"]])
+    return np.array(out, dtype=float) if out else None
+
+
+def _check_mcap(f: Path, notes: list[str]) -> None:
+    """A whole MCAP file ends with its magic; one a crash cut off does not (Foxglove reads
+    it up to its last whole chunk)."""
+    if not f.exists():
+        notes.append("no session.mcap")
+        return
+    with open(f, "rb") as fh:
+        head = fh.read(len(MCAP_MAGIC))
+        fh.seek(0, 2)
+        size = fh.tell()
+        fh.seek(max(0, size - len(MCAP_MAGIC)))
+        tail = fh.read()
+    if head != MCAP_MAGIC:
+        notes.append("session.mcap is not an MCAP file")
+    elif tail != MCAP_MAGIC or size < 2 * len(MCAP_MAGIC):
+        notes.append(
+            "session.mcap was cut off before its summary (the session did not close it): "
+            "Foxglove reads it up to its last whole chunk"
+        )

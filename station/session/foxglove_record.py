@@ -1,0 +1,489 @@
+"""The session as Foxglove shows it: typed channels in one foxglove Context, written to
+session.mcap as the session runs and, with a live server on the same Context, served to
+a Foxglove app while it runs. Log time is vehicle time, in nanoseconds.
+
+Most channels follow from the wire (each frame sent or received, with its bytes): MOTOR_CMD
+gives the commands and the props' arrows, POSE the measured transform and the path, STATUS
+the prop speeds and health. The runner adds what only it knows: the targets, its events,
+the stream's timing. Where the emulator writes its truth log, the true pose is read from it
+as it grows and is a second transform, `vehicle_true`.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import foxglove
+import numpy as np
+from foxglove.channels import (
+    FrameTransformChannel,
+    LogChannel,
+    PoseInFrameChannel,
+    SceneUpdateChannel,
+)
+from foxglove.messages import (
+    ArrowPrimitive,
+    Color,
+    CubePrimitive,
+    FrameTransform,
+    LinePrimitive,
+    Log,
+    LogLevel,
+    Point3,
+    Pose,
+    PoseInFrame,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    SpherePrimitive,
+    Timestamp,
+    Vector3,
+)
+
+import protocol as p
+from protocol.vehicle import N_PAIRS, N_PROPS, ROTATION_AXIS, TRANSLATION_AXIS
+
+from ..planning import se3
+from .poses import pose_matrix
+
+WORLD = "world"
+VEHICLE = "vehicle"  # the measured pose (POSE)
+VEHICLE_TRUE = "vehicle_true"  # the emulator's truth
+TARGET = "target"
+
+#: every channel a session writes, topic -> what it carries (docs/foxglove.md lists them)
+TOPICS = {
+    "/tf": "FrameTransform: world -> vehicle (measured), vehicle_true (truth), target",
+    "/pose/measured": "PoseInFrame: the vehicle as POSE measures it",
+    "/pose/true": "PoseInFrame: the vehicle as the emulator's truth log has it",
+    "/pose/target": "PoseInFrame: the maneuver's target",
+    "/scene": "SceneUpdate: the body and its props, the path so far, the target points",
+    "/commands": "JSON: the six 8-bit commands of each MOTOR_CMD sent",
+    "/status": "JSON: STATUS prop speeds, health, mode and the vehicle's error counters",
+    "/gamma": "JSON: gamma of the measured pose and of the target (world frame)",
+    "/link": "JSON: the station's link counters, at each STATUS",
+    "/stream": "JSON: the command stream's lateness since the last STATUS (ms)",
+    "/log": "Log: the session's events (Level 1, Level 2, watchdog trips, faults)",
+    "/wire": "JSON: every frame on the wire, its direction, SEQ, TYPE and bytes (base64)",
+}
+
+#: uncompressed bytes a chunk holds before it is written: a crash loses at most this much
+CHUNK_BYTES = 32 * 1024
+PATH_EVERY_S = 0.25  # vehicle seconds between redrawn paths
+TRUTH_EVERY_S = 0.05  # vehicle seconds between true poses taken from the truth log
+
+BODY_M = 0.3  # the body drawn as a cube this wide
+ARM_M = 0.2  # each prop this far from the centre
+ARROW_M = 0.25  # an arrow's length at full command
+HEALTHY = Color(r=0.1, g=0.75, b=0.2, a=1.0)
+FAILED = Color(r=0.9, g=0.1, b=0.1, a=1.0)
+BODY = Color(r=0.6, g=0.65, b=0.7, a=0.5)
+PATH = Color(r=0.2, g=0.4, b=0.9, a=1.0)
+LEG_POINT = Color(r=0.95, g=0.6, b=0.1, a=0.9)
+FINAL_POINT = Color(r=0.1, g=0.75, b=0.2, a=0.9)
+
+_LEVELS = {"info": LogLevel.Info, "warning": LogLevel.Warning, "error": LogLevel.Error}
+
+
+def _schema(name: str, properties: dict[str, Any]) -> foxglove.Schema:
+    """A JSON schema named scamp.NAME (Foxglove shows schema names)."""
+    schema = {"type": "object", "title": f"scamp.{name}", "properties": properties}
+    return foxglove.Schema(
+        name=f"scamp.{name}", encoding="jsonschema", data=json.dumps(schema).encode()
+    )
+
+
+_NUMBERS = {"type": "array", "items": {"type": "number"}}
+_WIRE_SCHEMA = _schema(
+    "Frame",
+    {
+        "dir": {"type": "string", "description": "tx: station to vehicle; rx: received"},
+        "seq": {"type": "integer"},
+        "type": {"type": "string"},
+        "data": {"type": "string", "contentEncoding": "base64"},
+    },
+)
+
+
+def nanoseconds(vehicle_t: float) -> int:
+    """Vehicle seconds as an MCAP log time (never before 0)."""
+    return max(0, round(vehicle_t * 1e9))
+
+
+def _stamp(vehicle_t: float) -> Timestamp:
+    ns = nanoseconds(vehicle_t)
+    return Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
+
+
+def _quaternion(wxyz: Sequence[float]) -> Quaternion:
+    w, x, y, z = wxyz
+    return Quaternion(x=x, y=y, z=z, w=w)
+
+
+def _matrix_quaternion(r: np.ndarray) -> tuple[float, float, float, float]:
+    """(w, x, y, z) of a rotation matrix (Shepperd: from its largest component, so that no
+    division is by a small number)."""
+    trace = float(r[0, 0] + r[1, 1] + r[2, 2])
+    k = int(np.argmax([trace, r[0, 0], r[1, 1], r[2, 2]]))
+    if k == 0:
+        s = 2.0 * math.sqrt(1.0 + trace)
+        q = (s / 4, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s)
+    elif k == 1:
+        s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
+        q = ((r[2, 1] - r[1, 2]) / s, s / 4, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s)
+    elif k == 2:
+        s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
+        q = ((r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, s / 4, (r[1, 2] + r[2, 1]) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
+        q = ((r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, s / 4)
+    w, x, y, z = (float(v) for v in q)
+    return (w, x, y, z) if w >= 0 else (-w, -x, -y, -z)
+
+
+def _pointing(direction: np.ndarray) -> Quaternion:
+    """The rotation that turns an arrow's +x onto the unit vector `direction`."""
+    x = np.array([1.0, 0.0, 0.0])
+    dot = float(x @ direction)
+    if dot < -0.999999:
+        return Quaternion(x=0.0, y=0.0, z=1.0, w=0.0)  # half a turn about z
+    axis = np.cross(x, direction)
+    q = np.array([1.0 + dot, *axis])
+    q /= np.linalg.norm(q)
+    return Quaternion(x=float(q[1]), y=float(q[2]), z=float(q[3]), w=float(q[0]))
+
+
+def prop_layout() -> list[tuple[np.ndarray, np.ndarray]]:
+    """Where each prop sits in the body frame and the way it pushes at a positive command,
+    as the spec's pairing implies: pair k pushes along TRANSLATION_AXIS[k] and turns about
+    ROTATION_AXIS[k], so its "a" prop sits on the axis that makes a positive push turn the
+    body positively about that axis, and its "b" prop opposite."""
+    layout = []
+    for k in range(N_PAIRS):
+        push = np.eye(3)[TRANSLATION_AXIS[k]]
+        arm = np.cross(push, np.eye(3)[ROTATION_AXIS[k]]) * ARM_M
+        layout += [(arm, push), (-arm, push)]
+    return layout
+
+
+# each prop's place, and its arrow's orientation for a positive and a negative command
+_PROPS = [
+    (Vector3(x=float(at[0]), y=float(at[1]), z=float(at[2])), _pointing(push), _pointing(-push))
+    for at, push in prop_layout()
+]
+
+
+class FoxgloveRecord:
+    """The session's channels, written to `path` (session.mcap; None: no file) and to a
+    live server on the same `context` if there is one. `truth_log`: the emulator's truth
+    log, read as it grows."""
+
+    def __init__(
+        self,
+        path: Path | None,
+        context: foxglove.Context | None = None,
+        truth_log: Path | None = None,
+    ) -> None:
+        self.context = context or foxglove.Context()
+        ctx = self.context
+        self._writer = (
+            foxglove.open_mcap(
+                path,
+                context=ctx,
+                writer_options=foxglove.mcap.MCAPWriteOptions(chunk_size=CHUNK_BYTES),
+            )
+            if path is not None
+            else None
+        )
+        self._closed = False
+        self._tf = FrameTransformChannel("/tf", context=ctx)
+        self._measured = PoseInFrameChannel("/pose/measured", context=ctx)
+        self._true = PoseInFrameChannel("/pose/true", context=ctx)
+        self._target_pose = PoseInFrameChannel("/pose/target", context=ctx)
+        self._scene = SceneUpdateChannel("/scene", context=ctx)
+        self._log = LogChannel("/log", context=ctx)
+
+        def json_channel(topic: str, name: str, properties: dict[str, Any]) -> foxglove.Channel:
+            return foxglove.Channel(
+                topic, schema=_schema(name, properties), message_encoding="json", context=ctx
+            )
+
+        self._commands = json_channel("/commands", "Commands", {"cmd": _NUMBERS})
+        self._status = json_channel(
+            "/status",
+            "Status",
+            {"speeds": _NUMBERS, "healthy": {"type": "array"}, "mode": {"type": "string"}},
+        )
+        self._gamma = json_channel(
+            "/gamma", "Gamma", {"measured": _NUMBERS, "target": _NUMBERS, "error": _NUMBERS}
+        )
+        self._link = json_channel("/link", "LinkCounters", {})
+        self._stream = json_channel("/stream", "StreamTiming", {})
+        self._wire = foxglove.Channel(
+            "/wire", schema=_WIRE_SCHEMA, message_encoding="json", context=ctx
+        )
+        self._truth_path = truth_log
+        self._truth_at = 0  # bytes of the truth log read so far
+        self._truth_rest = b""
+        self._truth_t = -math.inf
+        self._commanded: tuple[int, ...] = (0,) * N_PROPS
+        self._healthy = p.ALL_PROPS_OK
+        self._path: list[Point3] = []
+        self._path_drawn = -math.inf
+        self._target: np.ndarray | None = None
+        self._points: list[tuple[np.ndarray, bool]] = []  # (position, final?)
+        self.counts: dict[str, int] = dict.fromkeys(TOPICS, 0)
+
+    # ------------------------------------------------------------------- from the wire
+    def wire(
+        self,
+        direction: str,
+        seq: int,
+        message: p.Message | p.Undecodable,
+        vehicle_t: float,
+        raw: bytes,
+    ) -> None:
+        """One frame on the wire (a VehicleLink wire listener)."""
+        ns = nanoseconds(vehicle_t)
+        name = (
+            message.TYPE.name
+            if isinstance(message, p.Message)
+            else f"0x{message.frame.type:02X} (undecodable)"
+        )
+        record = {
+            "dir": direction,
+            "seq": seq,
+            "type": name,
+            "data": base64.b64encode(raw).decode(),
+        }
+        self._json(self._wire, "/wire", record, ns)
+        if isinstance(message, p.MotorCmd):
+            self._commanded = tuple(message.commands)
+            self._json(self._commands, "/commands", {"cmd": list(message.commands)}, ns)
+        elif isinstance(message, p.Pose):
+            self._pose(message, vehicle_t)
+        elif isinstance(message, p.Status):
+            self._healthy = message.prop_ok
+            self._json(
+                self._status,
+                "/status",
+                {
+                    "speeds": list(message.prop_speeds),
+                    "healthy": [bool(message.prop_ok >> i & 1) for i in range(N_PROPS)],
+                    "mode": message.mode.name,
+                    "watchdog_tripped": message.watchdog_tripped,
+                    "rx_crc_errors": message.rx_crc_errors,
+                    "rx_bad_frames": message.rx_bad_frames,
+                },
+                ns,
+            )
+
+    def _pose(self, msg: p.Pose, vehicle_t: float) -> None:
+        t = msg.time_ms / 1000.0  # the vehicle's own stamp
+        ns = nanoseconds(t)
+        stamp = _stamp(t)
+        position, attitude = msg.position_m, msg.attitude
+        self._transform(VEHICLE, position, attitude, stamp, ns)
+        self._pose_in_world(self._measured, "/pose/measured", position, attitude, stamp, ns)
+        measured = se3.gamma(pose_matrix(msg))
+        gamma: dict[str, object] = {"measured": [float(v) for v in measured]}
+        if self._target is not None:
+            target = se3.gamma(self._target)
+            gamma["target"] = [float(v) for v in target]
+            gamma["error"] = [float(a - b) for a, b in zip(measured, target, strict=True)]
+            self._target_out(stamp, ns)
+        self._json(self._gamma, "/gamma", gamma, ns)
+        self._path.append(Point3(x=position[0], y=position[1], z=position[2]))
+        self._scene_out(stamp, ns, draw_path=t - self._path_drawn >= PATH_EVERY_S)
+        self._read_truth()
+
+    # -------------------------------------------------------------- from the runner
+    def target(self, vehicle_t: float, target: np.ndarray) -> None:
+        """The maneuver's target (a world pose) from now on."""
+        self._target = target
+        self._points.append((target[:3, 3].copy(), True))
+        self._target_out(_stamp(vehicle_t), nanoseconds(vehicle_t))
+
+    def target_point(self, vehicle_t: float, point: np.ndarray) -> None:
+        """An intermediate target point (Level 1's next leg goal, a world pose)."""
+        self._points.append((point[:3, 3].copy(), False))
+
+    def event(self, vehicle_t: float, text: str, level: str = "info") -> None:
+        ns = nanoseconds(vehicle_t)
+        self._log.log(
+            Log(timestamp=_stamp(vehicle_t), level=_LEVELS[level], message=text, name="station"),
+            log_time=ns,
+        )
+        self.counts["/log"] += 1
+
+    def link(
+        self, vehicle_t: float, counters: dict[str, object], lateness_s: Sequence[float]
+    ) -> None:
+        """The link's counters and the stream's lateness since the last call."""
+        ns = nanoseconds(vehicle_t)
+        self._json(self._link, "/link", dict(counters), ns)
+        if lateness_s:
+            late = np.asarray(lateness_s) * 1000.0
+            stream = {
+                "late_ms_p50": float(np.percentile(late, 50)),
+                "late_ms_max": float(late.max()),
+                "commands": len(late),
+            }
+            self._json(self._stream, "/stream", stream, ns)
+
+    # -------------------------------------------------------------------- the truth
+    def _read_truth(self, to_the_end: bool = False) -> None:
+        """True poses from the truth log's new lines (one in TRUTH_EVERY_S of them)."""
+        path = self._truth_path
+        if path is None:
+            return
+        try:
+            with open(path, "rb") as f:
+                f.seek(0, 2)
+                if f.tell() < self._truth_at:  # the vehicle began it again (lockstep)
+                    self._truth_at, self._truth_rest, self._truth_t = 0, b"", -math.inf
+                f.seek(self._truth_at)
+                data = f.read()
+        except OSError:
+            return
+        self._truth_at += len(data)
+        lines = (self._truth_rest + data).split(b"\n")
+        self._truth_rest = lines.pop()  # a line not yet whole
+        skipped: dict[str, Any] | None = None
+        for line in lines:
+            try:
+                record = json.loads(line)
+            except ValueError:
+                continue
+            t = record.get("t") if isinstance(record, dict) else None
+            if not isinstance(t, (int, float)):
+                continue  # the header
+            if t - self._truth_t < TRUTH_EVERY_S:
+                skipped = record
+                continue
+            skipped = None
+            self._truth_out(record)
+        if to_the_end and skipped is not None:  # where the vehicle ended
+            self._truth_out(skipped)
+
+    def _truth_out(self, record: dict[str, Any]) -> None:
+        t = float(record["t"])
+        self._truth_t = t
+        stamp, ns = _stamp(t), nanoseconds(t)
+        self._transform(VEHICLE_TRUE, record["p"], record["q"], stamp, ns)
+        self._pose_in_world(self._true, "/pose/true", record["p"], record["q"], stamp, ns)
+
+    # ------------------------------------------------------------------- writing
+    def _json(self, channel: foxglove.Channel, topic: str, record: dict[str, Any], ns: int) -> None:
+        channel.log(record, log_time=ns)
+        self.counts[topic] += 1
+
+    def _transform(
+        self,
+        child: str,
+        position: Sequence[float],
+        attitude: Sequence[float],
+        stamp: Timestamp,
+        ns: int,
+    ) -> None:
+        x, y, z = position
+        self._tf.log(
+            FrameTransform(
+                timestamp=stamp,
+                parent_frame_id=WORLD,
+                child_frame_id=child,
+                translation=Vector3(x=x, y=y, z=z),
+                rotation=_quaternion(attitude),
+            ),
+            log_time=ns,
+        )
+        self.counts["/tf"] += 1
+
+    def _pose_in_world(
+        self,
+        channel: PoseInFrameChannel,
+        topic: str,
+        position: Sequence[float],
+        attitude: Sequence[float],
+        stamp: Timestamp,
+        ns: int,
+    ) -> None:
+        x, y, z = position
+        pose = Pose(position=Vector3(x=x, y=y, z=z), orientation=_quaternion(attitude))
+        channel.log(PoseInFrame(timestamp=stamp, frame_id=WORLD, pose=pose), log_time=ns)
+        self.counts[topic] += 1
+
+    def _target_out(self, stamp: Timestamp, ns: int) -> None:
+        assert self._target is not None
+        position = [float(v) for v in self._target[:3, 3]]
+        attitude = _matrix_quaternion(self._target[:3, :3])
+        self._transform(TARGET, position, attitude, stamp, ns)
+        self._pose_in_world(self._target_pose, "/pose/target", position, attitude, stamp, ns)
+
+    def _scene_out(self, stamp: Timestamp, ns: int, draw_path: bool) -> None:
+        arrows = []
+        for i, (at, forward, reverse) in enumerate(_PROPS):
+            command = self._commanded[i]
+            length = 0.02 + ARROW_M * abs(command) / 127.0
+            arrows.append(
+                ArrowPrimitive(
+                    pose=Pose(position=at, orientation=forward if command >= 0 else reverse),
+                    shaft_length=0.7 * length,
+                    shaft_diameter=0.02,
+                    head_length=0.3 * length,
+                    head_diameter=0.045,
+                    color=HEALTHY if self._healthy >> i & 1 else FAILED,
+                )
+            )
+        body = SceneEntity(
+            timestamp=stamp,
+            frame_id=VEHICLE,
+            id="vehicle",
+            frame_locked=True,
+            cubes=[
+                CubePrimitive(
+                    size=Vector3(x=BODY_M, y=BODY_M, z=BODY_M),
+                    color=BODY,
+                )
+            ],
+            arrows=arrows,
+        )
+        entities = [body, self._points_entity(stamp)]
+        if draw_path and len(self._path) > 1:
+            self._path_drawn = stamp.sec + stamp.nsec * 1e-9
+            entities.append(
+                SceneEntity(
+                    timestamp=stamp,
+                    frame_id=WORLD,
+                    id="path",
+                    lines=[LinePrimitive(thickness=0.01, points=list(self._path), color=PATH)],
+                )
+            )
+        self._scene.log(SceneUpdate(entities=entities), log_time=ns)
+        self.counts["/scene"] += 1
+
+    def _points_entity(self, stamp: Timestamp) -> SceneEntity:
+        spheres = [
+            SpherePrimitive(
+                pose=Pose(position=Vector3(x=float(x), y=float(y), z=float(z))),
+                size=Vector3(x=d, y=d, z=d),
+                color=FINAL_POINT if final else LEG_POINT,
+            )
+            for (x, y, z), final in self._points
+            for d in [0.06 if final else 0.035]
+        ]
+        return SceneEntity(timestamp=stamp, frame_id=WORLD, id="target-points", spheres=spheres)
+
+    def close(self) -> None:
+        """The rest of the truth log, then the file's summary and index."""
+        if self._closed:
+            return
+        self._closed = True
+        self._read_truth(to_the_end=True)
+        if self._writer is not None:
+            self._writer.close()
