@@ -133,19 +133,23 @@ def test_a_killed_station_leaves_session_mcap_readable_up_to_its_last_chunk(tmp_
     assert {"/wire", "/pose/measured", "/commands", "/scene"} <= topics
 
 
-def test_the_live_view_serves_poses_to_a_websocket_client_during_a_session(tmp_path) -> None:
-    station = station_process("run", "park-yaw-failure", "--foxglove", "0", "--out", str(tmp_path))
-    assert station.stdout is not None
-    url = None
+def live_url(station) -> str:
+    """The address a station said it serves the live view on."""
     for line in station.stdout:
         if "Foxglove live view: connect to " in line:
             url = line.rsplit(" ", 1)[1].strip()
-            break
-    assert url is not None and url.startswith("ws://127.0.0.1:")
-    poses = []
+            assert url.startswith("ws://127.0.0.1:")
+            return url
+    raise AssertionError("the station never said where its live view is")
+
+
+def receive_poses(url: str, n: int) -> list[int]:
+    """Log times of the first `n` /pose/measured messages a Foxglove WebSocket client
+    receives, subscribed to that channel as the app subscribes."""
+    poses: list[int] = []
     with websockets.sync.client.connect(url, subprotocols=["foxglove.sdk.v1"]) as ws:
         subscribed = False
-        while len(poses) < 10:
+        while len(poses) < n:
             data = ws.recv(timeout=30)
             if isinstance(data, str):
                 op = json.loads(data)
@@ -159,9 +163,27 @@ def test_the_live_view_serves_poses_to_a_websocket_client_during_a_session(tmp_p
             opcode, sub_id, log_time = struct.unpack_from("<BIQ", data)
             if opcode == 1 and sub_id == 1:  # Message Data, on our subscription
                 poses.append(log_time)
+    return poses
+
+
+def test_the_live_view_serves_poses_to_a_websocket_client_during_a_session(tmp_path) -> None:
+    station = station_process("run", "park-yaw-failure", "--foxglove", "0", "--out", str(tmp_path))
+    poses = receive_poses(live_url(station), 10)
+    assert station.stdout is not None
     station.stdout.read()
     assert station.wait(timeout=60) == 0
     assert poses == sorted(poses) and poses[-1] > poses[0]  # vehicle time, moving on
+
+
+def test_watch_serves_the_vehicle_live_too() -> None:
+    station = station_process(
+        "watch", "--seconds", "4", "--pose-ms", "100", "--time-scale", "2", "--foxglove", "0"
+    )
+    poses = receive_poses(live_url(station), 5)
+    assert station.stdout is not None
+    station.stdout.read()
+    assert station.wait(timeout=60) == 0
+    assert poses == sorted(poses) and poses[-1] > poses[0]
 
 
 def test_a_foxglove_port_already_taken_is_one_line_before_anything_starts(tmp_path) -> None:

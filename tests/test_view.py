@@ -28,7 +28,10 @@ def test_the_live_panel_shows_progress_pose_against_target_commands_health_and_l
     out = io.StringIO()
     console = Console(file=out, force_terminal=True, width=140, color_system=None)
     view = SessionView("park", live=True, console=console)
-    state = RunState(Authority.parse("a"), maneuvers=2, maneuver_index=1, phase="leg: park-a")
+    state = RunState(
+        Authority.parse("a"), maneuvers=2, maneuver_index=1, phase="leg: park-a", legs=4
+    )
+    state.legs_done = 1
     state.flight = (10.0, 16.0)
     state.target = target_matrix(0.0, 0.05, 0.0, 0.0)
     view.pose(p.Pose(time_ms=13_950, position_um=(0, 40_000, 0)), state)
@@ -40,6 +43,7 @@ def test_the_live_panel_shows_progress_pose_against_target_commands_health_and_l
     for shown in (
         "1 of 2: leg: park-a",
         "[#####...............]  25% of 16.0 s",
+        "[######..............] 1.2 of 4 legs",  # the whole session: 1.25 legs of 4
         "y +0.0400",
         "off by 10.0 mm, 0.00 deg",
         " +12  -12  +30  +30   +0   +0",

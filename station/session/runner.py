@@ -83,6 +83,8 @@ class RunState:
     target: np.ndarray | None = None
     phase: str = "starting"
     maneuvers: int = 0  # in the session
+    legs: int = 0  # in all its maneuvers
+    legs_done: int = 0
     flight: tuple[float, float] | None = None  # (vehicle start, t_f) of the flight under way
     plans: list[dict[str, object]] = field(default_factory=list)
     # vehicle time the vehicle was seen in FAILSAFE (not yet re-armed)
@@ -194,7 +196,9 @@ class SessionRunner:
             "ok": False,
         }
         self.state = RunState(
-            authority_left(self.session.authority), maneuvers=len(self.session.maneuvers)
+            authority_left(self.session.authority),
+            maneuvers=len(self.session.maneuvers),
+            legs=sum(m.legs for m in self.session.maneuvers),
         )
         streamer: CommandStreamer | None = None
         stream_task: asyncio.Task[None] | None = None
@@ -519,6 +523,7 @@ class SessionRunner:
             here = await self._fresh_pose()
             if done:
                 legs_left -= 1
+                self.state.legs_done += 1
             # after a Level 2 switch the same leg is planned again from the measured pose
         await self._correct(target)
 

@@ -25,11 +25,27 @@ def props_text(values: tuple[int, ...]) -> str:
     return " ".join(f"{v:+4d}" for v in values)
 
 
+def flight_share(now: float, start: float, t_f: float) -> float:
+    """The share of a flight of t_f seconds begun at `start` flown by `now`."""
+    return min(1.0, max(0.0, (now - start) / t_f)) if t_f > 0 else 1.0
+
+
+def _bar(share: float, width: int) -> str:
+    filled = round(share * width)
+    return f"[{'#' * filled}{'.' * (width - filled)}]"
+
+
 def progress_text(now: float, start: float, t_f: float, width: int = 20) -> str:
     """'[#######.............] 35% of 16.0 s' for a flight of t_f seconds begun at `start`."""
-    share = min(1.0, max(0.0, (now - start) / t_f)) if t_f > 0 else 1.0
-    filled = round(share * width)
-    return f"[{'#' * filled}{'.' * (width - filled)}] {100 * share:3.0f}% of {t_f:.1f} s"
+    share = flight_share(now, start, t_f)
+    return f"{_bar(share, width)} {100 * share:3.0f}% of {t_f:.1f} s"
+
+
+def session_progress_text(legs_flown: float, legs: int, width: int = 20) -> str:
+    """'[######..............] 1.8 of 6 legs': the whole session's legs, the one under way
+    by its share flown (Level 1's corrections at a maneuver's end are not legs)."""
+    share = min(1.0, legs_flown / legs) if legs else 1.0
+    return f"{_bar(share, width)} {legs_flown:.1f} of {legs} legs"
 
 
 class SessionView:
@@ -108,9 +124,14 @@ class SessionView:
         if state is not None:
             of = f" of {state.maneuvers}" if state.maneuvers else ""
             row("maneuver", f"{state.maneuver_index}{of}: {state.phase}")
+            flown = float(state.legs_done)
             if state.flight is not None and st is not None:
                 start, t_f = state.flight
-                row("progress", progress_text(st.time_ms / 1000, start, t_f))
+                row("flight", progress_text(st.time_ms / 1000, start, t_f))
+                if state.phase.startswith("leg"):
+                    flown += flight_share(st.time_ms / 1000, start, t_f)
+            if state.legs:
+                row("session", session_progress_text(flown, state.legs))
             row("authority", str(state.authority))
         if po is not None:
             x, y, z = po.position_m
