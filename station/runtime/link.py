@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import errno
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -65,6 +66,14 @@ class LinkStats:
             "undecodable": self.undecodable,
             "rx_frames_per_s_wall": round(self.frames_received / elapsed, 2),
         }
+
+
+def _read_failure(err: Exception) -> str:
+    """Why a read failed, in words: a pty whose other end closed reads as EIO, or as
+    pyserial's "readiness to read but returned no data"."""
+    if "returned no data" in str(err) or getattr(err, "errno", None) == errno.EIO:
+        return "the vehicle's side of the port closed (its process ended, or it was unplugged)"
+    return str(err)
 
 
 def _is_hello_ack(m: Received) -> bool:
@@ -344,7 +353,7 @@ class VehicleLink:
                     else:
                         self._out_of_band(piece)
         except (serial.SerialException, OSError) as err:
-            self._fail(p.LinkError(f"{self.port}: {err}"))
+            self._fail(p.LinkError(f"{self.port}: {_read_failure(err)}"))
 
     def _take_in(self, data: bytes, now: float) -> None:
         """In-band bytes: in lockstep they came in while the vehicle ran a grant, and are

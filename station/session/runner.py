@@ -11,7 +11,8 @@ import multiprocessing as mp
 import os
 import shutil
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor
+import traceback
+from concurrent.futures import BrokenExecutor, Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -251,6 +252,14 @@ class SessionRunner:
                 else "stopped"
             )
             self._say(f"session stopped: {err}", "error")
+        except Exception as err:  # a fault of the station's own: said, and kept in the folder
+            (self.folder / "error.txt").write_text(traceback.format_exc())
+            result["error"] = (
+                f"internal error ({type(err).__name__}: {err}); the traceback is in "
+                f"{self.folder / 'error.txt'}"
+            )
+            result["ended"] = "stopped"
+            self._say(f"session stopped: {result['error']}", "error")
         except asyncio.CancelledError:  # Ctrl-C: asyncio.run cancels the session
             result["error"] = INTERRUPTED
             result["ended"] = "interrupted"
@@ -734,6 +743,10 @@ class SessionRunner:
             vp = await self.link.clock.compute(work)
         except (PlanningError, LegError) as err:
             raise SessionAbort(f"planning failed: {err}") from err
+        except BrokenExecutor as err:
+            raise SessionAbort(
+                "the planning worker process died (killed, or out of memory) while it planned"
+            ) from err
         # from the measured pose to a plan in hand: the next flight's start is set by it
         self._plan_s = self.link.clock.now() - self._planned_from_t
         self.state.plans.append(

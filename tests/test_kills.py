@@ -1,0 +1,91 @@
+"""kill -9 of each of the station's processes in turn, mid-session, as a user's machine
+might (the out-of-memory killer, a slip of `kill`): the station says what died in one
+line, exits with the documented status, keeps every frame it recorded, and leaves a
+vehicle that still runs disarmed with its props at zero. (The station itself killed:
+tests/test_lifetime.py.)"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.session_helpers import session_folder, station_process
+
+
+def _children(pid: int) -> dict[int, str]:
+    """The station's child processes, pid -> command line."""
+    out = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        children = (task / "children").read_text().split()
+        for child in map(int, children):
+            try:
+                out[child] = (Path(f"/proc/{child}/cmdline").read_bytes()).decode()
+            except OSError:
+                continue
+    return out
+
+
+def _kill_child(station_pid: int, marker: str, deadline_s: float = 30.0) -> None:
+    """SIGKILL the station's child whose command line has `marker`, once it runs."""
+    deadline = time.monotonic() + deadline_s  # a bound on waiting, not a timing claim
+    while time.monotonic() < deadline:
+        for pid, cmdline in _children(station_pid).items():
+            if marker in cmdline:
+                os.kill(pid, signal.SIGKILL)
+                return
+        time.sleep(0.01)
+    raise AssertionError(f"no child process with {marker!r} appeared")
+
+
+def _frames(folder: Path) -> list[dict]:
+    """frames.jsonl, every line whole and valid JSON."""
+    text = (folder / "frames.jsonl").read_text()
+    assert text.endswith("\n")
+    return [json.loads(line) for line in text.splitlines()]
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="reads /proc")
+def test_a_killed_planning_worker_stops_the_session_in_one_line_and_disarmed(tmp_path) -> None:
+    station = station_process("run", "park", "--out", str(tmp_path))
+    _kill_child(station.pid, "spawn_main")
+    out, _ = station.communicate(timeout=120)
+    assert station.returncode == 1, out  # the session stopped: its checks fail
+    assert "Traceback" not in out
+    stopped = [ln for ln in out.splitlines() if "session stopped:" in ln]
+    assert len(stopped) == 1 and "the planning worker process died" in stopped[0], out
+    folder = session_folder(out.splitlines())
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["ended"] == "stopped" and "planning worker" in summary["error"]
+    assert _frames(folder)[-1]["msg"] == "HELLO_ACK"  # to the closing handshake
+    ticks = (folder / "truth.jsonl").read_text().splitlines()
+    last = json.loads(ticks[-1])
+    assert last["mode"] == "DISARMED" and last["cmd"] == [0] * 6
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="reads /proc")
+def test_a_killed_vehicle_is_a_link_failure_in_one_line(tmp_path) -> None:
+    station = station_process("run", "park", "--time-scale", "2", "--out", str(tmp_path))
+    assert station.stdout is not None
+    lines = []
+    for line in station.stdout:
+        lines.append(line)
+        if " leg: " in line:
+            break
+    time.sleep(1.0)  # into the leg
+    _kill_child(station.pid, "scamp-sim")
+    lines += station.stdout.readlines()
+    assert station.wait(timeout=60) == 3, "".join(lines)  # the link failed mid-session
+    text = "".join(lines)
+    assert "Traceback" not in text
+    stopped = [ln for ln in lines if "session stopped:" in ln]
+    assert len(stopped) == 1 and "link lost" in stopped[0], text
+    assert "the vehicle's side of the port closed" in stopped[0], text
+    folder = session_folder(lines)
+    frames = _frames(folder)
+    assert sum(f["msg"] == "MOTOR_CMD" for f in frames) > 20  # the leg, kept
+    assert json.loads((folder / "summary.json").read_text())["ended"] == "link-failed"
