@@ -4,8 +4,10 @@ each script's --help says so."""
 
 import os
 import pty
+import random
 import subprocess
 import sys
+import threading
 import tty
 
 import pytest
@@ -64,3 +66,37 @@ def test_a_results_folder_that_is_a_file_is_one_line(tmp_path, command: list[str
     assert run.returncode == 2
     assert run.stderr.strip().endswith(f"--out {taken}: is a file, not a folder")
     assert len(run.stderr.strip().splitlines()) == 1 and not run.stdout
+
+
+def test_a_port_that_answers_garbage_is_nothing_started(tmp_path) -> None:
+    """Random bytes, never a frame: one line that says so, exit 2, and the folder's frame
+    log whole."""
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    stop = threading.Event()
+
+    def babble() -> None:
+        draw = random.Random(1)
+        while not stop.is_set():
+            os.write(master, bytes(draw.randrange(256) for _ in range(64)))
+            stop.wait(0.01)
+
+    thread = threading.Thread(target=babble, daemon=True)
+    thread.start()
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "station", "run", "park", "--port", os.ttyname(slave)]
+            + ["--out", str(tmp_path)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        stop.set()
+        thread.join()
+        os.close(master)
+        os.close(slave)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stdout + proc.stderr
+    stopped = [ln for ln in proc.stdout.splitlines() if "session stopped:" in ln]
+    assert len(stopped) == 1 and "none of them a SCAMP frame" in stopped[0], proc.stdout

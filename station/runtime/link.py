@@ -171,6 +171,12 @@ class VehicleLink:
             self.clock.set_time_scale(msg.time_scale)
             self.calibration = Calibration(msg.rot_units_per_rad_s, msg.trans_units_per_m_s)
             return msg
+        heard = self.stats.bytes_received
+        if heard and not self.stats.frames_received:
+            raise p.LinkTimeoutError(
+                f"no HELLO_ACK from {self.port} in 3 tries: it sent {heard:,} bytes, none of "
+                f"them a SCAMP frame (not a SCAMP vehicle, or not at {self.baud} baud)"
+            )
         raise p.LinkTimeoutError(f"no HELLO_ACK from {self.port} in 3 tries")
 
     async def engage(self, plan_s: float = DEFAULT_PLAN_S) -> None:
