@@ -14,6 +14,8 @@ import pytest
 
 from protocol.cli_support import EXIT_STATUSES
 
+STATION = (sys.executable, "-m", "station")
+
 
 @pytest.mark.parametrize(
     "command",
@@ -85,8 +87,7 @@ def test_a_port_that_answers_garbage_is_nothing_started(tmp_path) -> None:
     thread.start()
     try:
         proc = subprocess.run(
-            [sys.executable, "-m", "station", "run", "park", "--port", os.ttyname(slave)]
-            + ["--out", str(tmp_path)],
+            [*STATION, "run", "park", "--port", os.ttyname(slave), "--out", str(tmp_path)],
             capture_output=True,
             text=True,
             timeout=120,
