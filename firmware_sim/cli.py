@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from contextlib import ExitStack
+from typing import TextIO
 
 from protocol.cli_support import OneLineParser
 from protocol.vehicle import DEFAULT_BAUD, DEFAULT_TICK_HZ, DEFAULT_WATCHDOG_MS
@@ -138,6 +140,12 @@ def config_from_args(args: argparse.Namespace) -> EmulatorConfig:
     )
 
 
+def _close_quietly(f: TextIO) -> None:
+    """Close a log whose disk may be full: what it could not take is lost, and was said."""
+    with contextlib.suppress(OSError):
+        f.close()
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
@@ -147,7 +155,9 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(err))
     with ExitStack() as stack:
         try:
-            truth = stack.enter_context(open(args.truth_log, "w")) if args.truth_log else None
+            truth = open(args.truth_log, "w") if args.truth_log else None  # noqa: SIM115
+            if truth is not None:
+                stack.callback(_close_quietly, truth)
             log = stack.enter_context(open(args.log, "w")) if args.log else sys.stderr
         except OSError as err:
             print(f"scamp-sim: cannot open {err.filename}: {err.strerror}", file=sys.stderr)
@@ -184,8 +194,13 @@ def main(argv: list[str] | None = None) -> int:
         print("scamp-sim: " + json.dumps(summary), file=log)
         log.flush()
         if args.summary_json:  # with each late tick's time (too long for the log's line)
-            with open(args.summary_json, "w") as f:
-                json.dump(summary | {"late_ticks": server.jitter.late_ticks_json()}, f, indent=2)
+            try:
+                with open(args.summary_json, "w") as f:
+                    late = {"late_ticks": server.jitter.late_ticks_json()}
+                    json.dump(summary | late, f, indent=2)
+            except OSError as err:
+                print(f"scamp-sim: cannot write {args.summary_json}: {err.strerror}", file=log)
+                return 2
         if args.strict and emulator.referee.strict_failures:
             return 1
     return 0

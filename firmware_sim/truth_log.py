@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 from typing import TYPE_CHECKING, TextIO
 
 if TYPE_CHECKING:
@@ -11,10 +12,22 @@ if TYPE_CHECKING:
 
 
 class TruthLog:
+    """A write that fails (a full disk) stops the log, said once on stderr; the vehicle
+    goes on, as a vehicle's own recorder failing would not stop its firmware."""
+
     def __init__(self, out: TextIO, config: EmulatorConfig) -> None:
-        self._out = out
+        self._out: TextIO | None = out
         header = {"kind": "header", "config": dataclasses.asdict(config)}
-        out.write(json.dumps(header) + "\n")
+        self._put(json.dumps(header) + "\n")
+
+    def _put(self, line: str) -> None:
+        if self._out is None:
+            return
+        try:
+            self._out.write(line)
+        except OSError as err:
+            self._out = None
+            print(f"scamp-sim: truth log stopped: {err.strerror}", file=sys.stderr, flush=True)
 
     def write(self, emu: Emulator, now: float) -> None:
         body = emu.body
@@ -28,7 +41,12 @@ class TruthLog:
             "prop_ok": emu.props.health_bits,
             "faults": {str(k): [f.kind.name, f.value] for k, f in emu.props.faults.items()},
         }
-        self._out.write(json.dumps(record) + "\n")
+        self._put(json.dumps(record) + "\n")
 
     def close(self) -> None:
-        self._out.flush()
+        if self._out is not None:
+            try:
+                self._out.flush()
+            except OSError as err:
+                self._out = None
+                print(f"scamp-sim: truth log stopped: {err.strerror}", file=sys.stderr)

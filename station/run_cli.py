@@ -88,6 +88,7 @@ EXIT_OF_ENDING = {
     "stopped": EXIT_FAILED,
     "not-started": EXIT_BAD_INPUT,
     "link-failed": EXIT_LINK_FAILED,
+    "folder-failed": EXIT_BAD_INPUT,  # the results folder stopped taking the record
     "interrupted": EXIT_INTERRUPTED,
 }
 

@@ -89,3 +89,47 @@ def test_a_killed_vehicle_is_a_link_failure_in_one_line(tmp_path) -> None:
     frames = _frames(folder)
     assert sum(f["msg"] == "MOTOR_CMD" for f in frames) > 20  # the leg, kept
     assert json.loads((folder / "summary.json").read_text())["ended"] == "link-failed"
+
+
+def _tiny_folder(path: Path, size: str) -> bool:
+    """A tmpfs of `size` at `path`, as a full disk is; False where mounting is not allowed."""
+    import subprocess
+
+    path.mkdir()
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+        capture_output=True,
+    )
+    return done.returncode == 0
+
+
+def test_a_results_folder_that_fills_up_stops_the_session_in_one_line(tmp_path) -> None:
+    """The disk fills mid-session: the station stops with the props zeroed and the vehicle
+    disarmed (its truth log, on a disk with room, ends so), says which file the folder
+    refused, prints the summary it could not write, and exits 2."""
+    import subprocess
+
+    from station.sim_process import SimProcess
+
+    full = tmp_path / "full"
+    if not _tiny_folder(full, "200k"):
+        pytest.skip("this machine does not let the tests mount a small tmpfs")
+    try:
+        truth_file = tmp_path / "truth.jsonl"
+        with SimProcess("--lockstep", "--truth-log", str(truth_file)) as sim:
+            station = station_process("run", "park", "--port", sim.port, "--out", str(full))
+            out, _ = station.communicate(timeout=120)
+            time.sleep(0.5)  # the vehicle reads what was said to it
+        assert station.returncode == 2, out
+        assert "Traceback" not in out
+        stopped = [ln for ln in out.splitlines() if "session stopped:" in ln]
+        assert len(stopped) == 1, out
+        assert "cannot write frames.jsonl: No space left on device" in stopped[0]
+        assert "the folder took no summary: No space left on device" in out
+        (folder,) = full.iterdir()
+        frames = _frames(folder)  # every line it kept is whole
+        assert sum(f["msg"] == "MOTOR_CMD" for f in frames) > 20
+        last = json.loads(truth_file.read_text().splitlines()[-1])
+        assert last["mode"] == "DISARMED" and last["cmd"] == [0] * 6
+    finally:
+        subprocess.run(["umount", str(full)], check=False)

@@ -3,9 +3,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
+import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
@@ -28,8 +31,19 @@ def describe(message: p.Message | p.Undecodable) -> dict[str, object]:
 
 
 class FrameLog:
-    def __init__(self, path: str | Path | None) -> None:
+    """`on_error(file name, error)`: a write failed (a full disk); the log stops there,
+    every line before it whole."""
+
+    def __init__(
+        self,
+        path: str | Path | None,
+        on_error: Callable[[str, OSError], None] | None = None,
+    ) -> None:
         self._out: TextIO | None = open(path, "w") if path else None  # noqa: SIM115
+        self._path = Path(path) if path else None
+        self._name = self._path.name if self._path else ""
+        self._on_error = on_error
+        self._whole = 0  # bytes of whole lines written
 
     def write(
         self, direction: str, seq: int | None, message: p.Message | p.Undecodable, vehicle_t: float
@@ -47,10 +61,28 @@ class FrameLog:
         for key, value in described.items():
             # a field named like the frame's own keys (ACK's seq) is prefixed: ack_seq
             record[f"{name.lower()}_{key}" if key in record else key] = value
-        self._out.write(json.dumps(record, default=list) + "\n")
-        self._out.flush()
+        try:
+            self._out.write(json.dumps(record, default=list) + "\n")
+            self._out.flush()
+            self._whole = self._out.tell()
+        except OSError as err:
+            self._give_up(err)
+
+    def _give_up(self, err: OSError) -> None:
+        out, self._out = self._out, None
+        if out is not None:
+            with contextlib.suppress(OSError):  # what was buffered is lost
+                out.close()
+        if self._path is not None:  # a line the disk took only part of is taken back
+            with contextlib.suppress(OSError):
+                os.truncate(self._path, self._whole)
+        if self._on_error is not None:
+            self._on_error(self._name, err)
 
     def close(self) -> None:
         if self._out is not None:
-            self._out.close()
+            try:
+                self._out.close()
+            except OSError as err:
+                self._give_up(err)
             self._out = None

@@ -71,7 +71,9 @@ class LinkStats:
 def _read_failure(err: Exception) -> str:
     """Why a read failed, in words: a pty whose other end closed reads as EIO, or as
     pyserial's "readiness to read but returned no data"."""
-    if "returned no data" in str(err) or getattr(err, "errno", None) == errno.EIO:
+    text = str(err)
+    eio = getattr(err, "errno", None) == errno.EIO or f"[Errno {errno.EIO}]" in text
+    if "returned no data" in text or eio:  # pyserial words it either way
         return "the vehicle's side of the port closed (its process ended, or it was unplugged)"
     return str(err)
 

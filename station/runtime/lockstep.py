@@ -181,10 +181,11 @@ class LockstepLoop(asyncio.SelectorEventLoop):
     def __init__(self) -> None:
         self.stepper: Stepper | None = None
         self._virtual: float | None = None
+        self._offset = 0.0  # on the wall clock: from the monotonic clock to the loop's time
         super().__init__(_Selector(self))
 
     def time(self) -> float:
-        return time.monotonic() if self._virtual is None else self._virtual
+        return time.monotonic() + self._offset if self._virtual is None else self._virtual
 
     @property
     def virtual(self) -> bool:
@@ -196,10 +197,13 @@ class LockstepLoop(asyncio.SelectorEventLoop):
         self.stepper = stepper
 
     def disengage(self) -> None:
-        """Back to the wall clock: the timers still pending fall due as far ahead of now."""
+        """Back to the wall clock, going on from the vehicle time it stood at (so that what
+        is said after a link failure is still timed on the session's one time base); the
+        timers still pending fall due as far ahead of now."""
         self.stepper = None
         if self._virtual is not None:
-            self._rebase(None)
+            self._offset = self._virtual - time.monotonic()
+            self._virtual = None
 
     def advance_to(self, vehicle_t: float) -> None:
         assert self._virtual is not None and vehicle_t >= self._virtual

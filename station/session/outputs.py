@@ -3,10 +3,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -14,6 +15,7 @@ import protocol as p
 
 from ..planning import se3
 from .folder import SessionFolder
+from .folder_writes import FolderWrites
 from .poses import pose_matrix
 
 if TYPE_CHECKING:
@@ -77,10 +79,16 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
 
 
 class SessionOutputs:
-    def __init__(self, folder: Path, plot: bool = True) -> None:
+    """The files the station writes at the end, and telemetry.csv as it goes. A write that
+    fails (a full disk) is handed to `writes`, and the summary is still printed."""
+
+    def __init__(self, folder: Path, writes: FolderWrites, plot: bool = True) -> None:
         self.folder = folder
         self.plot = plot
-        self._csv_file = open(folder / "telemetry.csv", "w", newline="")  # noqa: SIM115
+        self.writes = writes
+        self._csv_file: TextIO | None = open(  # noqa: SIM115
+            folder / "telemetry.csv", "w", newline=""
+        )
         self._csv = csv.writer(self._csv_file)
         self._csv.writerow(TELEMETRY_COLUMNS)
         self.poses = 0
@@ -103,17 +111,37 @@ class SessionOutputs:
             *self._target,
         ]
         self.poses += 1
-        self._csv.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
-        self._csv_file.flush()
+        if self._csv_file is None:
+            return
+        try:
+            self._csv.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
+            self._csv_file.flush()
+        except OSError as err:
+            self._close_csv()
+            self.writes.fail("telemetry.csv", err)
+
+    def _close_csv(self) -> None:
+        out, self._csv_file = self._csv_file, None
+        if out is not None:
+            with contextlib.suppress(OSError):
+                out.close()
 
     def close(self, result: dict[str, Any], state: RunState) -> None:
-        self._csv_file.close()
-        (self.folder / "summary.json").write_text(json.dumps(result, indent=2, default=str))
+        """summary.json, the pictures and summary.txt; the summary's lines in `result` for
+        the terminal, also when the folder takes none of them."""
+        self._close_csv()
         lines = summary_lines(result)
-        if self.poses and self.plot:
-            try:
-                SessionFolder.read(self.folder).draw()
-            except ImportError:
-                lines.append("no session.png: matplotlib is not installed (pip install '.[plot]')")
-        (self.folder / "summary.txt").write_text("\n".join(lines) + "\n")
+        try:
+            (self.folder / "summary.json").write_text(json.dumps(result, indent=2, default=str))
+            if self.poses and self.plot:
+                try:
+                    SessionFolder.read(self.folder).draw()
+                except ImportError:
+                    lines.append(
+                        "no session.png: matplotlib is not installed (pip install '.[plot]')"
+                    )
+            (self.folder / "summary.txt").write_text("\n".join(lines) + "\n")
+        except OSError as err:
+            self.writes.fail("the summary and pictures", err)
+            lines.append(f"the folder took no summary: {err.strerror or err}")
         result["summary_lines"] = lines

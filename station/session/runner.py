@@ -35,6 +35,7 @@ from .authority_left import authority_left
 from .checks import evaluate
 from .config import MAX_POSE_SAMPLES, Maneuver, Session, SessionError
 from .current import StillWaterCurrent
+from .folder_writes import FolderWrites
 from .foxglove_record import FoxgloveRecord
 from .leg_planner import LegError, best_leg, preferred_script
 from .live_view import LiveView
@@ -145,6 +146,7 @@ class SessionRunner:
         self.live: LiveView | None = None
         self.record: FoxgloveRecord | None = None  # session.mcap, once the link is open
         self._lateness_seen = 0  # stream lateness figures already in session.mcap
+        self.writes = FolderWrites()  # the first write to the folder that failed, if any
         self.seed = session.seed if seed is None else seed
         self.time_scale = time_scale or session.sim_time_scale
         stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -173,7 +175,15 @@ class SessionRunner:
                 self._shutdown_pool()
                 raise
         self._make_folder()
-        self._keep_session_file()
+        try:
+            self._keep_session_file()
+        except OSError as err:
+            self._shutdown_pool()
+            if self.live is not None:
+                self.live.stop()
+            raise SessionError(
+                f"cannot write {self.folder / 'session.toml'}: {err.strerror or err}"
+            ) from None
         # the planning worker started with the runner: it imports the planner while the
         # station starts and meets its vehicle, not when the first leg needs it
         warm = asyncio.get_running_loop().run_in_executor(
@@ -188,7 +198,7 @@ class SessionRunner:
                 self.live.stop()
             raise
         port = link.port
-        self.outputs = SessionOutputs(self.folder, plot=self.plot)
+        self.outputs = SessionOutputs(self.folder, self.writes, plot=self.plot)
         self.link = link
         result: dict[str, object] = {
             "session": self.session.name,
@@ -249,6 +259,8 @@ class SessionRunner:
                 if streamer is None
                 else "link-failed"
                 if link.error is not None
+                else "folder-failed"
+                if self.writes.error is not None
                 else "stopped"
             )
             self._say(f"session stopped: {err}", "error")
@@ -272,7 +284,10 @@ class SessionRunner:
             if sim is not None:
                 sim.__exit__(None, None, None)
             if self.record is not None:
-                self.record.close()  # after the vehicle ended: its truth log is whole
+                try:
+                    self.record.close()  # after the vehicle ended: its truth log is whole
+                except Exception as err:  # the SDK's own error type, or an OSError
+                    self.writes.fail("session.mcap", err)
             if self.live is not None:
                 self.live.stop()
             with contextlib.suppress(Exception):
@@ -372,7 +387,7 @@ class SessionRunner:
             link = VehicleLink(
                 port,
                 self.session.baud,
-                FrameLog(self.folder / "frames.jsonl"),
+                FrameLog(self.folder / "frames.jsonl", self.writes.fail),
                 lockstep=self.clock_choice != "real-time",
             )
             try:
@@ -501,6 +516,7 @@ class SessionRunner:
 
     # --------------------------------------------------------------------------------- flying
     async def _maneuver(self, m: Maneuver) -> None:
+        self._check_the_folder()
         self._cut = None
         here = await self._fresh_pose()
         if m.target is not None:
@@ -799,12 +815,15 @@ class SessionRunner:
         finished = asyncio.create_task(clock.sleep_until(start + pl.script.t_f + settle))
         changed = asyncio.create_task(self.state.health_changed.wait())
         lost = asyncio.create_task(self.link.closed.wait())
-        await asyncio.wait({finished, changed, lost}, return_when=asyncio.FIRST_COMPLETED)
-        for task in (finished, changed, lost):
+        unwritable = asyncio.create_task(self.writes.failed.wait())
+        waits = {finished, changed, lost, unwritable}
+        await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
+        for task in waits:
             task.cancel()
         self.state.flight = None
         if self.link.error is not None:
             raise SessionAbort(f"link lost: {self.link.error}")
+        self._check_the_folder()
         if self.state.failsafe is not None:
             cut = min(n, max(0, round((self.state.failsafe - start) * rate)))
             if cut >= n:  # tripped while the props spun down: the script was flown whole
@@ -822,6 +841,11 @@ class SessionRunner:
             return False
         streamer.source = self._hold
         return True
+
+    def _check_the_folder(self) -> None:
+        """A folder that stopped taking the record stops the session."""
+        if self.writes.error is not None:
+            raise SessionAbort(f"{self.writes.error} (in {self.folder})")
 
     async def _rearm(self, then: str = "planning again from the measured pose") -> None:
         """The vehicle's watchdog tripped: the stream stalled past watchdog_ms (a loaded
@@ -987,7 +1011,10 @@ class SessionRunner:
         }
         sim_summary = self.folder / "sim-summary.json"
         if sim is not None and sim_summary.exists():
-            vehicle = json.loads(sim_summary.read_text())
+            try:
+                vehicle = json.loads(sim_summary.read_text())
+            except (OSError, ValueError):  # the vehicle could not write it (a full disk)
+                vehicle = {"error": "sim-summary.json is not whole"}
             # each late tick is in sim-summary.json; here, how many
             vehicle["late_ticks"] = len(vehicle.get("late_ticks", ()))
             out["vehicle"] = vehicle
