@@ -9,7 +9,7 @@ import sys
 from contextlib import ExitStack
 from typing import TextIO
 
-from protocol.cli_support import OneLineParser
+from protocol.cli_support import OneLineParser, exit_status_of
 from protocol.vehicle import DEFAULT_BAUD, DEFAULT_TICK_HZ, DEFAULT_WATCHDOG_MS
 
 from .emulator import Emulator, EmulatorConfig
@@ -153,12 +153,21 @@ def main(argv: list[str] | None = None) -> int:
         config = config_from_args(args)
     except ValueError as err:
         ap.error(str(err))
+    return exit_status_of("scamp-sim", lambda: _serve(args, config))
+
+
+def _serve(args: argparse.Namespace, config: EmulatorConfig) -> int:
+    """Serve until SIGINT or SIGTERM (its usual end: 0), then write the summaries."""
     with ExitStack() as stack:
         try:
             truth = open(args.truth_log, "w") if args.truth_log else None  # noqa: SIM115
             if truth is not None:
                 stack.callback(_close_quietly, truth)
             log = stack.enter_context(open(args.log, "w")) if args.log else sys.stderr
+            # opened now, written at the end: a path that cannot be written is said at once
+            summary_out = open(args.summary_json, "w") if args.summary_json else None  # noqa: SIM115
+            if summary_out is not None:
+                stack.callback(_close_quietly, summary_out)
         except OSError as err:
             print(f"scamp-sim: cannot open {err.filename}: {err.strerror}", file=sys.stderr)
             return 2
@@ -193,11 +202,11 @@ def main(argv: list[str] | None = None) -> int:
         print(emulator.referee.summary(), file=log)
         print("scamp-sim: " + json.dumps(summary), file=log)
         log.flush()
-        if args.summary_json:  # with each late tick's time (too long for the log's line)
+        if summary_out is not None:  # with each late tick's time (too long for the log's line)
             try:
-                with open(args.summary_json, "w") as f:
-                    late = {"late_ticks": server.jitter.late_ticks_json()}
-                    json.dump(summary | late, f, indent=2)
+                late = {"late_ticks": server.jitter.late_ticks_json()}
+                json.dump(summary | late, summary_out, indent=2)
+                summary_out.flush()
             except OSError as err:
                 print(f"scamp-sim: cannot write {args.summary_json}: {err.strerror}", file=log)
                 return 2

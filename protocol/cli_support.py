@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
+import traceback
+from collections.abc import Callable
 from typing import Any, NoReturn
+
+from .errors import ScampError
 
 # Exit statuses, one convention for every console script of the project
 EXIT_PASSED = 0  # it ran, and every check passed
@@ -17,6 +22,36 @@ EXIT_STATUSES = (
     "exit status: 0 passed, 1 a check failed, 2 bad input or nothing could be started, "
     "3 the link failed mid-session, 130 interrupted"
 )
+
+
+def exit_status_of(prog: str, body: Callable[[], int]) -> int:
+    """Run a console script's body and turn however it ends into one line and its exit
+    status: the one place every CLI of the project does so. A ScampError (no vehicle, a
+    link that could not be opened) is bad input or nothing started (2), Ctrl-C is 130, a
+    closed pipe (output into `head`) is a quiet end, and any other exception, a fault of
+    the project's own, is one line naming it, its traceback kept in a file."""
+    try:
+        return body()
+    except ScampError as err:
+        print(f"{prog}: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:  # output piped into head and the like
+        sys.stderr.close()
+        return EXIT_PASSED
+    except Exception as err:
+        with tempfile.NamedTemporaryFile(
+            "w", prefix=f"{prog}-error-", suffix=".txt", delete=False
+        ) as f:
+            traceback.print_exc(file=f)
+        print(
+            f"{prog}: internal error ({type(err).__name__}: {err}); the traceback is in "
+            f"{f.name}: please report it",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
 
 
 class OneLineParser(argparse.ArgumentParser):

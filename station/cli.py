@@ -11,8 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from protocol import LinkError
-from protocol.cli_support import OneLineParser, positive_int, time_scale
+from protocol.cli_support import OneLineParser, exit_status_of, positive_int, time_scale
 from protocol.conformance import CheckResult, run_suite
 
 from . import plan_cli, run_cli, show_cli, watch_cli
@@ -153,17 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        return int(args.func(args))
-    except LinkError as err:
-        print(f"scamp-station: {err}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("scamp-station: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # output piped into head and the like
-        sys.stderr.close()
-        return 0
+    return exit_status_of("scamp-station", lambda: int(args.func(args)))
 
 
 if __name__ == "__main__":

@@ -101,3 +101,30 @@ def test_a_port_that_answers_garbage_is_nothing_started(tmp_path) -> None:
     assert "Traceback" not in proc.stdout + proc.stderr
     stopped = [ln for ln in proc.stdout.splitlines() if "session stopped:" in ln]
     assert len(stopped) == 1 and "none of them a SCAMP frame" in stopped[0], proc.stdout
+
+
+def test_every_cli_turns_how_it_ends_into_one_line_and_its_status(capsys) -> None:
+    """protocol.cli_support.exit_status_of, the one place each console script's end goes
+    through."""
+    from pathlib import Path
+
+    from protocol import LinkError
+    from protocol.cli_support import exit_status_of
+
+    def raises(err: BaseException):
+        def body() -> int:
+            raise err
+
+        return body
+
+    assert exit_status_of("x", lambda: 0) == 0
+    assert exit_status_of("x", raises(LinkError("no vehicle on /dev/null"))) == 2
+    assert capsys.readouterr().err == "x: no vehicle on /dev/null\n"
+    assert exit_status_of("x", raises(KeyboardInterrupt())) == 130
+    assert capsys.readouterr().err == "x: interrupted\n"
+    assert exit_status_of("x", raises(ZeroDivisionError("a bug"))) == 1
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("x: internal error (ZeroDivisionError: a bug); the traceback is in ")
+    kept = Path(line.split("the traceback is in ", 1)[1].split(": please", 1)[0])
+    assert "ZeroDivisionError: a bug" in kept.read_text()
+    kept.unlink()

@@ -56,3 +56,27 @@ def test_ctrl_c_to_the_process_group_still_disarms_the_embedded_vehicle(tmp_path
     ticks = [json.loads(ln) for ln in (folder / "truth.jsonl").read_text().splitlines()[1:]]
     assert ticks[-1]["mode"] == "DISARMED"
     assert ticks[-1]["cmd"] == [0] * 6
+
+
+def test_ctrl_c_to_conformance_demo_is_interrupted_not_a_read_failure() -> None:
+    """conformance-demo's vehicle is out of the terminal's reach too: Ctrl-C to the group
+    interrupts the suite (130, one line), not the vehicle under it (it said 'read failed:
+    [Errno 5]' and exited 2)."""
+    import os
+
+    from tests.session_helpers import station_process
+
+    station = station_process("conformance-demo", own_group=True)
+    assert station.stdout is not None
+    lines = []
+    for line in station.stdout:
+        lines.append(line)
+        if line.startswith("  PASS") or line.startswith("  FAIL"):  # a check has run
+            break
+    os.killpg(station.pid, signal.SIGINT)
+    lines += station.stdout.readlines()
+    code = station.wait(60)
+    text = "".join(lines)
+    assert code == 130, text
+    assert "Traceback" not in text and "Errno" not in text
+    assert text.rstrip().endswith("scamp-station: interrupted")

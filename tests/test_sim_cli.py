@@ -1,19 +1,21 @@
 """scamp-sim's command line: clear errors, --strict as a referee, the truth log."""
 
 import json
+import signal
 import subprocess
 import sys
 
+import pytest
 import serial
 
 import protocol as p
 from station.sim_process import SimProcess
 
+SIM = (sys.executable, "-m", "firmware_sim")
+
 
 def _sim(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "firmware_sim", *args], capture_output=True, text=True, timeout=30
-    )
+    return subprocess.run([*SIM, *args], capture_output=True, text=True, timeout=30)
 
 
 def test_bad_option_is_one_clear_line() -> None:
@@ -57,3 +59,38 @@ def test_strict_referee_passes_a_clean_station() -> None:
         port.close()
     assert sim.returncode == 0, sim.stderr
     assert "no violations" in sim.stderr
+
+
+def test_an_unwritable_summary_is_said_before_it_serves() -> None:
+    run = _sim("--summary-json", "/nonexistent/dir/summary.json")
+    assert run.returncode == 2
+    assert "cannot open /nonexistent/dir/summary.json" in run.stderr
+    assert "Traceback" not in run.stderr
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_or_sigterm_is_scamp_sims_usual_end(sig: int, tmp_path) -> None:
+    """Serving until stopped is what scamp-sim does: SIGINT or SIGTERM ends it with exit 0,
+    its summary written and its truth log whole, without a traceback."""
+    summary, truth = tmp_path / "summary.json", tmp_path / "truth.jsonl"
+    sim = subprocess.Popen(
+        [*SIM, "--time-scale", "5", "--summary-json", str(summary), "--truth-log", str(truth)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    assert sim.stdout is not None
+    announced = sim.stdout.readline()
+    assert announced.startswith("pty: ")  # serving
+    port = serial.Serial(announced.split(": ", 1)[1].strip(), 9600, timeout=1)
+    port.write(p.SeqCounter().frame(p.Hello())[1])
+    assert port.read(64)  # a station met it
+    port.close()
+    sim.send_signal(sig)
+    _, err = sim.communicate(timeout=30)
+    assert sim.returncode == 0, err
+    assert "Traceback" not in err
+    assert json.loads(summary.read_text())["ticks"] > 0
+    lines = truth.read_text().splitlines()
+    assert all(json.loads(line) for line in lines)

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ..cli_support import OneLineParser
-from ..errors import LinkError
+from ..cli_support import OneLineParser, exit_status_of
 from .checks import CheckResult, run_suite
 
 
@@ -26,18 +25,14 @@ def main(argv: list[str] | None = None) -> int:
     def report(result: CheckResult) -> None:
         print(result.line(), flush=True)
 
-    try:
+    def body() -> int:
         results = run_suite(args.port, args.baud, report)
-    except LinkError as err:
-        print(f"scamp-conformance: {err}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("scamp-conformance: interrupted", file=sys.stderr)
-        return 130
-    passed = sum(r.passed for r in results)
-    failed = len(results) - passed
-    print(f"{passed} passed, {failed} failed")
-    return 0 if failed == 0 and passed > 0 else 1
+        passed = sum(r.passed for r in results)
+        failed = len(results) - passed
+        print(f"{passed} passed, {failed} failed")
+        return 0 if failed == 0 and passed > 0 else 1
+
+    return exit_status_of("scamp-conformance", body)
 
 
 if __name__ == "__main__":

@@ -101,7 +101,10 @@ class LockstepClock(VehicleClock):
         pass
 
     def now(self) -> float:
-        return asyncio.get_running_loop().time()
+        from .lockstep import running_lockstep_loop
+
+        loop = running_lockstep_loop()
+        return loop.vehicle_time() if loop is not None else asyncio.get_running_loop().time()
 
     def timeout(self, vehicle_seconds: float) -> float:
         return vehicle_seconds

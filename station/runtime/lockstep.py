@@ -181,11 +181,23 @@ class LockstepLoop(asyncio.SelectorEventLoop):
     def __init__(self) -> None:
         self.stepper: Stepper | None = None
         self._virtual: float | None = None
-        self._offset = 0.0  # on the wall clock: from the monotonic clock to the loop's time
+        # once let go: the vehicle time it stood at, and the wall clock's then
+        self._let_go_at: tuple[float, float] | None = None
         super().__init__(_Selector(self))
 
     def time(self) -> float:
-        return time.monotonic() + self._offset if self._virtual is None else self._virtual
+        return time.monotonic() if self._virtual is None else self._virtual
+
+    def vehicle_time(self) -> float:
+        """The vehicle's time: the loop's while engaged; once let go (a link that failed),
+        the time it stood at and the wall seconds since, so that what is said after a link
+        failure is still timed on the session's one time base."""
+        if self._virtual is not None:
+            return self._virtual
+        if self._let_go_at is not None:
+            vehicle_t, wall = self._let_go_at
+            return vehicle_t + time.monotonic() - wall
+        return time.monotonic()
 
     @property
     def virtual(self) -> bool:
@@ -193,17 +205,16 @@ class LockstepLoop(asyncio.SelectorEventLoop):
 
     def engage(self, stepper: Stepper, vehicle_t: float) -> None:
         """From now on the loop's time is the vehicle's, starting at vehicle_t."""
+        self._let_go_at = None
         self._rebase(vehicle_t)
         self.stepper = stepper
 
     def disengage(self) -> None:
-        """Back to the wall clock, going on from the vehicle time it stood at (so that what
-        is said after a link failure is still timed on the session's one time base); the
-        timers still pending fall due as far ahead of now."""
+        """Back to the wall clock: the timers still pending fall due as far ahead of now."""
         self.stepper = None
         if self._virtual is not None:
-            self._offset = self._virtual - time.monotonic()
-            self._virtual = None
+            self._let_go_at = (self._virtual, time.monotonic())
+            self._rebase(None)
 
     def advance_to(self, vehicle_t: float) -> None:
         assert self._virtual is not None and vehicle_t >= self._virtual
