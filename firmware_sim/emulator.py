@@ -7,6 +7,7 @@ tests do it on a virtual clock.
 
 from __future__ import annotations
 
+import math
 import random
 from collections import deque
 from collections.abc import Callable
@@ -34,6 +35,7 @@ from .uart import Uart
 
 FIRMWARE_ID = "SCAMPSIM"
 DEFAULT_STATUS_PERIOD_MS = 100
+MAX_SECONDS = 3600.0  # the most a prop lag, delay or pendulum time constant may be
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,13 +67,17 @@ class EmulatorConfig:
             ("baud", self.baud > 0, "positive"),
             ("time_scale", 1 <= self.time_scale <= 255, "1..255 (a u8 in HELLO_ACK)"),
             ("watchdog_ms", 1 <= self.watchdog_ms <= 0xFFFF, "1..65535"),
-            ("lag_s", self.lag_s >= 0, "0 or more"),
-            ("delay_s", self.delay_s >= 0, "0 or more"),
-            ("pendulum_tau_s", self.pendulum_tau_s >= 0, "0 (off) or more"),
+            ("lag_s", 0 <= self.lag_s <= MAX_SECONDS, f"0..{MAX_SECONDS:g} s"),
+            ("delay_s", 0 <= self.delay_s <= MAX_SECONDS, f"0..{MAX_SECONDS:g} s"),
+            (
+                "pendulum_tau_s",
+                0 <= self.pendulum_tau_s <= MAX_SECONDS,
+                f"0 (off)..{MAX_SECONDS:g} s",
+            ),
             ("ber", 0 <= self.ber < 1, "0 <= ber < 1"),
             ("drop", 0 <= self.drop < 1, "0 <= drop < 1"),
-            ("pose_noise_mm", self.pose_noise_mm >= 0, "0 (exact) or more"),
-            ("pose_noise_deg", self.pose_noise_deg >= 0, "0 (exact) or more"),
+            ("pose_noise_mm", 0 <= self.pose_noise_mm < math.inf, "0 (exact) or more"),
+            ("pose_noise_deg", 0 <= self.pose_noise_deg < math.inf, "0 (exact) or more"),
             ("lockstep", self.simulator or not self.lockstep, "off for a non-simulator"),
         ]
         for name, ok, allowed in checks:

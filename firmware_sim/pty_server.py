@@ -115,9 +115,16 @@ class PtyServer:
         os.set_blocking(self.master, False)
         self.link_path = link_path
         if link_path:
-            if os.path.islink(link_path):
-                os.unlink(link_path)
-            os.symlink(self.path, link_path)
+            try:
+                if os.path.islink(link_path):
+                    os.unlink(link_path)
+                os.symlink(self.path, link_path)
+            except OSError as err:
+                self.link_path = None  # not ours to remove
+                self.close()
+                raise LinkPathError(
+                    f"cannot make --link {link_path}: {err.strerror or err}"
+                ) from None
         self.clock = ScaledClock(emulator.config.time_scale)
         self.jitter = TickJitter()
         self.bytes_unread = 0  # output dropped because nobody read the pty
@@ -292,6 +299,10 @@ class PtyServer:
                 os.close(fd)
         if self.link_path and os.path.islink(self.link_path):
             os.unlink(self.link_path)
+
+
+class LinkPathError(p.ScampError):
+    """--link names a path where the symlink to the pty cannot be made."""
 
 
 def announce(path: str, out: TextIO = sys.stdout) -> None:

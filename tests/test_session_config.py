@@ -68,7 +68,7 @@ def test_bundled_sessions_load(path: Path) -> None:
         ),
         (
             "[[maneuver]]\ngamma = [0,0,0,0,0,0]\ntf = inf\n",
-            "maneuver[1].tf: must be at most 3600 s",
+            "maneuver[1].tf: must be a finite number, got inf",
         ),
         (
             "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[level1]\nmax_corrections = -1\n",

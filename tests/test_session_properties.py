@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from hypothesis import given
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from station.session.config import Session, SessionError, load, loads
@@ -93,3 +93,60 @@ def test_every_bundled_session_reads_back_from_its_own_tables(name: str) -> None
     session = load(bundled()[name])
     again = loads(_toml(session.tables), bundled()[name])
     assert again == session
+
+
+# keys that set how long a session flies, held short so that each generated one flies in
+# seconds (everything else as generated)
+SHORT = {("maneuver", "tf"): 20.0, ("level1", "correction_tf"): 5.0, ("maneuver", "legs"): 2}
+
+
+def _shortened(data: dict[str, Any]) -> None:
+    for (table, key), most in SHORT.items():
+        tables = data.get(table)
+        for t in tables if isinstance(tables, list) else [tables]:
+            if isinstance(t, dict) and isinstance(t.get(key), (int, float)):
+                t[key] = min(t[key], most)
+    level1 = data.get("level1")
+    if isinstance(level1, dict) and isinstance(level1.get("max_corrections"), int):
+        level1["max_corrections"] = min(level1["max_corrections"], 1)
+
+
+@settings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+@given(
+    edits=st.lists(st.tuples(st.sampled_from(sorted(KEYS)), st.data()), min_size=1, max_size=3),
+    values=st.lists(values, min_size=3, max_size=3),
+)
+def test_a_generated_session_flies_or_is_refused_in_one_line_at_the_cli(
+    edits, values, tmp_path_factory
+) -> None:
+    """Through `scamp-station run`, as a user runs a file: it flies (exit 0, 1, or 3 for a
+    link the file made too noisy) or it is refused before anything starts with one line and
+    exit 2; never a traceback."""
+    import subprocess
+    import sys
+
+    data = copy.deepcopy(BASES["park"])
+    for (table, draw), value in zip(edits, values, strict=False):
+        _set(data, table, draw.draw(st.sampled_from(KEYS[table])), value)
+    _shortened(data)
+    try:
+        text = _toml(data)
+    except (TypeError, ValueError):
+        return
+    folder = tmp_path_factory.mktemp("generated")
+    path = folder / "generated.toml"
+    path.write_text(text)
+    run = subprocess.run(
+        [sys.executable, "-m", "station", "run", str(path), "--out", str(folder / "out")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    said = run.stdout + run.stderr
+    assert "Traceback" not in said, text + said
+    assert run.returncode in (0, 1, 2, 3), text + said
+    if run.returncode == 2:
+        lines = run.stderr.strip().splitlines() or [
+            ln for ln in run.stdout.splitlines() if "session stopped:" in ln
+        ]
+        assert len(lines) == 1, text + said

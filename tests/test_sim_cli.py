@@ -94,3 +94,30 @@ def test_ctrl_c_or_sigterm_is_scamp_sims_usual_end(sig: int, tmp_path) -> None:
     assert json.loads(summary.read_text())["ticks"] > 0
     lines = truth.read_text().splitlines()
     assert all(json.loads(line) for line in lines)
+
+
+@pytest.mark.parametrize(
+    ("args", "names"),
+    [
+        (["--baud", "0"], "baud = 0"),
+        (["--tick-hz", "0"], "tick_hz = 0"),
+        (["--watchdog-ms", "70000"], "watchdog_ms = 70000"),
+        (["--lag", "-1"], "lag_s = -1.0"),
+        (["--lag", "nan"], "lag_s = nan"),
+        (["--delay", "inf"], "delay_s = inf"),
+        (["--pendulum-tau", "-1"], "pendulum_tau_s = -1.0"),
+        (["--pose-noise-mm", "inf"], "pose_noise_mm = inf"),
+        (["--pose-noise-deg", "-1"], "pose_noise_deg = -1.0"),
+        (["--ber", "1"], "ber = 1.0"),
+        (["--drop", "-0.5"], "drop = -0.5"),
+        (["--seed", "x"], "--seed: invalid int value"),
+        (["--spin-ms", "x"], "--spin-ms: invalid float value"),
+        (["--log", "/nonexistent/dir/log"], "cannot open /nonexistent/dir/log"),
+        (["--link", "/nonexistent/dir/link"], "cannot make --link /nonexistent/dir/link"),
+    ],
+)
+def test_every_bad_option_is_one_line_and_exit_2(args: list[str], names: str) -> None:
+    run = _sim(*args)
+    assert run.returncode == 2, run.stderr
+    (line,) = run.stderr.strip().splitlines()
+    assert line.startswith("scamp-sim: ") and names in line

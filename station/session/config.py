@@ -140,12 +140,25 @@ class _Reader:
         return value
 
     def number(
-        self, key: str, default: float | None = None, positive: bool = False, required: bool = False
+        self,
+        key: str,
+        default: float | None = None,
+        positive: bool = False,
+        required: bool = False,
+        most: float | None = None,
     ) -> float | None:
+        """A finite number (NaN and infinity mean nothing in a session file), positive
+        if asked, and at most `most`."""
         value = self.get(key, (int, float), default, required)
-        if value is not None and positive and not value > 0:
+        if value is None:
+            return None
+        if not math.isfinite(value):
+            raise self._fail(key, f"must be a finite number, got {value!r}")
+        if positive and not value > 0:
             raise self._fail(key, f"must be a positive number, got {value!r}")
-        return None if value is None else float(value)
+        if most is not None and value > most:
+            raise self._fail(key, f"must be at most {most:g}, got {value!r}")
+        return float(value)
 
     def numbers(self, key: str, n: int, default: Any = None) -> tuple[float, ...] | None:
         value = self.get(key, list, default)
@@ -196,12 +209,16 @@ STATION_SIM_OPTIONS = {
 }
 
 
+#: the longest prop lag or delay the station models (its settle time is 5 lags)
+MAX_PROP_SECONDS = 10.0
+MAX_PLAN_S = 60.0  # vehicle seconds a plan may be said to cost in lockstep
+
 # [sim] keys for the emulated vehicle as it is (what the station believes is [vehicle]'s):
 # key -> (scamp-sim option, lowest value, highest value or None)
 VEHICLE_OPTIONS: dict[str, tuple[str, float, float | None]] = {
-    "lag": ("--lag", 0.0, None),
-    "delay": ("--delay", 0.0, None),
-    "pendulum_tau": ("--pendulum-tau", 0.0, None),
+    "lag": ("--lag", 0.0, 3600.0),  # as scamp-sim takes them
+    "delay": ("--delay", 0.0, 3600.0),
+    "pendulum_tau": ("--pendulum-tau", 0.0, 3600.0),
     "pose_noise_mm": ("--pose-noise-mm", 0.0, None),
     "pose_noise_deg": ("--pose-noise-deg", 0.0, None),
     "ber": ("--ber", 0.0, 0.5),
@@ -332,7 +349,7 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         sim_time_scale=int(sim.number("time_scale", 1, positive=True) or 1),
         sim_args=_vehicle_options(sim) + _sim_args(sim),
         seed=_seed(sim),
-        plan_s=lockstep.number("plan_s", 0.5, positive=True) or 0.5,
+        plan_s=lockstep.number("plan_s", 0.5, positive=True, most=MAX_PLAN_S) or 0.5,
         maneuvers=tuple(
             _maneuver(file, i, t) for i, t in enumerate(top.get("maneuver", list, []), 1)
         ),
@@ -352,8 +369,13 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         reader.done()
     if not session.maneuvers:
         raise SessionError(f"{file}: maneuver: a session needs at least one [[maneuver]]")
-    if session.lag < 0 or session.delay < 0:
-        raise SessionError(f"{file}: vehicle.lag/delay: must not be negative")
+    for key in ("lag", "delay"):
+        value = getattr(session, key)
+        if not 0 <= value <= MAX_PROP_SECONDS:  # NaN too
+            raise SessionError(
+                f"{file}: vehicle.{key}: must be 0..{MAX_PROP_SECONDS:g} s (the props as the "
+                f"station models them), got {value!r}"
+            )
     _check_link_budget(file, session)
     from ..planning.authority import Authority
     from ..planning.errors import PlanningError
