@@ -7,12 +7,14 @@ import contextlib
 import json
 import sys
 from contextlib import ExitStack
+from pathlib import Path
 from typing import TextIO
 
 from protocol.cli_support import OneLineParser, exit_status_of
-from protocol.vehicle import DEFAULT_BAUD, DEFAULT_TICK_HZ, DEFAULT_WATCHDOG_MS
+from protocol.vehicle import DEFAULT_BAUD, DEFAULT_TICK_HZ, DEFAULT_WATCHDOG_MS, N_PROPS
 
 from .emulator import Emulator, EmulatorConfig
+from .prop_profile import ProfileError, PropProfile, PropResponse
 from .pty_server import PtyServer, announce
 
 
@@ -54,6 +56,20 @@ def build_parser() -> argparse.ArgumentParser:
         default=d.delay_s,
         metavar="SECONDS",
         help="prop transport delay, rounded to whole ticks (0: none)",
+    )
+    ap.add_argument(
+        "--prop-profile",
+        metavar="FILE",
+        help="each prop's own delay, lag and gain forward and reverse, deadband and "
+        "saturating curve (TOML; docs/emulator.md); --lag and --delay are its defaults",
+    )
+    ap.add_argument(
+        "--prop",
+        action="append",
+        default=[],
+        metavar="N:KEY=VALUE",
+        help="one prop's one key, over the profile (3:gain_reverse=0.7, 1:deadband=4); "
+        "repeat for more",
     )
     ap.add_argument(
         "--pendulum-tau",
@@ -121,8 +137,33 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def prop_profile_from_args(args: argparse.Namespace) -> PropProfile | None:
+    """--prop-profile and --prop over --lag and --delay; None when neither is given (every
+    prop ideal, as the emulator always was)."""
+    if args.prop_profile is None and not args.prop:
+        return None
+    base = PropResponse(delay_s=args.delay, lag_forward_s=args.lag, lag_reverse_s=args.lag)
+    profile = (
+        PropProfile.load(Path(args.prop_profile), base)
+        if args.prop_profile is not None
+        else PropProfile((base,) * N_PROPS)
+    )
+    for change in args.prop:
+        prop, sep, rest = change.partition(":")
+        key, eq, value = rest.partition("=")
+        try:
+            number = int(prop), float(value)
+        except ValueError:
+            number = None
+        if not (sep and eq) or number is None:
+            raise ProfileError(f"--prop {change}: must be N:KEY=VALUE, as 3:gain_reverse=0.7")
+        profile = profile.with_changes(number[0], key, number[1])
+    return profile
+
+
 def config_from_args(args: argparse.Namespace) -> EmulatorConfig:
     return EmulatorConfig(
+        props=prop_profile_from_args(args),
         tick_hz=args.tick_hz,
         baud=args.baud,
         time_scale=args.time_scale,

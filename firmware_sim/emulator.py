@@ -27,6 +27,7 @@ from protocol.vehicle import (
 
 from .kinematics import RigidBody, pendulum_rate
 from .line_noise import LineNoise
+from .prop_profile import PropProfile
 from .props import PropBank
 from .referee import Referee
 from .tracking import TrackingNoise
@@ -60,6 +61,9 @@ class EmulatorConfig:
     pose_noise_deg: float = 0.0
     simulator: bool = True  # False: answer SIM_* with DENIED, like the real firmware
     lockstep: bool = False  # offer lockstep (docs/protocol.md): its pty server takes the grants
+    # each prop as it responds (--prop-profile, --prop); None: every prop ideal, lag_s and
+    # delay_s
+    props: PropProfile | None = None
 
     def __post_init__(self) -> None:
         checks = [
@@ -83,6 +87,9 @@ class EmulatorConfig:
         for name, ok, allowed in checks:
             if not ok:
                 raise ValueError(f"{name} = {getattr(self, name)!r}: must be {allowed}")
+
+    def prop_profile(self) -> PropProfile:
+        return self.props or PropProfile.uniform(self.lag_s, self.delay_s)
 
     @property
     def tick_s(self) -> float:
@@ -132,7 +139,7 @@ class Emulator:
         self.uart = Uart(cfg.baud)
         self.decoder = p.Decoder()
         self.seq = p.SeqCounter()
-        self.props = PropBank(cfg.tick_s, cfg.lag_s, cfg.delay_s)
+        self.props = PropBank(cfg.tick_s, cfg.prop_profile())
         self.body = RigidBody()
         self.referee = Referee(line_noise=self.uplink_noise.active)
         self.counters = _Counters()

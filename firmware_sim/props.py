@@ -1,4 +1,5 @@
-"""Six ducted-fan props: transport delay, first-order lag, and injected faults."""
+"""Six ducted-fan props: each through its own transport delay, command-to-speed curve and
+first-order lag (forward and reverse; firmware_sim.prop_profile), then injected faults."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ from dataclasses import dataclass
 from protocol import FaultKind
 from protocol.vehicle import N_PROPS
 
+from .prop_profile import PropProfile
+
 
 @dataclass(slots=True)
 class Fault:
@@ -16,30 +19,41 @@ class Fault:
     value: int = 0
 
 
-class PropBank:
-    """Prop speeds (command units) following their commands through delay and lag.
+def _lag_terms(lag_s: float, tick_s: float) -> tuple[float, float]:
+    """(decay over a tick, mean over the tick as a weight on the starting value) of a
+    first-order lag, integrated exactly."""
+    if lag_s <= 0:
+        return 0.0, 0.0
+    decay = math.exp(-tick_s / lag_s)
+    return decay, (lag_s / tick_s) * (1.0 - decay)
 
-    The delay is a whole number of ticks (rounded); the lag is integrated exactly over
-    a tick, and `advance` returns the mean speed over the tick so that the kinematics
-    see the thrust the props really gave.
+
+class PropBank:
+    """Prop speeds (command units) following their commands.
+
+    Each prop's delay is a whole number of ticks (rounded); its lag is integrated exactly
+    over a tick, with the forward time constant while it heads for a forward speed (or
+    coasts from one) and the reverse one otherwise; `advance` returns the mean speed over
+    the tick so that the kinematics see the thrust the props really gave.
     """
 
-    def __init__(self, tick_s: float, lag_s: float, delay_s: float) -> None:
-        if lag_s < 0 or delay_s < 0:
-            raise ValueError("lag and delay must not be negative")
+    def __init__(self, tick_s: float, profile: PropProfile) -> None:
         self.tick_s = tick_s
-        self.lag_s = lag_s
-        self.delay_ticks = round(delay_s / tick_s)
-        self._decay = math.exp(-tick_s / lag_s) if lag_s > 0 else 0.0
-        # mean over a tick of the lag's response, as a weight on the starting value
-        self._mean_weight = (lag_s / tick_s) * (1.0 - self._decay) if lag_s > 0 else 0.0
+        self.profile = profile
+        self.delay_ticks = [round(p.delay_s / tick_s) for p in profile.props]
+        self._lag = [
+            (_lag_terms(p.lag_forward_s, tick_s), _lag_terms(p.lag_reverse_s, tick_s))
+            for p in profile.props
+        ]
+        # the command-to-speed curve, where a prop has one (an ideal prop's speed = command)
+        self._curve = [None if p.ideal else p.steady_speed for p in profile.props]
         self.faults: dict[int, Fault] = {}
         self.reset()
 
     def reset(self) -> None:
-        self._pipeline: deque[tuple[int, ...]] = deque(
-            [(0,) * N_PROPS] * self.delay_ticks, maxlen=self.delay_ticks or None
-        )
+        self._pipelines: list[deque[int] | None] = [
+            deque([0] * d, maxlen=d) if d else None for d in self.delay_ticks
+        ]
         self._lagged = [0.0] * N_PROPS
         self.speeds = [0.0] * N_PROPS
         self.faults.clear()
@@ -61,20 +75,23 @@ class PropBank:
         return bits
 
     def advance(self, commands: tuple[int, ...]) -> list[float]:
-        """One tick with `commands` entering the delay line; returns each prop's mean speed."""
-        if self.delay_ticks:
-            delayed = self._pipeline[0]
-            self._pipeline.append(commands)
-        else:
-            delayed = commands
-        decay, weight = self._decay, self._mean_weight
+        """One tick with `commands` entering the delay lines; returns each prop's mean speed."""
         lagged = self._lagged
         mean = [0.0] * N_PROPS
         speeds = self.speeds
         faults = self.faults
         for i in range(N_PROPS):
-            target = delayed[i]
+            line = self._pipelines[i]
+            if line is not None:
+                command = line[0]
+                line.append(commands[i])
+            else:
+                command = commands[i]
+            curve = self._curve[i]
+            target = float(command) if curve is None else curve(command)
             start = lagged[i]
+            forward = target > 0 or (target == 0 and start > 0)
+            decay, weight = self._lag[i][0 if forward else 1]
             end = target + (start - target) * decay
             avg = target + (start - target) * weight
             lagged[i] = end
