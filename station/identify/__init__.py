@@ -1,0 +1,1 @@
+"""Knowing the vehicle: its props and calibration measured through the link."""
