@@ -65,12 +65,14 @@ def fit_step(
     final = float(np.median(sa[-5:]))
 
     def model(x: np.ndarray, tt: np.ndarray) -> np.ndarray:
-        d, tau, settle = x
+        d, tau, settle = (float(v) for v in x)
         late = np.maximum(0.0, tt - d)
-        return settle + (start - settle) * np.exp(-late / max(tau, 1e-6))
+        out: np.ndarray = settle + (start - settle) * np.exp(-late / max(tau, 1e-6))
+        return out
 
     def residuals(x: np.ndarray) -> np.ndarray:
-        return model(x, ta) - sa
+        out: np.ndarray = model(x, ta) - sa
+        return out
 
     span = float(ta[-1])
     best = None
