@@ -14,19 +14,18 @@ from pathlib import Path
 
 import pytest
 
-from tests.session_helpers import session_folder, station_process
+from tests.processes import children
+from tests.session_helpers import session_folder, station_process, station_run_to_first_leg
 
 
 def _children(pid: int) -> dict[int, str]:
     """The station's child processes, pid -> command line."""
     out = {}
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        children = (task / "children").read_text().split()
-        for child in map(int, children):
-            try:
-                out[child] = (Path(f"/proc/{child}/cmdline").read_bytes()).decode()
-            except OSError:
-                continue
+    for child in children(pid):
+        try:
+            out[child] = Path(f"/proc/{child}/cmdline").read_bytes().decode()
+        except OSError:
+            continue
     return out
 
 
@@ -69,13 +68,8 @@ def test_a_killed_planning_worker_stops_the_session_in_one_line_and_disarmed(tmp
 
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="reads /proc")
 def test_a_killed_vehicle_is_a_link_failure_in_one_line(tmp_path) -> None:
-    station = station_process("run", "park", "--time-scale", "2", "--out", str(tmp_path))
+    station, lines = station_run_to_first_leg("park", "--time-scale", "2", "--out", str(tmp_path))
     assert station.stdout is not None
-    lines = []
-    for line in station.stdout:
-        lines.append(line)
-        if " leg: " in line:
-            break
     time.sleep(1.0)  # into the leg
     _kill_child(station.pid, "scamp-sim")
     lines += station.stdout.readlines()

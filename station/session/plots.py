@@ -115,6 +115,18 @@ def _mark(axes: Sequence[Any], marks: Marks) -> None:
             ax.axvline(marks.end_t, color="black", linewidth=1.5, label=f"cut short: {marks.ended}")
 
 
+def _against_target(
+    ax: Any, t: np.ndarray, measured: np.ndarray, target: np.ndarray, names: Sequence[str]
+) -> None:
+    """Three measured axes, each beside its target (dashed, in the same colour)."""
+    for i, colour in enumerate(AXIS_COLOURS):
+        ax.plot(t, measured[:, i], color=colour, label=names[i])
+        short = names[i].split()[0]
+        ax.plot(
+            t, target[:, i], color=colour, linestyle="--", linewidth=0.8, label=f"target {short}"
+        )
+
+
 def session_figure(telemetry: Telemetry, marks: Marks, out: Path) -> None:
     plt = _pyplot()
     fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(11, 9), sharex=True, constrained_layout=True)
@@ -130,28 +142,10 @@ def session_figure(telemetry: Telemetry, marks: Marks, out: Path) -> None:
             label=f"prop {i + 1}",
         )
     ax1.set_ylabel("command (8-bit units)")
-    names = ("roll $\\gamma_1$", "pitch $\\gamma_2$", "yaw $\\gamma_3$")
-    for i, colour in enumerate(AXIS_COLOURS):
-        ax2.plot(t, telemetry.attitude_deg[:, i], color=colour, label=names[i])
-        ax2.plot(
-            t,
-            telemetry.target_attitude_deg[:, i],
-            color=colour,
-            linestyle="--",
-            linewidth=0.8,
-            label=f"target {names[i].split()[0]}",
-        )
+    attitude = ("roll $\\gamma_1$", "pitch $\\gamma_2$", "yaw $\\gamma_3$")
+    _against_target(ax2, t, telemetry.attitude_deg, telemetry.target_attitude_deg, attitude)
     ax2.set_ylabel("attitude (deg, world)")
-    for i, (colour, axis) in enumerate(zip(AXIS_COLOURS, "xyz", strict=True)):
-        ax3.plot(t, telemetry.position[:, i], color=colour, label=axis)
-        ax3.plot(
-            t,
-            telemetry.target_position[:, i],
-            color=colour,
-            linestyle="--",
-            linewidth=0.8,
-            label=f"target {axis}",
-        )
+    _against_target(ax3, t, telemetry.position, telemetry.target_position, ("x", "y", "z"))
     ax3.set_ylabel("position (m, world)")
     ax3.set_xlabel("vehicle time (s)")
     _mark((ax1, ax2, ax3), marks)
