@@ -14,7 +14,7 @@ import sys
 from protocol.cli_support import OneLineParser, exit_status_of, positive_int, time_scale
 from protocol.conformance import CheckResult, run_suite
 
-from . import plan_cli, run_cli, show_cli, watch_cli
+from . import identify_cli, plan_cli, run_cli, show_cli, watch_cli
 from .sim_process import SimProcess
 
 
@@ -130,6 +130,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     campaign_cli.add_arguments(camp)
     camp.set_defaults(func=campaign_cli.run)
+    ident = sub.add_parser(
+        "identify", help="measure the vehicle's props and calibration; write its profile"
+    )
+    identify_cli.add_arguments(ident)
+    ident.set_defaults(func=identify_cli.run)
     show = sub.add_parser(
         "show", help="a session folder again: its summary, and its pictures drawn anew"
     )

@@ -337,6 +337,9 @@ class VehicleLink:
     def add_listener(self, listener: Listener) -> None:
         self._listeners.append(listener)
 
+    def remove_listener(self, listener: Listener) -> None:
+        self._listeners.remove(listener)
+
     def add_wire_listener(self, listener: WireListener) -> None:
         """`listener` is handed every in-band frame sent or received, with its bytes, as the
         frame log records it (a recorder's raw wire channel)."""

@@ -1,0 +1,163 @@
+"""The experiments `scamp-station identify` flies, through the link and nothing else of the
+vehicle's (SPEC.md's messages; SIM_RESET where the vehicle offers it, to put it back where
+it started between experiments, as an operator in a tank would):
+
+1. each prop alone: a step to +c, a reversal to -c, a step back to 0, read off STATUS
+   prop speeds (delay, lag and gain each way); then a staircase of small commands (the
+   deadband);
+2. the paper's Figure 11: each pair opposed (a rotation) and together (a translation) at
+   a few commands each way, the rate each gives measured from POSE over a steady stretch.
+
+Each is a schedule of commands on vehicle time; the command stream plays it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import protocol as p
+from protocol.vehicle import N_PROPS, ROTATION_AXIS, TRANSLATION_AXIS
+
+from ..planning import se3
+from ..runtime.link import VehicleLink
+from ..runtime.streamer import CommandStreamer
+from ..session.poses import pose_matrix
+
+STEP_COMMAND = 100
+STEP_HOLD_S = 3.0  # each step held this long: five lags of 0.6 s
+STAIRS = (1, 2, 3, 4, 5, 6, 7, 8, 10, 12)  # the deadband's staircase
+STAIR_HOLD_S = 2.0
+CALIBRATION_COMMANDS = (40, 80, 120)
+SETTLE_S = 2.0  # from a new constant command to its steady rate: delay and 6 lags of 0.3 s
+WINDOW_S = 1.0  # the steady stretch a rate is measured over
+# STATUS (25 bytes) and POSE (31 bytes) within what 9600 baud carries (960 bytes/s), with
+# room for the ACKs: 833 bytes/s for the props, 745 for the calibration
+STATUS_MS_PROPS = 30
+STATUS_MS_CALIBRATION = 200
+POSE_MS_CALIBRATION = 50
+
+
+@dataclass
+class Readings:
+    """What the vehicle said during one experiment: STATUS speeds and POSEs, vehicle time."""
+
+    status: list[tuple[float, tuple[int, ...]]] = field(default_factory=list)
+    poses: list[tuple[float, np.ndarray]] = field(default_factory=list)
+
+    def listener(self, msg: p.Message, vt: float) -> None:
+        if isinstance(msg, p.Status):
+            self.status.append((msg.time_ms / 1000.0, msg.prop_speeds))
+        elif isinstance(msg, p.Pose):
+            self.poses.append((msg.time_ms / 1000.0, pose_matrix(msg)))
+
+
+Schedule = list[tuple[float, tuple[int, ...]]]  # (duration s, the six commands)
+
+
+def prop_schedule(prop: int) -> Schedule:
+    """Prop `prop` (0-based) alone: rest, +c, -c, rest, then the staircase."""
+
+    def alone(c: int) -> tuple[int, ...]:
+        return tuple(c if i == prop else 0 for i in range(N_PROPS))
+
+    steps = [(1.0, alone(0)), (STEP_HOLD_S, alone(STEP_COMMAND))]
+    steps += [(STEP_HOLD_S, alone(-STEP_COMMAND)), (STEP_HOLD_S, alone(0))]
+    return steps + [(STAIR_HOLD_S, alone(c)) for c in STAIRS] + [(1.0, alone(0))]
+
+
+def pair_commands(pair: int, command: int, rotation: bool) -> tuple[int, ...]:
+    """Pair `pair` (0-based) opposed (rotation: +c, -c) or together (translation: +c, +c)."""
+    out = [0] * N_PROPS
+    out[2 * pair] = command
+    out[2 * pair + 1] = -command if rotation else command
+    return tuple(out)
+
+
+def calibration_schedule(pair: int, rotation: bool) -> Schedule:
+    """Each calibration command forward then reverse (the vehicle comes back), each held
+    for its settling and its measuring window."""
+    steps: Schedule = [(1.0, (0,) * N_PROPS)]
+    for c in CALIBRATION_COMMANDS:
+        for sign in (1, -1):
+            steps.append((SETTLE_S + WINDOW_S, pair_commands(pair, sign * c, rotation)))
+    return [*steps, (2.0, (0,) * N_PROPS)]
+
+
+def change_times(start: float, schedule: Schedule) -> list[float]:
+    """Vehicle times each entry of a schedule begins, and the time it ends, last."""
+    times = [start]
+    for duration, _ in schedule:
+        times.append(times[-1] + duration)
+    return times
+
+
+def rate_over(
+    poses: Sequence[tuple[float, np.ndarray]], t0: float, t1: float, pair: int, rotation: bool
+) -> float:
+    """The pair's body rate (rad/s about its rotation axis, or m/s along its translation
+    axis) from the POSEs stamped in [t0, t1]: the motion between the first and the last,
+    in the body frame of the first."""
+    inside = [(t, x) for t, x in poses if t0 <= t <= t1]
+    if len(inside) < 2:
+        raise p.ScampError(
+            f"too few POSEs between t={t0:.2f} s and t={t1:.2f} s to measure a rate "
+            f"({len(inside)}): the vehicle's POSE stream stopped"
+        )
+    (ta, xa), (tb, xb) = inside[0], inside[-1]
+    twist = se3.log(np.linalg.inv(xa) @ xb) / (tb - ta)  # (omega, v) in the body frame
+    return float(twist[ROTATION_AXIS[pair]] if rotation else twist[3 + TRANSLATION_AXIS[pair]])
+
+
+class Experimenter:
+    """Plays schedules through the command stream on an armed vehicle and keeps what the
+    vehicle says meanwhile. `reset`: the vehicle offers SIM_RESET (a simulator)."""
+
+    def __init__(self, link: VehicleLink, streamer: CommandStreamer, reset: bool) -> None:
+        self.link = link
+        self.streamer = streamer
+        self.reset = reset
+        self.vehicle_s = 0.0  # vehicle seconds of experiments flown
+
+    async def rates(self, status_ms: int, pose_ms: int) -> None:
+        await self.link.expect_ok(p.SetRate(p.MsgType.STATUS, status_ms))
+        await self.link.expect_ok(p.SetRate(p.MsgType.POSE, pose_ms))
+
+    async def play(self, schedule: Schedule) -> tuple[Readings, list[float]]:
+        """Fly the schedule from the next stream deadline; the readings and its change
+        times (vehicle time)."""
+        readings = Readings()
+        self.link.add_listener(readings.listener)
+        clock = self.link.clock
+        start = self.streamer.next_deadline(clock.now() + 2 * self.streamer.period)
+        times = change_times(start, schedule)
+        commands = [c for _, c in schedule]
+
+        def source(t: float) -> tuple[int, ...] | None:
+            k = int(np.searchsorted(times, t, side="right")) - 1
+            return commands[k] if 0 <= k < len(commands) else (0,) * N_PROPS
+
+        self.streamer.source = source
+        try:
+            await clock.sleep_until(times[-1] + 0.2)
+        finally:
+            self.streamer.source = resting
+            self.link.remove_listener(readings.listener)
+        self.vehicle_s += times[-1] - start
+        if self.link.error is not None:
+            raise self.link.error
+        return readings, times
+
+    async def put_back(self) -> None:
+        """Between experiments, the vehicle where it started (SIM_RESET), re-armed."""
+        if self.reset:
+            await self.link.expect_ok(p.SimReset())
+            await self.link.arm()
+
+
+def resting(t: float) -> tuple[int, ...] | None:
+    """Between experiments: nothing to command (the stream sends HEARTBEAT), so that a
+    vehicle just reset and not yet armed again gets no MOTOR_CMD."""
+    return None

@@ -1,0 +1,270 @@
+"""`scamp-station identify`: fly the experiments (experiments.py) on the vehicle as it is,
+fit what it said (step_fit.py, calibration_fit.py), and write what was measured: the
+vehicle profile as TOML (each prop's figures, in the keys of a scamp-sim prop profile,
+their uncertainties, the calibration of each pair) and a Figure-11-style plot."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import protocol as p
+from protocol.cli_support import package_version
+from protocol.vehicle import N_PAIRS, N_PROPS
+
+from ..runtime.link import VehicleLink
+from ..runtime.streamer import CommandStreamer
+from ..sim_process import SimProcess
+from .calibration_fit import LineFit, fit_line
+from .experiments import (
+    CALIBRATION_COMMANDS,
+    POSE_MS_CALIBRATION,
+    SETTLE_S,
+    STAIRS,
+    STATUS_MS_CALIBRATION,
+    STATUS_MS_PROPS,
+    STEP_COMMAND,
+    Experimenter,
+    Readings,
+    calibration_schedule,
+    prop_schedule,
+    rate_over,
+    resting,
+)
+from .step_fit import Figure, deadband, fit_step, gain
+
+STREAM_HZ = 25.0  # MOTOR_CMD rate: room on the line for STATUS every 30 ms
+
+
+@dataclass(frozen=True)
+class PropFigures:
+    delay: Figure
+    lag_forward: Figure
+    lag_reverse: Figure
+    gain_forward: Figure
+    gain_reverse: Figure
+    deadband: Figure
+    residual_rms: float
+
+    KEYS = ("delay", "lag_forward", "lag_reverse", "gain_forward", "gain_reverse", "deadband")
+
+
+@dataclass(frozen=True)
+class Identification:
+    vehicle: str
+    props: tuple[PropFigures, ...]
+    rotation: tuple[LineFit, ...]  # command units per rad/s, per pair
+    translation: tuple[LineFit, ...]  # command units per m/s, per pair
+    vehicle_s: float
+
+    def tables(self) -> dict[str, Any]:
+        """The vehicle profile: [prop.N] in a scamp-sim profile's keys, [uncertainty.prop.N]
+        their standard uncertainties, [calibration.pairK] each pair's line and points."""
+        props: dict[str, Any] = {}
+        sigmas: dict[str, Any] = {}
+        for n, figures in enumerate(self.props, 1):
+            props[str(n)] = {k: round(getattr(figures, k).value, 6) for k in PropFigures.KEYS}
+            sigmas[str(n)] = {k: round(getattr(figures, k).sigma, 6) for k in PropFigures.KEYS}
+        calibration: dict[str, Any] = {}
+        for k in range(N_PAIRS):
+            rot, trans = self.rotation[k], self.translation[k]
+            calibration[f"pair{k + 1}"] = {
+                "rot_units_per_rad_s": round(rot.units_per_rate.value, 3),
+                "rot_units_per_rad_s_sigma": round(rot.units_per_rate.sigma, 3),
+                "rot_straight": rot.straight,
+                "rot_points": _points(rot),
+                "trans_units_per_m_s": round(trans.units_per_rate.value, 3),
+                "trans_units_per_m_s_sigma": round(trans.units_per_rate.sigma, 3),
+                "trans_straight": trans.straight,
+                "trans_points": _points(trans),
+            }
+        return {
+            "prop": props,
+            "uncertainty": {"prop": sigmas},
+            "calibration": calibration,
+        }
+
+    def lines(self) -> list[str]:
+        out = [f"identified {self.vehicle!r} in {self.vehicle_s:.0f} s of vehicle time"]
+        for n, f in enumerate(self.props, 1):
+            out.append(
+                f"prop {n}: delay {f.delay} s, lag {f.lag_forward} / {f.lag_reverse} s, gain "
+                f"{f.gain_forward} / {f.gain_reverse} (forward / reverse), deadband {f.deadband}"
+            )
+        for k in range(N_PAIRS):
+            rot, trans = self.rotation[k], self.translation[k]
+            out.append(
+                f"pair {k + 1}: {rot.units_per_rate} units per rad/s"
+                f"{'' if rot.straight else ' (not straight: see the points)'}, "
+                f"{trans.units_per_rate} units per m/s"
+                f"{'' if trans.straight else ' (not straight: see the points)'}"
+            )
+        return out
+
+
+def _points(line: LineFit) -> list[list[float]]:
+    return [
+        [c, round(r, 6), round(e, 6)]
+        for c, r, e in zip(line.commands, line.rates, line.residuals, strict=True)
+    ]
+
+
+def _mean(figures: Sequence[Figure]) -> Figure:
+    """The figures' weighted mean (by 1/sigma^2) and its uncertainty."""
+    weights = [1 / max(f.sigma, 1e-9) ** 2 for f in figures]
+    total = sum(weights)
+    value = sum(w * f.value for w, f in zip(weights, figures, strict=True)) / total
+    return Figure(value, 1 / math.sqrt(total))
+
+
+def analyse_prop(prop: int, readings: Readings, times: list[float]) -> PropFigures:
+    """times: the schedule's change times (prop_schedule): rest, +c, -c, rest, stairs."""
+    t = [s[0] for s in readings.status]
+    speed = [float(s[1][prop]) for s in readings.status]
+    forward = fit_step(t, speed, times[1], times[2])
+    reverse = fit_step(t, speed, times[2], times[3])
+    coast = fit_step(t, speed, times[3], times[4])
+    stair_speeds = []
+    for j in range(len(STAIRS)):
+        end = times[5 + j]
+        held = [s for ts, s in zip(t, speed, strict=True) if ts < end]
+        stair_speeds.append(held[-1] if held else 0.0)
+    band = deadband(STAIRS, stair_speeds)
+    return PropFigures(
+        delay=_mean([forward.delay, reverse.delay, coast.delay]),
+        lag_forward=forward.lag,
+        lag_reverse=_mean([reverse.lag, coast.lag]),
+        gain_forward=gain(forward.settled, STEP_COMMAND, band),
+        gain_reverse=gain(reverse.settled, -STEP_COMMAND, band),
+        deadband=band,
+        residual_rms=max(forward.residual_rms, reverse.residual_rms, coast.residual_rms),
+    )
+
+
+def analyse_pair(pair: int, rotation: bool, readings: Readings, times: list[float]) -> LineFit:
+    commands, rates = [], []
+    for i, c in enumerate(c * s for c in CALIBRATION_COMMANDS for s in (1, -1)):
+        start, end = times[1 + i], times[2 + i]
+        commands.append(float(c))
+        rates.append(rate_over(readings.poses, start + SETTLE_S, end, pair, rotation))
+    return fit_line(commands, rates)
+
+
+async def identify_on(link: VehicleLink) -> Identification:
+    """The experiments on a vehicle whose link is open and met (HELLO_ACK in hand)."""
+    assert link.info is not None
+    reset = link.info.simulator
+    if reset:
+        await link.expect_ok(p.SimReset())
+    streamer = CommandStreamer(link, STREAM_HZ)
+    streamer.source = resting
+    task = asyncio.create_task(streamer.run(), name="identify-stream")
+    experimenter = Experimenter(link, streamer, reset)
+    props: list[PropFigures] = []
+    rotation: list[LineFit] = []
+    translation: list[LineFit] = []
+    try:
+        await link.arm()
+        await experimenter.rates(STATUS_MS_PROPS, 0)
+        for prop in range(N_PROPS):
+            readings, times = await experimenter.play(prop_schedule(prop))
+            props.append(analyse_prop(prop, readings, times))
+            await experimenter.put_back()
+        await experimenter.rates(STATUS_MS_CALIBRATION, POSE_MS_CALIBRATION)
+        for rotating, out in ((True, rotation), (False, translation)):
+            for pair in range(N_PAIRS):
+                readings, times = await experimenter.play(calibration_schedule(pair, rotating))
+                out.append(analyse_pair(pair, rotating, readings, times))
+                await experimenter.put_back()
+    finally:
+        streamer.stop()
+        with contextlib.suppress(BaseException):
+            await task
+        if link.error is None:
+            with contextlib.suppress(p.ScampError):
+                link.send(p.MotorCmd((0,) * N_PROPS))
+                await link.disarm()
+                await experimenter.rates(0, 0)
+                if reset:  # left where it was found
+                    await link.expect_ok(p.SimReset())
+    return Identification(
+        link.info.firmware_id,
+        tuple(props),
+        tuple(rotation),
+        tuple(translation),
+        experimenter.vehicle_s,
+    )
+
+
+async def identify(port: str | None, sim_args: Sequence[str] = ()) -> Identification:
+    """On the vehicle on `port`, or on the embedded scamp-sim (lockstep) with `sim_args`."""
+    sim = SimProcess("--lockstep", *sim_args) if port is None else None
+    try:
+        if sim is not None:
+            sim.__enter__()
+        link = VehicleLink(sim.port if sim is not None else str(port), lockstep=True)
+        await link.open()
+        try:
+            if sim is not None:
+                await link.engage()
+            info = await link.handshake()
+            if not link.engaged and info.lockstep:
+                await link.engage()
+                await link.handshake()
+            return await identify_on(link)
+        finally:
+            await link.close(zero_motors=True, leave_lockstep=sim is None)
+    finally:
+        if sim is not None:
+            sim.__exit__(None, None, None)
+
+
+def write(result: Identification, out: Path) -> list[Path]:
+    """vehicle.toml and, beside it, its Figure-11 plot (where matplotlib is installed)."""
+    import tomli_w
+
+    head = (
+        f"# {result.vehicle} as measured by scamp-station identify {package_version()} on "
+        f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n"
+    )
+    out.write_text(head + tomli_w.dumps(result.tables()))
+    written = [out]
+    with contextlib.suppress(ImportError):
+        written.append(plot(result, out.with_suffix(".png")))
+    return written
+
+
+def plot(result: Identification, out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, axes = plt.subplots(2, N_PAIRS, figsize=(12, 7), constrained_layout=True)
+    for row, (lines, unit) in enumerate(((result.rotation, "rad/s"), (result.translation, "m/s"))):
+        for k, line in enumerate(lines):
+            ax = axes[row][k]
+            c = np.array(line.commands)
+            ax.plot(c, line.rates, "o", label="measured (POSE)")
+            grid = np.linspace(c.min(), c.max(), 50)
+            slope = 1 / line.units_per_rate.value
+            ax.plot(grid, slope * grid + line.intercept.value, "-", label="fit")
+            kind = "rotation" if row == 0 else "translation"
+            ax.set_title(
+                f"pair {k + 1} {kind}\n{line.units_per_rate} units per {unit}", fontsize="medium"
+            )
+            ax.set_xlabel("command (units)")
+            ax.set_ylabel(f"rate ({unit})")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize="small")
+    fig.suptitle(f"{result.vehicle}: command against measured rate (the paper's Figure 11)")
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out

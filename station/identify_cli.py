@@ -1,0 +1,56 @@
+"""`scamp-station identify`: measure the vehicle's props and calibration through the link
+(station/identify) and write them as a vehicle profile."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import shlex
+import sys
+from pathlib import Path
+
+from protocol.cli_support import EXIT_BAD_INPUT, EXIT_PASSED
+
+from .identify.identification import identify, write
+from .runtime.lockstep import lockstep_loop_factory
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument(
+        "--port",
+        help="the vehicle's port (pyserial URL); without it the station starts scamp-sim "
+        "(lockstep) and identifies that",
+    )
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=Path("vehicle.toml"),
+        help="the vehicle profile to write (default vehicle.toml; its plot beside it, .png)",
+    )
+    ap.add_argument(
+        "--sim",
+        default="",
+        metavar="ARGS",
+        help="options for the embedded scamp-sim, as one string: --sim '--prop-profile "
+        "props.toml --pendulum-tau 0'",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.port is not None and args.sim:
+        print("scamp-station identify: --sim is for the embedded vehicle", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if not args.out.parent.is_dir():
+        print(f"scamp-station identify: no folder {args.out.parent} for --out", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
+        result = runner.run(identify(args.port, shlex.split(args.sim)))
+    for line in result.lines():
+        print(line)
+    try:
+        written = write(result, args.out)
+    except OSError as err:
+        print(f"scamp-station identify: cannot write {args.out}: {err.strerror}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print("wrote " + ", ".join(str(p) for p in written))
+    return EXIT_PASSED

@@ -1,0 +1,75 @@
+"""`scamp-station identify` on the embedded vehicle with props it does not know: it must
+give back the profile scamp-sim was built with, within stated tolerances, in a few minutes
+of vehicle time, and leave the vehicle where it found it."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from firmware_sim.prop_profile import PropProfile, PropResponse
+from station.cli import main
+
+PROFILE = """
+delay = 0.2
+[prop.1]
+gain_reverse = 0.7
+[prop.3]
+lag_forward = 0.5
+[prop.5]
+deadband = 5
+"""
+
+
+@pytest.fixture(scope="module")
+def identified(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path, Path]:
+    folder = tmp_path_factory.mktemp("identify")
+    (folder / "props.toml").write_text(PROFILE)
+    truth = folder / "truth.jsonl"
+    out = folder / "vehicle.toml"
+    sim = f"--pendulum-tau 0 --prop-profile {folder / 'props.toml'} --truth-log {truth}"
+    assert main(["identify", "--out", str(out), "--sim", sim]) == 0
+    return tomllib.loads(out.read_text()), out, truth
+
+
+def test_identify_gives_back_each_props_delay_lag_gain_and_deadband(identified) -> None:
+    tables, _, _ = identified
+    props, sigmas = tables["prop"], tables["uncertainty"]["prop"]
+    true = PropProfile.from_tables(tomllib.loads(PROFILE), PropResponse())
+    for n in range(1, 7):
+        got, prop = props[str(n)], true.props[n - 1]
+        # the delay as the station sees it: the vehicle's, and up to a tick to its next tick
+        assert prop.delay_s <= got["delay"] <= prop.delay_s + 0.025, n
+        assert got["lag_forward"] == pytest.approx(prop.lag_forward_s, rel=0.03), n
+        assert got["lag_reverse"] == pytest.approx(prop.lag_reverse_s, rel=0.03), n
+        assert got["gain_forward"] == pytest.approx(prop.gain_forward, rel=0.02), n
+        assert got["gain_reverse"] == pytest.approx(prop.gain_reverse, rel=0.02), n
+        assert abs(got["deadband"] - prop.deadband) <= 1.0, n
+        assert all(sigmas[str(n)][k] >= 0 for k in got), n
+
+
+def test_identify_does_the_papers_figure_11_and_writes_a_profile_scamp_sim_reads(
+    identified,
+) -> None:
+    tables, out, _ = identified
+    pair2 = tables["calibration"]["pair2"]  # pitch, with ideal props
+    assert pair2["rot_units_per_rad_s"] == pytest.approx(163, rel=0.01)
+    assert pair2["trans_units_per_m_s"] == pytest.approx(500, rel=0.01)
+    assert pair2["rot_straight"] and len(pair2["rot_points"]) == 6
+    assert not tables["calibration"]["pair1"]["rot_straight"]  # prop 1's weak reverse shows
+    # the profile is one scamp-sim takes back (the vehicle as measured, emulated)
+    again = PropProfile.from_tables({"prop": tables["prop"]}, PropResponse())
+    assert again.props[0].gain_reverse == pytest.approx(0.7, rel=0.02)
+    assert out.with_suffix(".png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_identify_leaves_the_vehicle_where_it_found_it(identified) -> None:
+    _, _, truth = identified
+    records = [json.loads(line) for line in truth.read_text().splitlines()[1:]]
+    assert records[-1]["t"] < 360  # a few minutes of vehicle time (5.3 here)
+    last = records[-1]
+    assert last["mode"] == "DISARMED" and last["cmd"] == [0] * 6
+    assert last["p"] == [0.0, 0.0, 0.0] and last["q"] == [1.0, 0.0, 0.0, 0.0]  # SIM_RESET
