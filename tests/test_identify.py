@@ -73,3 +73,20 @@ def test_identify_leaves_the_vehicle_where_it_found_it(identified) -> None:
     last = records[-1]
     assert last["mode"] == "DISARMED" and last["cmd"] == [0] * 6
     assert last["p"] == [0.0, 0.0, 0.0] and last["q"] == [1.0, 0.0, 0.0, 0.0]  # SIM_RESET
+
+
+def test_identify_tolerates_tracking_noise_and_a_noisy_line(tmp_path) -> None:
+    """0.5 mm and 0.05 degree of tracking noise in every POSE, and a bit error rate of
+    1e-4 both ways (frames lost and damaged): the same figures, within the same reach."""
+    out = tmp_path / "vehicle.toml"
+    sim = "--pendulum-tau 0 --pose-noise-mm 0.5 --pose-noise-deg 0.05 --ber 1e-4 --seed 3"
+    assert main(["identify", "--out", str(out), "--sim", sim]) == 0
+    tables = tomllib.loads(out.read_text())
+    for n in range(1, 7):
+        got = tables["prop"][str(n)]
+        assert got["lag_forward"] == pytest.approx(0.3, rel=0.03)
+        assert got["gain_reverse"] == pytest.approx(1.0, rel=0.02)
+    for k in range(1, 4):
+        pair = tables["calibration"][f"pair{k}"]
+        assert pair["rot_units_per_rad_s"] == pytest.approx(163, rel=0.01)
+        assert pair["trans_units_per_m_s"] == pytest.approx(500, rel=0.01)
