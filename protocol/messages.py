@@ -17,9 +17,9 @@ from typing import ClassVar, TypeVar
 
 from .errors import FieldValueError, PayloadLengthError, ProtocolError, UnknownTypeError
 from .framing import HEADER_SIZE, Frame, FrameReader, encode
+from .vehicle import N_PROPS
 
 PROTOCOL_VERSION = 1
-N_PROPS = 6
 
 
 class MsgType(enum.IntEnum):

@@ -12,6 +12,7 @@ import sys
 
 import protocol as p
 from protocol.cli_support import EXIT_BAD_INPUT, positive_float, positive_int, time_scale
+from protocol.vehicle import DEFAULT_BAUD
 
 from .runtime.link import VehicleLink
 from .session.config import SessionError
@@ -27,7 +28,12 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
         help="the vehicle's port (pyserial URL); without it the station starts scamp-sim on "
         "a pty and watches that",
     )
-    ap.add_argument("--baud", type=positive_int, default=9600, help="line rate (default 9600)")
+    ap.add_argument(
+        "--baud",
+        type=positive_int,
+        default=DEFAULT_BAUD,
+        help=f"line rate (default {DEFAULT_BAUD})",
+    )
     ap.add_argument(
         "--seconds",
         type=positive_float,

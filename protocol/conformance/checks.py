@@ -33,7 +33,7 @@ from ..messages import (
     SimReset,
     Status,
 )
-from ..vehicle import N_PROPS
+from ..vehicle import DEFAULT_BAUD, N_PROPS
 from .link import VehicleLink
 
 DEFAULT_STATUS_PERIOD_MS = 100
@@ -530,7 +530,7 @@ CHECKS: list[Callable[[Suite], None]] = [
 
 
 def run_suite(
-    port: str, baud: int = 9600, report: Callable[[CheckResult], None] | None = None
+    port: str, baud: int = DEFAULT_BAUD, report: Callable[[CheckResult], None] | None = None
 ) -> list[CheckResult]:
     """Run every check against the vehicle on `port`; `report` sees each result as it comes."""
     link = VehicleLink(port, baud)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..cli_support import OneLineParser, exit_status_of
+from ..vehicle import DEFAULT_BAUD
 from .checks import CheckResult, run_suite
 
 
@@ -19,7 +20,9 @@ def main(argv: list[str] | None = None) -> int:
         help="serial port or pyserial URL (/dev/ttyUSB0, /dev/pts/3, "
         "socket://host:port, spy:///dev/pts/3)",
     )
-    ap.add_argument("--baud", type=int, default=9600, help="line rate (default 9600)")
+    ap.add_argument(
+        "--baud", type=int, default=DEFAULT_BAUD, help=f"line rate (default {DEFAULT_BAUD})"
+    )
     args = ap.parse_args(argv)
 
     def report(result: CheckResult) -> None:

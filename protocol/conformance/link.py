@@ -13,7 +13,7 @@ from ..framing import Decoder, Frame
 from ..messages import Ack, Hello, HelloAck, Message, Pose, Status, decode
 from ..ports import open_error_reason
 from ..sequence import SeqCounter
-from ..vehicle import line_rate_bytes_per_s
+from ..vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
 
 
 @dataclass(frozen=True, slots=True)
@@ -26,7 +26,7 @@ class Received:
 class VehicleLink:
     """Sends frames with our own SEQ and keeps everything the vehicle sent, in order."""
 
-    def __init__(self, port: str, baud: int = 9600) -> None:
+    def __init__(self, port: str, baud: int = DEFAULT_BAUD) -> None:
         try:
             self._serial = serial.serial_for_url(port, baudrate=baud, timeout=0)
         except (serial.SerialException, OSError, ValueError) as err:

@@ -29,6 +29,14 @@ class PropModel:
     lag_s: float = 0.0
     delay_s: float = 0.0
 
+    #: lag time constants the props take to spin down to nothing worth counting (e^-5)
+    SETTLE_TAUS = 5.0
+
+    @property
+    def settle_s(self) -> float:
+        """Vehicle seconds for the props to spin down once the commands stop."""
+        return self.delay_s + self.SETTLE_TAUS * self.lag_s
+
     def commands(
         self,
         script: MotionScript,
@@ -118,7 +126,7 @@ def fit_and_predict(
     goal = se3.from_gamma(gamma_goal)
     aim = np.asarray(gamma_goal, dtype=float)
     best: VehiclePlan | None = None
-    settle = props.delay_s + 5 * props.lag_s
+    settle = props.settle_s
     for k in range(1, iterations + 1):
         script, authority = make_script(aim)
         raw = props.raw_commands(script, authority, rate_hz, calibration, compensate)

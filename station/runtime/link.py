@@ -23,7 +23,7 @@ import serial_asyncio_fast
 import protocol as p
 from protocol.out_of_band import OutOfBandSplitter
 from protocol.ports import open_error_reason
-from protocol.vehicle import Calibration, line_rate_bytes_per_s
+from protocol.vehicle import DEFAULT_BAUD, Calibration, line_rate_bytes_per_s
 
 from .clock import LockstepClock, VehicleClock
 from .frame_log import FrameLog
@@ -92,7 +92,7 @@ class VehicleLink:
     def __init__(
         self,
         port: str,
-        baud: int = 9600,
+        baud: int = DEFAULT_BAUD,
         frame_log: FrameLog | None = None,
         silence_s: float = DEFAULT_SILENCE_S,
         lockstep: bool = False,

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+import protocol as p
+
 from ..planning.authority import Authority
 
-ALL_HEALTHY = 0b111111
+ALL_HEALTHY = p.ALL_PROPS_OK
 
 
 def authority_left(session_authority: str, prop_ok: int = ALL_HEALTHY) -> Authority:

@@ -15,7 +15,7 @@ from typing import Any
 
 import protocol as p
 from protocol import FaultKind, ScampError
-from protocol.vehicle import line_rate_bytes_per_s
+from protocol.vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
 
 from ..planning.planner import SCRIPT_NAMES
 from . import overrides as ov
@@ -89,7 +89,7 @@ class Session:
     name: str
     path: Path
     description: str = ""
-    baud: int = 9600
+    baud: int = DEFAULT_BAUD
     stream_hz: float = 50.0
     status_ms: int = 50
     pose_ms: int = 100
@@ -338,7 +338,7 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         path=path,
         description=top.get("description", str, ""),
         authority=top.get("authority", str, "full"),
-        baud=int(vehicle.number("baud", 9600, positive=True) or 9600),
+        baud=int(vehicle.number("baud", DEFAULT_BAUD, positive=True) or DEFAULT_BAUD),
         stream_hz=vehicle.number("stream_hz", 50.0, positive=True) or 50.0,
         status_ms=int(vehicle.number("status_ms", 50, positive=True) or 50),
         pose_ms=int(vehicle.number("pose_ms", 100, positive=True) or 100),

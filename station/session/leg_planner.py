@@ -106,9 +106,7 @@ def plan_leg(
         )
     scr, a = make(gamma)
     cmds = props.commands(scr, a, rate_hz, calibration, compensate=False)
-    pred = props.predicted_gamma(
-        cmds, rate_hz, calibration, settle_s=props.delay_s + 5 * props.lag_s
-    )
+    pred = props.predicted_gamma(cmds, rate_hz, calibration, settle_s=props.settle_s)
     miss = float(
         np.linalg.norm(se3.log(np.linalg.inv(se3.from_gamma(gamma)) @ se3.from_gamma(pred)))
     )

@@ -44,7 +44,6 @@ from .poses import errors, mean_pose, relative_gamma, target_matrix
 from .stuck import stuck_push
 from .view import SessionView
 
-SETTLE_TAUS = 5.0
 CURRENT_SETTLE_TAUS = 3.0  # lag time constants after the props read 0 before drift is measured
 MIN_LEAD_S = 1.0  # vehicle seconds from a measured pose to the start of a flight, at least
 PLAN_BUDGET_FACTOR = 1.5  # times what the last planning took
@@ -77,7 +76,7 @@ class Switch:
 @dataclass
 class RunState:
     authority: Authority
-    prop_ok: int = 0b111111
+    prop_ok: int = p.ALL_PROPS_OK
     health_changed: asyncio.Event = field(default_factory=asyncio.Event)
     switches: list[Switch] = field(default_factory=list)
     fault_times: list[tuple[float, int, str]] = field(default_factory=list)
@@ -93,7 +92,7 @@ class RunState:
     failsafe: float | None = None
     watchdog_trips: list[float] = field(default_factory=list)  # session times, each re-armed
     rearmed_at: float = -1.0  # vehicle time of the last re-ARM: older FAILSAFE reports are stale
-    planned_ok: int = 0b111111  # the prop health the current authority was derived from
+    planned_ok: int = p.ALL_PROPS_OK  # the prop health the current authority was derived from
     first_leg: asyncio.Event = field(default_factory=asyncio.Event)
     corrections: int = 0  # Level 1's, at the ends of maneuvers
     faults_done: int = 0  # faults of the session file injected (or begun), in time order
@@ -555,7 +554,7 @@ class SessionRunner:
     @property
     def settle_s(self) -> float:
         """Vehicle seconds for the props to spin down once the commands stop."""
-        return self.session.delay + SETTLE_TAUS * self.session.lag
+        return self.props.settle_s
 
     @property
     def flight_settle_s(self) -> float:
