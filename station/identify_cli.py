@@ -11,7 +11,6 @@ from pathlib import Path
 
 from protocol.cli_support import EXIT_BAD_INPUT, EXIT_PASSED
 
-from .identify.identification import identify, write
 from .runtime.lockstep import lockstep_loop_factory
 
 
@@ -37,6 +36,10 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # imported here: the fits need scipy.optimize (half a second), which no other
+    # command of scamp-station should wait for
+    from .identify.identification import identify, write
+
     if args.port is not None and args.sim:
         print("scamp-station identify: --sim is for the embedded vehicle", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -255,16 +255,18 @@ class FoxgloveRecord:
             if isinstance(message, p.Message)
             else f"0x{message.frame.type:02X} (undecodable)"
         )
-        record = {
-            "dir": direction,
-            "seq": seq,
-            "type": name,
-            "data": base64.b64encode(raw).decode(),
-        }
-        self._json(self._wire, "/wire", record, ns)
+        # written out by hand, not json.dumps of a dict: the recording runs on the stream's
+        # loop, twice for every frame (the names and base64 need no escaping)
+        data = base64.b64encode(raw).decode()
+        self._wire.log(
+            f'{{"dir": "{direction}", "seq": {seq}, "type": "{name}", "data": "{data}"}}',
+            log_time=ns,
+        )
+        self.counts["/wire"] += 1
         if isinstance(message, p.MotorCmd):
-            self._commanded = tuple(message.commands)
-            self._json(self._commands, "/commands", {"cmd": list(message.commands)}, ns)
+            self._commanded = message.commands
+            self._commands.log(f'{{"cmd": [{", ".join(map(str, message.commands))}]}}', log_time=ns)
+            self.counts["/commands"] += 1
         elif isinstance(message, p.Pose):
             self._pose(message, vehicle_t)
         elif isinstance(message, p.Status):

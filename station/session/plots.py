@@ -129,7 +129,9 @@ def _against_target(
 
 def session_figure(telemetry: Telemetry, marks: Marks, out: Path) -> None:
     plt = _pyplot()
-    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(11, 9), sharex=True, constrained_layout=True)
+    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(11, 9), sharex=True)
+    # room on the right for the legends (constrained layout finds it too, at twice the time)
+    fig.subplots_adjust(left=0.08, right=0.83, top=0.95, bottom=0.06, hspace=0.12)
     t = telemetry.t
     for i, (colour, style) in enumerate(PROP_STYLES):
         ax1.step(
@@ -166,7 +168,8 @@ def path_figure(
     """The path from above (x, y in the world frame): measured, true, the target points
     and where Level 2 switched."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 7), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(8, 7))
+    fig.subplots_adjust(left=0.1, right=0.74, top=0.94, bottom=0.08)
     scale, unit = _unit(telemetry, truth)
     x, y = telemetry.position[:, 0] * scale, telemetry.position[:, 1] * scale
     ax.plot(x, y, color="tab:blue", label="measured (POSE)")
