@@ -76,6 +76,7 @@ TOPICS = {
 CHUNK_BYTES = 32 * 1024
 PATH_EVERY_S = 0.25  # vehicle seconds between redrawn paths
 TRUTH_EVERY_S = 0.05  # vehicle seconds between true poses taken from the truth log
+TRUTH_READ_EVERY_S = 0.5  # vehicle seconds between reads of the truth log as it grows
 
 BODY_M = 0.3  # the body drawn as a cube this wide
 ARM_M = 0.2  # each prop this far from the centre
@@ -231,6 +232,7 @@ class FoxgloveRecord:
         self._truth_at = 0  # bytes of the truth log read so far
         self._truth_rest = b""
         self._truth_t = -math.inf
+        self._truth_read_at = -math.inf
         self._commanded: tuple[int, ...] = (0,) * N_PROPS
         self._healthy = p.ALL_PROPS_OK
         self._path: list[Point3] = []
@@ -302,7 +304,9 @@ class FoxgloveRecord:
         self._json(self._gamma, "/gamma", gamma, ns)
         self._path.append(Point3(x=position[0], y=position[1], z=position[2]))
         self._scene_out(stamp, ns, draw_path=t - self._path_drawn >= PATH_EVERY_S)
-        self._read_truth()
+        if t - self._truth_read_at >= TRUTH_READ_EVERY_S:
+            self._truth_read_at = t
+            self._read_truth()
 
     # -------------------------------------------------------------- from the runner
     def target(self, vehicle_t: float, target: np.ndarray) -> None:
@@ -329,12 +333,12 @@ class FoxgloveRecord:
         """The link's counters and the stream's lateness since the last call."""
         ns = nanoseconds(vehicle_t)
         self._json(self._link, "/link", dict(counters), ns)
-        if lateness_s:
-            late = np.asarray(lateness_s) * 1000.0
+        if lateness_s:  # plain Python: numpy's percentile costs more than the whole record
+            late_ms = [1000.0 * v for v in lateness_s]
             stream = {
-                "late_ms_p50": float(np.percentile(late, 50)),
-                "late_ms_max": float(late.max()),
-                "commands": len(late),
+                "late_ms_mean": sum(late_ms) / len(late_ms),
+                "late_ms_max": max(late_ms),
+                "commands": len(late_ms),
             }
             self._json(self._stream, "/stream", stream, ns)
 

@@ -443,10 +443,11 @@ class SessionRunner:
                 self.health_old = old
                 self.state.health_changed.set()
             sent = self.streamer.last_command if hasattr(self, "streamer") else None
-            self.view.status(msg, self.link.counters(), self.state, sent)
+            counters = self.link.counters()
+            self.view.status(msg, counters, self.state, sent)
             if self.record is not None:
                 lateness = self.streamer.lateness if hasattr(self, "streamer") else []
-                self.record.link(vt, self.link.counters(), lateness[self._lateness_seen :])
+                self.record.link(vt, counters, lateness[self._lateness_seen :])
                 self._lateness_seen = len(lateness)
         elif isinstance(msg, p.Pose):
             self.current.pose(msg.time_ms / 1000.0, np.array(msg.position_m))
