@@ -264,7 +264,8 @@ class SessionRunner:
             )
             self._say(f"session stopped: {err}", "error")
         except Exception as err:  # a fault of the station's own: said, and kept in the folder
-            (self.folder / "error.txt").write_text(traceback.format_exc())
+            with contextlib.suppress(OSError):  # a folder that takes nothing more
+                (self.folder / "error.txt").write_text(traceback.format_exc())
             result["error"] = (
                 f"internal error ({type(err).__name__}: {err}); the traceback is in "
                 f"{self.folder / 'error.txt'}"
@@ -394,12 +395,16 @@ class SessionRunner:
             except p.LinkError:
                 link.log.close()
                 raise
-            self.record = FoxgloveRecord(
-                self.folder / "session.mcap",
-                self.live.context if self.live is not None else None,
-                self.folder / "truth.jsonl" if sim is not None else None,
-            )
-            link.add_wire_listener(self.record.wire)
+            try:
+                self.record = FoxgloveRecord(
+                    self.folder / "session.mcap",
+                    self.live.context if self.live is not None else None,
+                    self.folder / "truth.jsonl" if sim is not None else None,
+                )
+            except Exception as err:  # the SDK's own error type: the folder takes no file
+                self.writes.fail("session.mcap", err)
+            else:
+                link.add_wire_listener(self.record.wire)
         except p.LinkError:
             if sim is not None:
                 sim.__exit__(None, None, None)
