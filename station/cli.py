@@ -2,8 +2,10 @@
 
 Subcommands: `plan` (a motion script and its exact end point), `figures` (the paper's
 Figures 3-8), `accuracy` (terminal error against eps), `run` (a tank-test session), `demo`
-(the bundled sessions on the emulated vehicle), `watch` (what a vehicle says, commanding
-nothing), `conformance-demo` (the emulated vehicle checked against the protocol spec).
+(the bundled sessions on the emulated vehicle), `campaign` (many sessions on Dask),
+`identify` (the vehicle's props and calibration, measured), `show` (a session folder
+again), `watch` (what a vehicle says, commanding nothing), `conformance-demo` (the
+emulated vehicle checked against the protocol spec).
 """
 
 from __future__ import annotations
