@@ -65,6 +65,9 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
     if trips:
         at = ", ".join(f"t={t:.2f} s" for t in trips)
         lines.append(f"watchdog tripped {len(trips)} time(s), each re-armed: {at}")
+    seen = result.get("props_seen") or {}
+    if "warning" in seen:
+        lines.append(f"note: {seen['warning']}")
     for stop in result.get("level1_stops", []):
         lines.append(f"Level 1 stopped short at t={stop['t']:.2f} s: {stop['why']}")
     link = result.get("link", {})

@@ -21,6 +21,7 @@ import numpy as np
 import protocol as p
 from protocol.cli_support import package_version
 
+from ..identify.props_seen import props_seen
 from ..lifetime import planning_worker_init
 from ..planning import se3
 from ..planning.actuators import PropModel, VehiclePlan
@@ -146,6 +147,9 @@ class SessionRunner:
         self.record: FoxgloveRecord | None = None  # session.mcap, once the link is open
         self._lateness_seen = 0  # stream lateness figures already in session.mcap
         self.writes = FolderWrites()  # the first write to the folder that failed, if any
+        # what the props were told and what STATUS said they did, for props_seen
+        self._sent: tuple[list[float], list[tuple[int, ...]]] = ([], [])
+        self._speeds: tuple[list[float], list[tuple[int, ...]], list[int]] = ([], [], [])
         self.seed = session.seed if seed is None else seed
         self.time_scale = time_scale or session.sim_time_scale
         stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -292,8 +296,11 @@ class SessionRunner:
                 self.live.stop()
             with contextlib.suppress(Exception):
                 await warm
+            seen = await self._props_seen()
             self._shutdown_pool()
             result |= self._report(streamer, sim)
+            if seen is not None:
+                result["props_seen"] = seen
             result["t_start"] = getattr(self, "t_start", 0.0)
             checks = evaluate(self.session.checks, result)
             result["checks"] = checks
@@ -405,6 +412,7 @@ class SessionRunner:
                 self.writes.fail("session.mcap", err)
             else:
                 link.add_wire_listener(self.record.wire)
+            link.add_wire_listener(self._note_sent)
         except p.LinkError:
             if sim is not None:
                 sim.__exit__(None, None, None)
@@ -431,9 +439,47 @@ class SessionRunner:
         if self.record is not None:
             self.record.event(t or 0.0, text, level)
 
+    def _note_sent(
+        self, direction: str, seq: int, msg: p.Message | p.Undecodable, vt: float, raw: bytes
+    ) -> None:
+        if direction == "tx" and isinstance(msg, p.MotorCmd):
+            self._sent[0].append(vt)
+            self._sent[1].append(msg.commands)
+
+    async def _props_seen(self) -> dict[str, object] | None:
+        """One delay and lag fitted to what STATUS said the props did under the commands
+        sent, held against the session's [vehicle] lag and delay (in the planning worker,
+        which has scipy loaded); with a line when they disagree."""
+        if not self._sent[0] or not self._speeds[0]:
+            return None
+        loop = asyncio.get_running_loop()
+        try:
+            (sent_t, sent), (status_t, speeds, healthy) = self._sent, self._speeds
+            seen = await loop.run_in_executor(
+                self.pool, props_seen, sent_t, sent, status_t, speeds, healthy
+            )
+        except Exception:  # a worker gone (killed), a fit that failed: nothing to say
+            return None
+        if seen is None:
+            return None
+        out: dict[str, object] = {
+            "delay_s": round(seen.delay_s, 4),
+            "delay_sigma": round(seen.delay_sigma, 4),
+            "lag_s": round(seen.lag_s, 4),
+            "lag_sigma": round(seen.lag_sigma, 4),
+            "residual_rms": round(seen.residual_rms, 3),
+            "statuses": seen.statuses,
+        }
+        if seen.disagrees(self.session.delay, self.session.lag):
+            out["warning"] = seen.line(self.session.delay, self.session.lag)
+        return out
+
     def _on_message(self, msg: p.Message, vt: float) -> None:
         if isinstance(msg, p.Status):
             t = msg.time_ms / 1000.0
+            self._speeds[0].append(t)
+            self._speeds[1].append(msg.prop_speeds)
+            self._speeds[2].append(msg.prop_ok)
             if (
                 msg.mode is p.Mode.FAILSAFE
                 and self.state.failsafe is None

@@ -1,0 +1,122 @@
+"""The props as a session saw them: one delay and one lag fitted to what the vehicle's
+STATUS said its props did under the commands the station sent, to hold against what the
+session file declares. (The paper's tank vehicle was flown on a belief nobody checked; a
+vehicle whose props have no lag made the bundled tank experiment miss its own forecast by
+8 degrees, with nothing to say why.) IO-free; it needs scipy, and runs in the planning
+worker, which has it loaded."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+GRID_S = 0.005  # the simulation's step
+MIN_MOVING = 5.0  # command units: a flight that never commanded more has nothing to fit
+
+
+@dataclass(frozen=True, slots=True)
+class PropsSeen:
+    delay_s: float
+    delay_sigma: float
+    lag_s: float
+    lag_sigma: float
+    residual_rms: float  # command units
+    statuses: int
+
+    def disagrees(self, delay_s: float, lag_s: float) -> bool:
+        """Off by more than the fit's reach and than what matters to a script: 20%, and
+        50 ms of lag or two 20 ms ticks of delay (the delay through the link is the
+        vehicle's plus up to a tick to its next one)."""
+        lag_reach = 3 * self.lag_sigma if math.isfinite(self.lag_sigma) else 0.0
+        delay_reach = 3 * self.delay_sigma if math.isfinite(self.delay_sigma) else 0.0
+        lag_off = abs(self.lag_s - lag_s) > max(0.05, 0.2 * lag_s, lag_reach)
+        delay_off = abs(self.delay_s - delay_s) > max(0.04, 0.2 * delay_s, delay_reach)
+        return lag_off or delay_off
+
+    def line(self, delay_s: float, lag_s: float) -> str:
+        return (
+            f"the props respond with lag {self.lag_s:.2f} s and delay {self.delay_s:.2f} s "
+            f"(fitted to {self.statuses} STATUS), not the lag {lag_s:g} s and delay "
+            f"{delay_s:g} s the session declares ([vehicle] lag, delay): its forecasts are off "
+            "by that; scamp-station identify measures the vehicle"
+        )
+
+
+def props_seen(
+    command_t: list[float],
+    commands: list[tuple[int, ...]],
+    status_t: list[float],
+    speeds: list[tuple[int, ...]],
+    healthy: list[int] | None = None,
+) -> PropsSeen | None:
+    """The delay and lag that best turn the commands sent (at command_t, vehicle time)
+    into the speeds STATUS reported (at status_t), every prop alike, counting only the
+    props each STATUS calls healthy (`healthy`: its prop_ok bits; a DEAD or STUCK prop
+    does not follow its commands); None when the flight gives nothing to fit."""
+    from scipy.optimize import least_squares
+    from scipy.signal import lfilter
+
+    if len(command_t) < 10 or len(status_t) < 20:
+        return None
+    ct = np.asarray(command_t, dtype=float)
+    cu = np.asarray(commands, dtype=float)
+    st = np.asarray(status_t, dtype=float)
+    sv = np.asarray(speeds, dtype=float)
+    bits = np.asarray(healthy if healthy is not None else [0x3F] * len(st), dtype=int)
+    mask = ((bits[:, None] >> np.arange(sv.shape[1])) & 1).astype(float)
+    if np.abs(cu).max() < MIN_MOVING:
+        return None
+    inside = (st > ct[0]) & (st <= ct[-1] + 2.0)
+    st, sv, mask = st[inside], sv[inside], mask[inside]
+    if len(st) < 20:
+        return None
+    grid = np.arange(ct[0], st[-1] + GRID_S, GRID_S)
+    # the commands as held, on the grid; shifted by the delay with linear interpolation,
+    # so that the fit sees the delay move the prediction smoothly, not in grid steps
+    k = np.searchsorted(ct, grid, side="right") - 1
+    held = np.where(k[:, None] >= 0, cu[np.clip(k, 0, None)], 0.0)
+
+    def predicted(x: np.ndarray) -> np.ndarray:
+        delay, lag = float(x[0]), float(x[1])
+        u = np.column_stack(
+            [np.interp(grid - delay, grid, held[:, i], left=0.0) for i in range(held.shape[1])]
+        )
+        a = math.exp(-GRID_S / lag) if lag > 1e-4 else 0.0
+        y = lfilter([1.0 - a], [1.0, -a], u, axis=0)
+        at = np.clip(np.searchsorted(grid, st) - 1, 0, len(grid) - 1)
+        out: np.ndarray = y[at]
+        return out
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        out: np.ndarray = ((predicted(x) - sv) * mask).ravel()
+        return out
+
+    best = None
+    for lag0 in (0.05, 0.3, 0.8):
+        fit = least_squares(
+            residuals,
+            np.array([0.1, lag0]),
+            bounds=([0.0, 0.0], [1.0, 5.0]),
+            x_scale=[0.05, 0.1],
+            diff_step=[1e-3, 1e-3],
+        )
+        if best is None or fit.cost < best.cost:
+            best = fit
+    assert best is not None
+    n = max(1, int(mask.sum()))
+    sigma2 = max(2 * best.cost / max(1, n - 2), 1 / 12)
+    try:
+        cov = np.linalg.inv(best.jac.T @ best.jac) * sigma2
+        errors = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    except np.linalg.LinAlgError:
+        errors = np.full(2, math.inf)
+    return PropsSeen(
+        delay_s=float(best.x[0]),
+        delay_sigma=float(errors[0]),
+        lag_s=float(best.x[1]),
+        lag_sigma=float(errors[1]),
+        residual_rms=math.sqrt(2 * best.cost / n),
+        statuses=len(st),
+    )
