@@ -190,8 +190,9 @@ class FoxgloveRecord:
         context: foxglove.Context | None = None,
         truth_log: Path | None = None,
     ) -> None:
-        self.context = context or foxglove.Context()
-        ctx = self.context
+        # held for the record's life: a Context no one holds is collected, and closes its
+        # channels with it
+        self._context = ctx = context or foxglove.Context()
         self._writer = (
             foxglove.open_mcap(
                 path,
@@ -237,9 +238,10 @@ class FoxgloveRecord:
         self._healthy = p.ALL_PROPS_OK
         self._path: list[Point3] = []
         self._path_drawn = -math.inf
-        self._target: np.ndarray | None = None
+        # the maneuver's target: its position and attitude, and its gamma (set once a target)
+        self._target: tuple[list[float], tuple[float, float, float, float]] | None = None
+        self._target_gamma: list[float] = []
         self._points: list[tuple[np.ndarray, bool]] = []  # (position, final?)
-        self.counts: dict[str, int] = dict.fromkeys(TOPICS, 0)
 
     # ------------------------------------------------------------------- from the wire
     def wire(
@@ -264,18 +266,14 @@ class FoxgloveRecord:
             f'{{"dir": "{direction}", "seq": {seq}, "type": "{name}", "data": "{data}"}}',
             log_time=ns,
         )
-        self.counts["/wire"] += 1
         if isinstance(message, p.MotorCmd):
             self._commanded = message.commands
             self._commands.log(f'{{"cmd": [{", ".join(map(str, message.commands))}]}}', log_time=ns)
-            self.counts["/commands"] += 1
         elif isinstance(message, p.Pose):
-            self._pose(message, vehicle_t)
+            self._pose(message)
         elif isinstance(message, p.Status):
             self._healthy = message.prop_ok
-            self._json(
-                self._status,
-                "/status",
+            self._status.log(
                 {
                     "speeds": list(message.prop_speeds),
                     "healthy": [bool(message.prop_ok >> i & 1) for i in range(N_PROPS)],
@@ -284,24 +282,23 @@ class FoxgloveRecord:
                     "rx_crc_errors": message.rx_crc_errors,
                     "rx_bad_frames": message.rx_bad_frames,
                 },
-                ns,
+                log_time=ns,
             )
 
-    def _pose(self, msg: p.Pose, vehicle_t: float) -> None:
+    def _pose(self, msg: p.Pose) -> None:
         t = msg.time_ms / 1000.0  # the vehicle's own stamp
         ns = nanoseconds(t)
         stamp = _stamp(t)
         position, attitude = msg.position_m, msg.attitude
-        self._transform(VEHICLE, position, attitude, stamp, ns)
-        self._pose_in_world(self._measured, "/pose/measured", position, attitude, stamp, ns)
-        measured = se3.gamma(pose_matrix(msg))
-        gamma: dict[str, object] = {"measured": [float(v) for v in measured]}
+        self._pose_out(VEHICLE, self._measured, position, attitude, stamp, ns)
+        measured = [float(v) for v in se3.gamma(pose_matrix(msg))]
+        gamma: dict[str, object] = {"measured": measured}
         if self._target is not None:
-            target = se3.gamma(self._target)
-            gamma["target"] = [float(v) for v in target]
-            gamma["error"] = [float(a - b) for a, b in zip(measured, target, strict=True)]
+            target = self._target_gamma
+            gamma["target"] = target
+            gamma["error"] = [a - b for a, b in zip(measured, target, strict=True)]
             self._target_out(stamp, ns)
-        self._json(self._gamma, "/gamma", gamma, ns)
+        self._gamma.log(gamma, log_time=ns)
         self._path.append(Point3(x=position[0], y=position[1], z=position[2]))
         self._scene_out(stamp, ns, draw_path=t - self._path_drawn >= PATH_EVERY_S)
         if t - self._truth_read_at >= TRUTH_READ_EVERY_S:
@@ -311,7 +308,8 @@ class FoxgloveRecord:
     # -------------------------------------------------------------- from the runner
     def target(self, vehicle_t: float, target: np.ndarray) -> None:
         """The maneuver's target (a world pose) from now on."""
-        self._target = target
+        self._target = ([float(v) for v in target[:3, 3]], _matrix_quaternion(target[:3, :3]))
+        self._target_gamma = [float(v) for v in se3.gamma(target)]
         self._points.append((target[:3, 3].copy(), True))
         self._target_out(_stamp(vehicle_t), nanoseconds(vehicle_t))
 
@@ -325,14 +323,13 @@ class FoxgloveRecord:
             Log(timestamp=_stamp(vehicle_t), level=_LEVELS[level], message=text, name="station"),
             log_time=ns,
         )
-        self.counts["/log"] += 1
 
     def link(
         self, vehicle_t: float, counters: dict[str, object], lateness_s: Sequence[float]
     ) -> None:
         """The link's counters and the stream's lateness since the last call."""
         ns = nanoseconds(vehicle_t)
-        self._json(self._link, "/link", dict(counters), ns)
+        self._link.log(dict(counters), log_time=ns)
         if lateness_s:  # plain Python: numpy's percentile costs more than the whole record
             late_ms = [1000.0 * v for v in lateness_s]
             stream = {
@@ -340,7 +337,7 @@ class FoxgloveRecord:
                 "late_ms_max": max(late_ms),
                 "commands": len(late_ms),
             }
-            self._json(self._stream, "/stream", stream, ns)
+            self._stream.log(stream, log_time=ns)
 
     # -------------------------------------------------------------------- the truth
     def _read_truth(self, to_the_end: bool = False) -> None:
@@ -381,55 +378,39 @@ class FoxgloveRecord:
         t = float(record["t"])
         self._truth_t = t
         stamp, ns = _stamp(t), nanoseconds(t)
-        self._transform(VEHICLE_TRUE, record["p"], record["q"], stamp, ns)
-        self._pose_in_world(self._true, "/pose/true", record["p"], record["q"], stamp, ns)
+        self._pose_out(VEHICLE_TRUE, self._true, record["p"], record["q"], stamp, ns)
 
     # ------------------------------------------------------------------- writing
-    def _json(self, channel: foxglove.Channel, topic: str, record: dict[str, Any], ns: int) -> None:
-        channel.log(record, log_time=ns)
-        self.counts[topic] += 1
-
-    def _transform(
+    def _pose_out(
         self,
         child: str,
+        channel: PoseInFrameChannel,
         position: Sequence[float],
         attitude: Sequence[float],
         stamp: Timestamp,
         ns: int,
     ) -> None:
+        """A pose in the world frame, both ways Foxglove takes one: as the transform from
+        `world` to the frame `child`, and on its own PoseInFrame channel."""
         x, y, z = position
+        translation, rotation = Vector3(x=x, y=y, z=z), _quaternion(attitude)
         self._tf.log(
             FrameTransform(
                 timestamp=stamp,
                 parent_frame_id=WORLD,
                 child_frame_id=child,
-                translation=Vector3(x=x, y=y, z=z),
-                rotation=_quaternion(attitude),
+                translation=translation,
+                rotation=rotation,
             ),
             log_time=ns,
         )
-        self.counts["/tf"] += 1
-
-    def _pose_in_world(
-        self,
-        channel: PoseInFrameChannel,
-        topic: str,
-        position: Sequence[float],
-        attitude: Sequence[float],
-        stamp: Timestamp,
-        ns: int,
-    ) -> None:
-        x, y, z = position
-        pose = Pose(position=Vector3(x=x, y=y, z=z), orientation=_quaternion(attitude))
+        pose = Pose(position=translation, orientation=rotation)
         channel.log(PoseInFrame(timestamp=stamp, frame_id=WORLD, pose=pose), log_time=ns)
-        self.counts[topic] += 1
 
     def _target_out(self, stamp: Timestamp, ns: int) -> None:
         assert self._target is not None
-        position = [float(v) for v in self._target[:3, 3]]
-        attitude = _matrix_quaternion(self._target[:3, :3])
-        self._transform(TARGET, position, attitude, stamp, ns)
-        self._pose_in_world(self._target_pose, "/pose/target", position, attitude, stamp, ns)
+        position, attitude = self._target
+        self._pose_out(TARGET, self._target_pose, position, attitude, stamp, ns)
 
     def _scene_out(self, stamp: Timestamp, ns: int, draw_path: bool) -> None:
         arrows = []
@@ -471,7 +452,6 @@ class FoxgloveRecord:
                 )
             )
         self._scene.log(SceneUpdate(entities=entities), log_time=ns)
-        self.counts["/scene"] += 1
 
     def _points_entity(self, stamp: Timestamp) -> SceneEntity:
         spheres = [
