@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Protocol
 
 from protocol.cli_support import OneLineParser, exit_status_of, positive_int, time_scale
 from protocol.conformance import CheckResult, run_suite
 
 from . import identify_cli, plan_cli, run_cli, show_cli, watch_cli
+from .campaign import cli as campaign_cli
 from .sim_process import SimProcess
 
 
@@ -85,12 +87,24 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
     return 0
 
 
+class CommandModule(Protocol):
+    """A subcommand's own module: its arguments, and what it does with them."""
+
+    def add_arguments(self, ap: argparse.ArgumentParser, /) -> None: ...
+
+    def run(self, args: argparse.Namespace, /) -> int: ...
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = OneLineParser(prog="scamp-station", description=__doc__.splitlines()[0], version=True)
     sub = ap.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
-    plan = sub.add_parser("plan", help="plan a motion script and report its exact end point")
-    plan_cli.add_arguments(plan)
-    plan.set_defaults(func=plan_cli.run)
+
+    def command(name: str, help_text: str, module: CommandModule) -> None:
+        parser = sub.add_parser(name, help=help_text)
+        module.add_arguments(parser)
+        parser.set_defaults(func=module.run)
+
+    command("plan", "plan a motion script and report its exact end point", plan_cli)
     figs = sub.add_parser("figures", help="regenerate the paper's Figures 3-8 as PNG files")
     figs.add_argument("folder", help="where to write figure3.png .. figure8.png")
     figs.set_defaults(func=cmd_figures)
@@ -125,28 +139,12 @@ def build_parser() -> argparse.ArgumentParser:
         "two cores; 1 runs them one after another)",
     )
     demo.set_defaults(func=run_cli.cmd_demo)
-    camp = sub.add_parser(
-        "campaign", help="run a campaign of sessions on Dask: a table and a report"
+    command("campaign", "run a campaign of sessions on Dask: a table and a report", campaign_cli)
+    command(
+        "identify", "measure the vehicle's props and calibration; write its profile", identify_cli
     )
-    from .campaign import cli as campaign_cli
-
-    campaign_cli.add_arguments(camp)
-    camp.set_defaults(func=campaign_cli.run)
-    ident = sub.add_parser(
-        "identify", help="measure the vehicle's props and calibration; write its profile"
-    )
-    identify_cli.add_arguments(ident)
-    ident.set_defaults(func=identify_cli.run)
-    show = sub.add_parser(
-        "show", help="a session folder again: its summary, and its pictures drawn anew"
-    )
-    show_cli.add_arguments(show)
-    show.set_defaults(func=show_cli.run)
-    watch = sub.add_parser(
-        "watch", help="show what a vehicle says (STATUS, POSE, link), commanding nothing"
-    )
-    watch_cli.add_arguments(watch)
-    watch.set_defaults(func=watch_cli.run)
+    command("show", "a session folder again: its summary, and its pictures drawn anew", show_cli)
+    command("watch", "show what a vehicle says (STATUS, POSE, link), commanding nothing", watch_cli)
     conf = sub.add_parser(
         "conformance-demo", help="start the emulated vehicle and run the protocol conformance suite"
     )
