@@ -149,6 +149,11 @@ class Decoder:
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
         return self.scan(data, _FRAME_READERS)
 
+    def feed_raw(self, data: bytes | bytearray | memoryview) -> list[bytes]:
+        """Like `feed`, each good frame as its own bytes on the wire (SYNC to CRC), sliced
+        from the buffer: what a recorder of the raw line wants, with nothing decoded."""
+        return self.scan(data, _RAW_READERS)
+
     def forget_seq(self, direction: Direction) -> None:
         """Take the next SEQ from `direction` as it comes: its sender restarted (a vehicle
         that engaged lockstep restarts its counter at 0), so no frames were lost."""
@@ -244,3 +249,10 @@ def frame_at(buf: bytes, start: int, length: int) -> Frame:
 
 
 _FRAME_READERS: tuple[FrameReader[Frame], ...] = (frame_at,) * 256
+
+
+def _raw_frame(buf: bytes, start: int, length: int) -> bytes:
+    return buf[start : start + OVERHEAD + length]
+
+
+_RAW_READERS: tuple[FrameReader[bytes], ...] = (_raw_frame,) * 256

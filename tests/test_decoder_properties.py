@@ -150,3 +150,17 @@ def test_message_decoder_agrees_with_decoder_then_decode(parts, cuts) -> None:
     reference = Decoder()
     reference.feed(wire)
     assert stream.counters == reference.counters
+
+
+@given(frames_st, st.binary(max_size=200), st.lists(st.integers(0, 4000), max_size=6))
+def test_raw_frames_are_each_good_frames_own_bytes(specs, junk, cuts) -> None:
+    """feed_raw gives, for each frame feed would, its bytes as they came, however the
+    stream is cut and whatever garbage comes before it."""
+    data = junk + b"".join(encode(*s) for s in specs)
+    frames = Decoder().feed(data)
+    raw, last = [], 0
+    decoder = Decoder()
+    for cut in [*sorted({c % (len(data) + 1) for c in cuts}), len(data)]:
+        raw += decoder.feed_raw(data[last:cut])
+        last = cut
+    assert raw == [f.to_bytes() for f in frames]

@@ -266,10 +266,7 @@ class VehicleLink:
         else:
             self._writer.write(wire)
         self.stats.frames_sent += 1
-        now = self.clock.now()
-        self.log.write("tx", seq, message, now)
-        for listener in self._wire_listeners:
-            listener("tx", seq, message, now, wire)
+        self._on_wire("tx", seq, message, self.clock.now(), wire)
         return seq
 
     async def send_and_wait(
@@ -370,7 +367,7 @@ class VehicleLink:
         """In-band bytes: in lockstep they came in while the vehicle ran a grant, and are
         handed on once its SIM_CLOCK says where its clock stands."""
         messages = self.stream.feed(data)
-        raw = [f.to_bytes() for f in self._tap.feed(data)]
+        raw = self._tap.feed_raw(data)
         if self.stepper is not None:
             self._arrived += zip(messages, raw, strict=True)
             return
@@ -403,12 +400,15 @@ class VehicleLink:
         for m, wire in arrived:
             self._dispatch(m, now, wire)
 
+    def _on_wire(self, direction: str, seq: int, msg: Received, vt: float, wire: bytes) -> None:
+        """An in-band frame sent or received: into the frame log and to each wire listener."""
+        self.log.write(direction, seq, msg, vt)
+        for listener in self._wire_listeners:
+            listener(direction, seq, msg, vt, wire)
+
     def _undecodable(self, msg: p.Undecodable) -> None:
         self.stats.undecodable += 1
-        now = self.clock.now()
-        self.log.write("rx", msg.frame.seq, msg, now)
-        for listener in self._wire_listeners:
-            listener("rx", msg.frame.seq, msg, now, msg.frame.to_bytes())
+        self._on_wire("rx", msg.frame.seq, msg, self.clock.now(), msg.frame.to_bytes())
 
     def _dispatch(self, msg: Received, received_at: float, wire: bytes) -> None:
         if isinstance(msg, p.Undecodable):  # counted and survived, never fatal
@@ -425,10 +425,7 @@ class VehicleLink:
             else:
                 self.pose = msg
         vt = self.clock.now()
-        seq = wire[3]  # SYNC1 SYNC2 LEN SEQ
-        self.log.write("rx", seq, msg, vt)
-        for wire_listener in self._wire_listeners:
-            wire_listener("rx", seq, msg, vt, wire)
+        self._on_wire("rx", wire[3], msg, vt, wire)  # SYNC1 SYNC2 LEN SEQ
         self._answer_waiters(msg)
         for listener in self._listeners:
             listener(msg, vt)
