@@ -10,7 +10,10 @@ from __future__ import annotations
 import asyncio
 import time
 from collections import deque
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
+
+if TYPE_CHECKING:
+    from .lockstep import LockstepLoop
 
 T = TypeVar("T")
 
@@ -89,9 +92,10 @@ class LockstepClock(VehicleClock):
     kind = "lockstep"
     stall_allowance_s = 0.0
 
-    def __init__(self, plan_s: float) -> None:
+    def __init__(self, plan_s: float, loop: LockstepLoop) -> None:
         super().__init__(1.0)
         self.plan_s = plan_s  # vehicle seconds a plan costs
+        self._loop = loop  # the loop engaged on this vehicle
 
     @property
     def synced(self) -> bool:
@@ -101,10 +105,7 @@ class LockstepClock(VehicleClock):
         pass
 
     def now(self) -> float:
-        from .lockstep import running_lockstep_loop
-
-        loop = running_lockstep_loop()
-        return loop.vehicle_time() if loop is not None else asyncio.get_running_loop().time()
+        return self._loop.vehicle_time()
 
     def timeout(self, vehicle_seconds: float) -> float:
         return vehicle_seconds
@@ -119,10 +120,8 @@ class LockstepClock(VehicleClock):
         vehicle runs on meanwhile (drifting in a current while the station thinks), and
         time stands still at the end until the work is done, however long the machine
         takes for it."""
-        from .lockstep import running_lockstep_loop
-
-        loop = running_lockstep_loop()
-        if loop is not None and loop.stepper is not None:
+        loop = self._loop
+        if loop.stepper is not None:
             loop.stepper.hold(loop.time() + self.plan_s, work)
         await asyncio.sleep(self.plan_s)
         return await work

@@ -212,7 +212,7 @@ class VehicleLink:
         self.stream.decoder.forget_seq(p.Direction.VEHICLE_TO_STATION)
         self.status = self.pose = None
         self.stepper = Stepper(loop, self._write_with_grant, self._fail)
-        self.clock = LockstepClock(plan_s)
+        self.clock = LockstepClock(plan_s, loop)
         loop.engage(self.stepper, answer.time_s)
         self._last_rx = loop.time()
         # a watch started on the wall clock would wake at a time that depends on how long
