@@ -712,8 +712,7 @@ class SessionRunner:
             why.append(
                 f"the last correction made it worse ({history[-2]:.2f} -> {history[-1]:.2f} mm)"
             )
-        sigma_mm = 1000 * self.current.tracking_noise()
-        off_mm = sigma_mm * math.sqrt(3 / lv.pose_samples)
+        off_mm = self._measurement_noise_mm()
         if off_mm > lv.tolerance_mm / 4:
             why.append(
                 f"the tracking noise leaves each measurement about {off_mm:.2f} mm off, against "
@@ -735,13 +734,19 @@ class SessionRunner:
             }
         )
 
+    def _measurement_noise_mm(self) -> float:
+        """How far off a measurement (the mean of pose_samples POSEs) is for the tracking
+        noise alone: a POSE's scatter on each of 3 axes, averaged over the samples."""
+        sigma_mm = 1000 * self.current.tracking_noise()
+        return sigma_mm * math.sqrt(3 / self.session.level1.pose_samples)
+
     def _warn_of_tracking_noise(self) -> None:
         """Say so when the tracking system's noise, as the still POSEs scatter, leaves a
         measurement (the mean of pose_samples POSEs) off by more than half the tolerance:
         Level 1 then chases the noise, and how many POSEs would do."""
         lv = self.session.level1
         sigma_mm = 1000 * self.current.tracking_noise()
-        off_mm = sigma_mm * math.sqrt(3 / lv.pose_samples)  # 3 axes, averaged
+        off_mm = self._measurement_noise_mm()
         if off_mm > lv.tolerance_mm / 2:
             needed = math.ceil(12 * (sigma_mm / lv.tolerance_mm) ** 2)
             advice = (
@@ -936,13 +941,13 @@ class SessionRunner:
         switch = Switch(t, "", str(old), "", fault_t)
         self.state.switches.append(switch)
         ok = self.state.prop_ok
-        self._adopt(switch, before, ok, "Level 2")
+        self._adopt(switch, before, ok)
         # let the props spin down before measuring where the vehicle is; a further change of
         # health meanwhile (the second prop of a pair, say) joins the same switch
         await self.link.clock.sleep(self.settle_s)
         while self.state.prop_ok != ok:
             ok = self.state.prop_ok
-            self._adopt(switch, before, ok, "Level 2")
+            self._adopt(switch, before, ok)
             await self.link.clock.sleep(self.settle_s)
         self._refuse_a_stuck_prop(ok)
 
@@ -962,7 +967,7 @@ class SessionRunner:
                 "around (the planner's scripts assume no drift): session stopped"
             )
 
-    def _adopt(self, switch: Switch, before: int, ok: int, label: str) -> None:
+    def _adopt(self, switch: Switch, before: int, ok: int) -> None:
         """The authority for prop health `ok`, checked and taken; the switch says why."""
         new = authority_left(self.session.authority, ok)
         failed = [i + 1 for i in range(6) if before >> i & 1 and not ok >> i & 1]
@@ -972,7 +977,7 @@ class SessionRunner:
         )
         switch.new = str(new)
         self._say(
-            f"{label}: {switch.reason}: all commands zeroed; authority {switch.old} -> {new}",
+            f"Level 2: {switch.reason}: all commands zeroed; authority {switch.old} -> {new}",
             "warning",
         )
         c = controllability(new)
