@@ -34,7 +34,10 @@ class SessionFolder:
     notes: list[str] = field(default_factory=list)  # what is missing or cut off
 
     @classmethod
-    def read(cls, path: Path) -> SessionFolder:
+    def read(cls, path: Path, checked: bool = True) -> SessionFolder:
+        """`checked`: also read frames.jsonl line by line and session.mcap's ending, for
+        what a crash cut off (`show`); a session that just wrote its folder reads only what
+        its pictures need."""
         if not path.exists():
             raise FolderError(f"{path}: no such folder")
         if not path.is_dir():
@@ -49,9 +52,10 @@ class SessionFolder:
         summary_text = text_path.read_text() if text_path.exists() else None
         name = str(summary["session"]) if summary else path.name.rsplit("-", 2)[0]
         telemetry = _telemetry(path, notes)
-        frames = _count_lines(path / "frames.jsonl", notes)
+        frames = _count_lines(path / "frames.jsonl", notes) if checked else 0
         truth = _truth(path, notes)
-        _check_mcap(path / "session.mcap", notes)
+        if checked:
+            _check_mcap(path / "session.mcap", notes)
         return cls(path, name, summary, summary_text, telemetry, truth, frames, notes)
 
     def draw(self) -> list[Path]:

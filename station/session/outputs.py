@@ -138,7 +138,7 @@ class SessionOutputs:
             (self.folder / "summary.json").write_text(json.dumps(result, indent=2, default=str))
             if self.poses and self.plot:
                 try:
-                    SessionFolder.read(self.folder).draw()
+                    SessionFolder.read(self.folder, checked=False).draw()
                 except ImportError:
                     lines.append(
                         "no session.png: matplotlib is not installed (pip install '.[plot]')"
