@@ -23,11 +23,12 @@ from protocol.cli_support import (
 )
 
 from .lifetime import end_with_parent
+from .runtime.link import CLOCK_CHOICES
 from .runtime.lockstep import lockstep_loop_factory
 from .session import overrides
 from .session.config import SessionError, load
 from .session.live_view import add_foxglove_argument
-from .session.runner import CLOCK_CHOICES, SessionRunner
+from .session.runner import SessionRunner
 from .sessions import resolve
 
 DEMO_SESSIONS = ("tank-experiment", "park", "park-yaw-failure", "large-maneuver")

@@ -204,25 +204,15 @@ async def identify_on(link: VehicleLink) -> Identification:
 
 async def identify(port: str | None, sim_args: Sequence[str] = ()) -> Identification:
     """On the vehicle on `port`, or on the embedded scamp-sim (lockstep) with `sim_args`."""
-    sim = SimProcess("--lockstep", *sim_args) if port is None else None
-    try:
-        if sim is not None:
-            sim.__enter__()
+    with contextlib.ExitStack() as stack:
+        sim = stack.enter_context(SimProcess("--lockstep", *sim_args)) if port is None else None
         link = VehicleLink(sim.port if sim is not None else str(port), lockstep=True)
         await link.open()
         try:
-            if sim is not None:
-                await link.engage()
-            info = await link.handshake()
-            if not link.engaged and info.lockstep:
-                await link.engage()
-                await link.handshake()
+            await link.meet(embedded=sim is not None)
             return await identify_on(link)
         finally:
             await link.close(zero_motors=True, leave_lockstep=sim is None)
-    finally:
-        if sim is not None:
-            sim.__exit__(None, None, None)
 
 
 def write(result: Identification, out: Path) -> list[Path]:

@@ -40,6 +40,9 @@ ANSWER_TIMEOUT_S = 1.0  # vehicle seconds to wait for an ACK
 REQUEST_ATTEMPTS = 3
 ENGAGE_TIMEOUT_S = 2.0  # wall seconds for a vehicle to answer SIM_LOCKSTEP
 DEFAULT_PLAN_S = 0.5  # vehicle seconds a plan costs in lockstep, unless the session says
+#: which clock a link runs on: lockstep wherever the vehicle offers it (the embedded
+#: scamp-sim does), lockstep or nothing, or real time whatever the vehicle offers
+CLOCK_CHOICES = ("auto", "lockstep", "real-time")
 
 
 class NoAnswer(p.LinkTimeoutError):
@@ -180,6 +183,33 @@ class VehicleLink:
                 f"them a SCAMP frame (not a SCAMP vehicle, or not at {self.baud} baud)"
             )
         raise p.LinkTimeoutError(f"no HELLO_ACK from {self.port} in 3 tries")
+
+    async def meet(
+        self, embedded: bool, clock: str = "auto", plan_s: float = DEFAULT_PLAN_S
+    ) -> p.HelloAck:
+        """HELLO, on the clock chosen (CLOCK_CHOICES): an `embedded` vehicle (a scamp-sim
+        the station started to offer lockstep) engaged in lockstep at once; a vehicle on a
+        port met in real time first, and engaged where its HELLO_ACK offers lockstep and the
+        choice allows."""
+        if embedded and clock != "real-time":
+            await self.engage(plan_s)
+        info = await self.handshake()
+        if self.engaged and not info.lockstep:
+            raise p.LinkError(
+                f"{info.firmware_id!r} took SIM_LOCKSTEP but its HELLO_ACK does not offer "
+                "lockstep (flags bit 1): it does not follow docs/protocol.md"
+            )
+        if not self.engaged and clock != "real-time":
+            if info.lockstep:
+                await self.engage(plan_s)
+                info = await self.handshake()
+            elif clock == "lockstep":
+                raise p.LinkError(
+                    f"vehicle {info.firmware_id!r} on {self.port} does not offer lockstep "
+                    "(its HELLO_ACK flags bit 1 is clear): run it with --clock auto or "
+                    "real-time"
+                )
+        return info
 
     async def engage(self, plan_s: float = DEFAULT_PLAN_S) -> None:
         """Engage lockstep: the vehicle restarts at time 0 and from then on runs only on the

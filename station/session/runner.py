@@ -29,7 +29,7 @@ from ..planning.authority import Authority, controllability
 from ..planning.errors import PlanningError
 from ..planning.planner import leg_target
 from ..runtime.frame_log import FrameLog
-from ..runtime.link import VehicleLink
+from ..runtime.link import CLOCK_CHOICES, VehicleLink
 from ..runtime.streamer import CommandStreamer
 from ..sim_process import SimProcess
 from .authority_left import authority_left
@@ -55,10 +55,6 @@ GOOD_ENOUGH_SHARE = 0.2
 
 
 INTERRUPTED = "interrupted by the operator (Ctrl-C)"
-
-#: which clock a session runs on: lockstep wherever the vehicle offers it (the embedded
-#: scamp-sim does), lockstep or nothing, or real time whatever the vehicle offers
-CLOCK_CHOICES = ("auto", "lockstep", "real-time")
 
 
 class SessionAbort(p.ScampError):
@@ -219,7 +215,7 @@ class SessionRunner:
         try:
             if self.live is not None:
                 self._say(f"Foxglove live view: connect to {self.live.url}", timed=False)
-            info = await self._meet(link)
+            info = await link.meet(self.port is None, self.clock_choice, self.session.plan_s)
             self._say(
                 f"vehicle {info.firmware_id!r} on {port}: tick {info.tick_hz} Hz, "
                 f"watchdog {info.watchdog_ms} ms, time scale {info.time_scale}",
@@ -328,31 +324,6 @@ class SessionRunner:
     def _shutdown_pool(self) -> None:
         if self._own_pool:
             self.pool.shutdown(cancel_futures=True)
-
-    async def _meet(self, link: VehicleLink) -> p.HelloAck:
-        """HELLO, on the clock chosen: the embedded vehicle engaged in lockstep at once (it
-        was started to offer it); a vehicle on a port met in real time first, and engaged
-        where its HELLO_ACK offers lockstep and the choice allows."""
-        plan_s = self.session.plan_s
-        if self.port is None and self.clock_choice != "real-time":
-            await link.engage(plan_s)
-        info = await link.handshake()
-        if link.engaged and not info.lockstep:
-            raise p.LinkError(
-                f"{info.firmware_id!r} took SIM_LOCKSTEP but its HELLO_ACK does not offer "
-                "lockstep (flags bit 1): it does not follow docs/protocol.md"
-            )
-        if not link.engaged and self.clock_choice != "real-time":
-            if info.lockstep:
-                await link.engage(plan_s)
-                info = await link.handshake()
-            elif self.clock_choice == "lockstep":
-                raise p.LinkError(
-                    f"vehicle {info.firmware_id!r} on {link.port} does not offer lockstep "
-                    "(its HELLO_ACK flags bit 1 is clear): run it with --clock auto or "
-                    "real-time"
-                )
-        return info
 
     def _make_folder(self) -> None:
         """A folder of the session's own: a second run started in the same second (a
