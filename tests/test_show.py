@@ -75,3 +75,19 @@ def test_show_refuses_what_is_not_a_session_folder_in_one_line(kind, tmp_path, c
     assert {"missing": "no such folder", "file": "is a file", "empty": "not a session folder"}[
         kind
     ] in line
+
+
+def test_show_draws_a_folder_whose_telemetry_has_no_target_columns(park_folder, tmp_path, capsys):
+    """A folder written before telemetry.csv kept the targets: drawn without them."""
+    import csv
+
+    folder = tmp_path / park_folder.name
+    shutil.copytree(park_folder, folder)
+    rows = list(csv.reader((folder / "telemetry.csv").read_text().splitlines()))
+    kept = [i for i, name in enumerate(rows[0]) if not name.startswith("target_")]
+    with open(folder / "telemetry.csv", "w", newline="") as f:
+        csv.writer(f).writerows([[row[i] for i in kept] for row in rows])
+    (folder / "session.png").unlink()
+    assert main(["show", str(folder)]) == 0
+    assert "note:" not in capsys.readouterr().out
+    assert (folder / "session.png").read_bytes().startswith(b"\x89PNG")

@@ -184,7 +184,7 @@ async def identify_on(link: VehicleLink) -> Identification:
                 await experimenter.put_back()
     finally:
         streamer.stop()
-        with contextlib.suppress(BaseException):
+        with contextlib.suppress(asyncio.CancelledError, Exception):
             await task
         if link.error is None:
             with contextlib.suppress(p.ScampError):

@@ -115,8 +115,6 @@ def _telemetry(path: Path, notes: list[str]) -> Telemetry:
             header, rows = table[0], table[1:]
     else:
         notes.append("no telemetry.csv: no POSE was recorded")
-    if "target_x" not in header:  # a folder from before the targets were in it
-        header = [*header, "target_x"]
     try:
         return telemetry_from(header, rows)
     except ValueError as err:

@@ -72,11 +72,13 @@ def marks_from(summary: dict[str, Any] | None, name: str, telemetry: Telemetry) 
 
 
 def _columns(header: Sequence[str], rows: list[list[str]], names: Sequence[str]) -> np.ndarray:
-    index = [header.index(n) for n in names]
+    """The named columns as floats; NaN where a row has no value, and for a column the
+    file does not have (a folder from before it was written)."""
+    index = [header.index(n) if n in header else -1 for n in names]
     out = np.full((len(rows), len(names)), np.nan)
     for i, row in enumerate(rows):
         for j, k in enumerate(index):
-            if k < len(row) and row[k] != "":
+            if 0 <= k < len(row) and row[k] != "":
                 out[i, j] = float(row[k])
     return out
 
