@@ -11,10 +11,10 @@ from pathlib import Path
 from typing import TextIO
 
 from protocol.cli_support import OneLineParser, exit_status_of
-from protocol.vehicle import DEFAULT_BAUD, DEFAULT_TICK_HZ, DEFAULT_WATCHDOG_MS, N_PROPS
+from protocol.vehicle import DEFAULT_BAUD, DEFAULT_TICK_HZ, DEFAULT_WATCHDOG_MS
 
 from .emulator import Emulator, EmulatorConfig
-from .prop_profile import ProfileError, PropProfile, PropResponse
+from .prop_profile import ProfileError, PropProfile
 from .pty_server import PtyServer, announce
 
 
@@ -142,11 +142,11 @@ def prop_profile_from_args(args: argparse.Namespace) -> PropProfile | None:
     prop ideal, as the emulator always was)."""
     if args.prop_profile is None and not args.prop:
         return None
-    base = PropResponse(delay_s=args.delay, lag_forward_s=args.lag, lag_reverse_s=args.lag)
+    uniform = PropProfile.uniform(args.lag, args.delay)
     profile = (
-        PropProfile.load(Path(args.prop_profile), base)
+        PropProfile.load(Path(args.prop_profile), uniform.props[0])
         if args.prop_profile is not None
-        else PropProfile((base,) * N_PROPS)
+        else uniform
     )
     for change in args.prop:
         prop, sep, rest = change.partition(":")
@@ -181,8 +181,18 @@ def config_from_args(args: argparse.Namespace) -> EmulatorConfig:
     )
 
 
-def _close_quietly(f: TextIO) -> None:
-    """Close a log whose disk may be full: what it could not take is lost, and was said."""
+def _open_for_writing(stack: ExitStack, path: str | None) -> TextIO | None:
+    """A file to write, opened now so that a path that cannot be written is said before
+    anything is served, and closed with the stack; closed quietly, as its disk may be full
+    (what it could not take is lost, and was said)."""
+    if not path:
+        return None
+    f = open(path, "w")  # noqa: SIM115
+    stack.callback(_quiet_close, f)
+    return f
+
+
+def _quiet_close(f: TextIO) -> None:
     with contextlib.suppress(OSError):
         f.close()
 
@@ -201,14 +211,10 @@ def _serve(args: argparse.Namespace, config: EmulatorConfig) -> int:
     """Serve until SIGINT or SIGTERM (its usual end: 0), then write the summaries."""
     with ExitStack() as stack:
         try:
-            truth = open(args.truth_log, "w") if args.truth_log else None  # noqa: SIM115
-            if truth is not None:
-                stack.callback(_close_quietly, truth)
+            truth = _open_for_writing(stack, args.truth_log)
             log = stack.enter_context(open(args.log, "w")) if args.log else sys.stderr
             # opened now, written at the end: a path that cannot be written is said at once
-            summary_out = open(args.summary_json, "w") if args.summary_json else None  # noqa: SIM115
-            if summary_out is not None:
-                stack.callback(_close_quietly, summary_out)
+            summary_out = _open_for_writing(stack, args.summary_json)
         except OSError as err:
             print(f"scamp-sim: cannot open {err.filename}: {err.strerror}", file=sys.stderr)
             return 2
