@@ -10,8 +10,8 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import TextIO
 
-from protocol.cli_support import OneLineParser, exit_status_of
 from protocol.vehicle import DEFAULT_BAUD, DEFAULT_TICK_HZ, DEFAULT_WATCHDOG_MS
+from scamp_cli import OneLineParser, exit_status_of
 
 from .emulator import Emulator, EmulatorConfig
 from .prop_profile import ProfileError, PropProfile

@@ -14,8 +14,8 @@ import argparse
 import sys
 from typing import Protocol
 
-from protocol.cli_support import OneLineParser, exit_status_of, positive_int, time_scale
 from protocol.conformance import CheckResult, run_suite
+from scamp_cli import OneLineParser, exit_status_of, positive_int, time_scale
 
 from . import identify_cli, plan_cli, run_cli, show_cli, watch_cli
 from .campaign import cli as campaign_cli

@@ -9,7 +9,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from protocol.cli_support import EXIT_BAD_INPUT, EXIT_PASSED
+from scamp_cli import EXIT_BAD_INPUT, EXIT_PASSED
 
 from .runtime.lockstep import lockstep_loop_factory
 

@@ -10,9 +10,8 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import cast
 
-from protocol.cli_support import (
+from scamp_cli import (
     EXIT_BAD_INPUT,
     EXIT_FAILED,
     EXIT_INTERRUPTED,
@@ -28,6 +27,7 @@ from .runtime.lockstep import lockstep_loop_factory
 from .session import overrides
 from .session.config import SessionError, load
 from .session.live_view import add_foxglove_argument
+from .session.result import Ending
 from .session.runner import SessionRunner
 from .sessions import resolve
 
@@ -82,15 +82,15 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     add_foxglove_argument(p)
 
 
-#: how a session ended (its summary's "ended") -> the exit status
-EXIT_OF_ENDING = {
-    "passed": EXIT_PASSED,
-    "failed": EXIT_FAILED,
-    "stopped": EXIT_FAILED,
-    "not-started": EXIT_BAD_INPUT,
-    "link-failed": EXIT_LINK_FAILED,
-    "folder-failed": EXIT_BAD_INPUT,  # the results folder stopped taking the record
-    "interrupted": EXIT_INTERRUPTED,
+#: how a session ended -> the exit status
+EXIT_OF_ENDING: dict[Ending, int] = {
+    Ending.PASSED: EXIT_PASSED,
+    Ending.FAILED: EXIT_FAILED,
+    Ending.STOPPED: EXIT_FAILED,
+    Ending.NOT_STARTED: EXIT_BAD_INPUT,
+    Ending.LINK_FAILED: EXIT_LINK_FAILED,
+    Ending.FOLDER_FAILED: EXIT_BAD_INPUT,  # the results folder stopped taking the record
+    Ending.INTERRUPTED: EXIT_INTERRUPTED,
 }
 
 
@@ -129,10 +129,10 @@ def run_one(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:  # the session zeroed the props and wrote its folder first
         print(f"session folder: {runner.folder}", flush=True)
         raise
-    for line in cast(list[str], result.get("summary_lines", [])):
+    for line in result.summary_lines:
         print(line)
-    print(f"session folder: {result['folder']}")
-    return EXIT_OF_ENDING.get(str(result.get("ended")), EXIT_FAILED)
+    print(f"session folder: {result.folder}")
+    return EXIT_OF_ENDING[result.ended]
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -8,7 +8,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from protocol.cli_support import EXIT_BAD_INPUT, EXIT_PASSED
+from scamp_cli import EXIT_BAD_INPUT, EXIT_PASSED
 
 from .session.folder import FolderError, SessionFolder
 

@@ -11,8 +11,8 @@ import math
 import sys
 
 import protocol as p
-from protocol.cli_support import EXIT_BAD_INPUT, positive_float, positive_int, time_scale
 from protocol.vehicle import DEFAULT_BAUD
+from scamp_cli import EXIT_BAD_INPUT, positive_float, positive_int, time_scale
 
 from .runtime.link import VehicleLink
 from .session.config import SessionError

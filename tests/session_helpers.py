@@ -35,15 +35,16 @@ async def run_session(
 ) -> dict:
     """A bundled session, run against its embedded scamp-sim (with `extra_sim_args`), the
     session changed by `edit` first if given; it must reach its end. In lockstep, unless a
-    time scale is given (then in real time at that scale)."""
+    time scale is given (then in real time at that scale). Its summary, as summary.json
+    has it."""
     session = load(SESSIONS / f"{name}.toml")
     if extra_sim_args:
         session = replace(session, sim_args=session.sim_args + extra_sim_args)
     if edit is not None:
         session = edit(session)
     result = await SessionRunner(session, None, tmp_path, time_scale, seed=seed).run()
-    assert result.get("ok"), result.get("error")
-    return result
+    assert result.ok, result.error
+    return result.summary()  # what summary.json says
 
 
 def truth(result: dict) -> list[dict]:

@@ -1,4 +1,5 @@
-"""The three packages meet only on the wire: check their imports."""
+"""The three packages meet only on the wire: check their imports. scamp_cli, the console
+scripts' shared helpers, is below all three: the codec itself does not use it."""
 
 import ast
 from pathlib import Path
@@ -10,6 +11,7 @@ FORBIDDEN = {
     "protocol": {"station", "firmware_sim"},
     "firmware_sim": {"station"},
     "station": {"firmware_sim"},
+    "scamp_cli": {"station", "firmware_sim"},
 }
 
 
@@ -38,3 +40,16 @@ def test_codec_modules_do_no_io() -> None:
     io_modules = {"serial", "socket", "os", "asyncio", "select", "subprocess"}
     for name in ("crc", "errors", "framing", "messages", "sequence", "vehicle"):
         assert not _imports(ROOT / "protocol" / f"{name}.py") & io_modules, name
+
+
+def test_the_codec_holds_no_cli_helpers() -> None:
+    """protocol is the codec, the spec's facts and the conformance suite: only the suite (its
+    console script and its serial link) uses the shared CLI helpers, and no module of
+    protocol holds any (argparse)."""
+    users = {
+        str(f.relative_to(ROOT))
+        for f in (ROOT / "protocol").rglob("*.py")
+        if "scamp_cli" in _imports(f) or "argparse" in _imports(f)
+    }
+    assert users <= {"protocol/conformance/cli.py", "protocol/conformance/link.py"}, users
+    assert not (ROOT / "protocol" / "cli_support.py").exists()

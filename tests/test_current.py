@@ -115,16 +115,20 @@ def _level1_advice(samples: int, noise_m: float, capsys) -> str:
     """What Level 1 says of `noise_m` of tracking noise against park's 0.5 mm tolerance."""
     from dataclasses import replace
 
+    from station.session.aim import Aim
     from station.session.config import load
-    from station.session.runner import SessionRunner
-    from station.session.view import SessionView
+    from station.session.level1 import Level1
     from tests.session_helpers import SESSIONS
 
     session = load(SESSIONS / "park.toml")
-    session = replace(session, level1=replace(session.level1, pose_samples=samples))
-    runner = SessionRunner(session, view=SessionView("park", live=False))
-    runner.current = _noisy_spells(np.zeros(3), noise_m, 2)
-    runner._warn_of_tracking_noise()
+    settings = replace(session.level1, pose_samples=samples)
+    aim = Aim(_noisy_spells(np.zeros(3), noise_m, 2), session.stream_hz, session.pose_ms, 0.6)
+
+    class Sayer:  # a pilot that only speaks: the warning needs nothing else
+        def say(self, text: str, level: str = "info") -> None:
+            print(text)
+
+    Level1(settings, aim, Sayer()).warn_of_tracking_noise()  # type: ignore[arg-type]
     return capsys.readouterr().out
 
 

@@ -12,7 +12,7 @@ import tty
 
 import pytest
 
-from protocol.cli_support import EXIT_STATUSES
+from scamp_cli import EXIT_STATUSES
 
 STATION = (sys.executable, "-m", "station")
 
@@ -32,7 +32,7 @@ def test_every_console_script_states_the_exit_statuses(command: list[str]) -> No
 
 @pytest.mark.parametrize("script", ["scamp-station", "scamp-sim", "scamp-conformance"])
 def test_every_console_script_says_its_version(script: str) -> None:
-    from protocol.cli_support import package_version
+    from scamp_cli import package_version
 
     run = subprocess.run([script, "--version"], capture_output=True, text=True, timeout=60)
     assert run.returncode == 0 and run.stdout.strip() == f"{script} {package_version()}"
@@ -104,12 +104,12 @@ def test_a_port_that_answers_garbage_is_nothing_started(tmp_path) -> None:
 
 
 def test_every_cli_turns_how_it_ends_into_one_line_and_its_status(capsys) -> None:
-    """protocol.cli_support.exit_status_of, the one place each console script's end goes
+    """scamp_cli.exit_status_of, the one place each console script's end goes
     through."""
     from pathlib import Path
 
     from protocol import LinkError
-    from protocol.cli_support import exit_status_of
+    from scamp_cli import exit_status_of
 
     def raises(err: BaseException):
         def body() -> int:

@@ -162,7 +162,7 @@ def test_the_folder_keeps_the_session_as_flown_and_running_it_repeats_it(tmp_pat
     """session.toml in the folder has the --set values and the seed written in, so that
     `scamp-station run FOLDER/session.toml` flies the same session again; the summary names
     the versions of the station and the vehicle."""
-    from protocol.cli_support import package_version
+    from scamp_cli import package_version
 
     def run(*args: str, out: Path) -> Path:
         subprocess.run([sys.executable, "-m", "station", "run", *args, "--out", str(out)],

@@ -189,20 +189,20 @@ def test_a_small_level_1_correction_is_predicted_to_land_within_a_tenth_of_a_mm(
     vehicle gets (plain rounding: 4.3 mm off)."""
     from protocol.vehicle import Calibration
     from station.planning.actuators import PropModel
-    from station.session.leg_planner import plan_leg
+    from station.session.leg_planner import LegRequest, best_leg
 
-    vp = plan_leg(
-        "b",
-        np.array([0, 0, 0, 0, 0.002, 0]),
-        48.0,
-        None,
-        None,
-        True,
-        Authority.parse("b"),
-        PropModel(0.3, 0.1),
-        50.0,
-        Calibration(),
-        True,
+    gamma = (0, 0, 0, 0, 0.002, 0)
+    vp = best_leg(
+        LegRequest(
+            ((48.0, gamma),),
+            "b",
+            Authority.parse("b"),
+            PropModel(0.3, 0.1),
+            50.0,
+            Calibration(),
+            compensate=True,
+            refined=True,
+        )
     )
     assert vp.predicted_error < 1e-4
 

@@ -27,7 +27,7 @@ def test_the_push_of_a_stuck_prop_in_words() -> None:
 async def test_a_prop_stuck_spinning_stops_the_session_at_the_switch(tmp_path) -> None:
     session = load(SESSIONS / "park-yaw-failure.toml")
     session = replace(session, faults=(Fault(5.33, 5, FaultKind.STUCK, 20),))
-    result = await SessionRunner(session, None, tmp_path).run()  # lockstep
+    result = (await SessionRunner(session, None, tmp_path).run()).summary()  # lockstep
     assert not result["ok"] and not result["passed"]
     assert result["error"].startswith("prop 5 is stuck at 20 units: a constant push of yaw")
     assert "session stopped" in result["error"]

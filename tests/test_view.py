@@ -9,7 +9,7 @@ from rich.console import Console
 import protocol as p
 from station.planning.authority import Authority
 from station.session.poses import target_matrix
-from station.session.runner import RunState
+from station.session.progress import SessionProgress
 from station.session.view import SessionView, health_text, progress_text
 
 
@@ -28,12 +28,16 @@ def test_the_live_panel_shows_progress_pose_against_target_commands_health_and_l
     out = io.StringIO()
     console = Console(file=out, force_terminal=True, width=140, color_system=None)
     view = SessionView("park", live=True, console=console)
-    state = RunState(
-        Authority.parse("a"), maneuvers=2, maneuver_index=1, phase="leg: park-a", legs=4
+    state = SessionProgress(
+        Authority.parse("a"),
+        maneuvers=2,
+        maneuver_index=1,
+        activity="leg: park-a",
+        legs=4,
+        legs_done=1,
+        flight=(10.0, 16.0),
+        target=target_matrix(0.0, 0.05, 0.0, 0.0),
     )
-    state.legs_done = 1
-    state.flight = (10.0, 16.0)
-    state.target = target_matrix(0.0, 0.05, 0.0, 0.0)
     view.pose(p.Pose(time_ms=13_950, position_um=(0, 40_000, 0)), state)
     status = p.Status(time_ms=14_000, prop_ok=0b001111, prop_speeds=(10, -10, 0, 0, 0, 0))
     view.status(status, {"lost": 0, "crc_errors": 2}, state, (12, -12, 30, 30, 0, 0))

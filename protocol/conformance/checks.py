@@ -34,7 +34,7 @@ from ..messages import (
     Status,
 )
 from ..vehicle import DEFAULT_BAUD, N_PROPS
-from .link import VehicleLink
+from .link import ConformanceLink
 
 DEFAULT_STATUS_PERIOD_MS = 100
 STATUS_FRAME = OVERHEAD + 18
@@ -58,7 +58,7 @@ class CheckResult:
 class Suite:
     """Shared state of one conformance run against one vehicle."""
 
-    def __init__(self, link: VehicleLink) -> None:
+    def __init__(self, link: ConformanceLink) -> None:
         self.link = link
         self.info: HelloAck | None = None
         self.results: list[CheckResult] = []
@@ -533,7 +533,7 @@ def run_suite(
     port: str, baud: int = DEFAULT_BAUD, report: Callable[[CheckResult], None] | None = None
 ) -> list[CheckResult]:
     """Run every check against the vehicle on `port`; `report` sees each result as it comes."""
-    link = VehicleLink(port, baud)
+    link = ConformanceLink(port, baud)
     suite = Suite(link)
     reported = 0
     try:

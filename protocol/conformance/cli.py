@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from ..cli_support import OneLineParser, exit_status_of
+from scamp_cli import OneLineParser, exit_status_of
+
 from ..vehicle import DEFAULT_BAUD
 from .checks import CheckResult, run_suite
 

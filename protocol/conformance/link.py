@@ -8,10 +8,11 @@ from dataclasses import dataclass
 
 import serial
 
+from scamp_cli.ports import open_error_reason
+
 from ..errors import LinkError, ProtocolError
 from ..framing import Decoder, Frame
 from ..messages import Ack, Hello, HelloAck, Message, Pose, Status, decode
-from ..ports import open_error_reason
 from ..sequence import SeqCounter
 from ..vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
 
@@ -23,7 +24,7 @@ class Received:
     wall_time: float
 
 
-class VehicleLink:
+class ConformanceLink:
     """Sends frames with our own SEQ and keeps everything the vehicle sent, in order."""
 
     def __init__(self, port: str, baud: int = DEFAULT_BAUD) -> None:

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from protocol.cli_support import positive_int, writable_folder
+from scamp_cli import positive_int, writable_folder
 
 from ..session.config import SessionError
 from ..sessions import resolve

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from ..session.result import SessionResult
 
 #: metric -> what it is; with "check.NAME" (each check's observed value) and
 #: "check.NAME.passed" for every check of the base session
@@ -24,31 +27,27 @@ def _number(value: Any) -> float:
     return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else math.nan
 
 
-def row_of(result: dict[str, Any], wanted: tuple[str, ...] = ()) -> dict[str, Any]:
+def row_of(result: SessionResult, wanted: tuple[str, ...] = ()) -> dict[str, Any]:
     """The run's metrics (all of them, or those `wanted`), `passed` and `error`."""
-    final = result.get("final") or {}
-    link = result.get("link") or {}
+    final, link = result.final, result.link
     values: dict[str, Any] = {
-        "position_error_mm": _number(final.get("position_error_mm")),
-        "attitude_error_deg": _number(final.get("attitude_error_deg")),
-        "net_yaw_deg": _number(final.get("net_yaw_deg")),
-        "switches": float(len(result.get("switches") or [])),
-        "watchdog_trips": float(len(result.get("watchdog_trips") or [])),
-        "corrections": float(result.get("corrections") or 0),
+        "position_error_mm": _number(final and final.position_error_mm),
+        "attitude_error_deg": _number(final and final.attitude_error_deg),
+        "net_yaw_deg": _number(final and final.net_yaw_deg),
+        "switches": float(len(result.switches)),
+        "watchdog_trips": float(len(result.watchdog_trips)),
+        "corrections": float(result.corrections),
         "lost": _number(link.get("lost")),
         "crc_errors": _number(link.get("crc_errors")),
         "undecodable": _number(link.get("undecodable")),
     }
-    for check in result.get("checks") or []:
-        values[f"check.{check['name']}"] = _number(check.get("observed"))
-        values[f"check.{check['name']}.passed"] = bool(check.get("passed"))
+    for check in result.checks:
+        values[f"check.{check.name}"] = _number(check.observed)
+        values[f"check.{check.name}.passed"] = check.passed
     if wanted:
         values = {
             k: v
             for k, v in values.items()
             if k in wanted or any(k == w or k.startswith(w + ".") for w in wanted)
         }
-    return values | {
-        "passed": bool(result.get("passed")),
-        "error": str(result.get("error") or ""),
-    }
+    return values | {"passed": result.passed, "error": result.error or ""}

@@ -67,7 +67,7 @@ def fly(base: str, values: tuple[tuple[str, Any], ...], seed: int, folder: str,
         )
         with asyncio.Runner(loop_factory=lockstep_loop_factory) as loop:
             result = loop.run(runner.run())
-        row = row_of(result, metrics) | {"folder": str(result.get("folder", ""))}
+        row = row_of(result, metrics) | {"folder": str(result.folder)}
     except Exception as err:  # a run that fails is a row with its reason
         row = failed_row(err)
     return row | {"wall_s": time.perf_counter() - started}

@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 import protocol as p
-from protocol.cli_support import package_version
 from protocol.vehicle import N_PAIRS, N_PROPS
+from scamp_cli import package_version
 
 from ..runtime.link import VehicleLink
 from ..runtime.streamer import CommandStreamer

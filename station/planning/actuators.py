@@ -109,6 +109,11 @@ class VehiclePlan:
     iterations: int
 
 
+def predicted_miss(goal: Array, predicted_gamma: Array) -> float:
+    """How far a predicted end point lands from the goal pose: |log(X_goal^-1 X_predicted)|."""
+    return float(np.linalg.norm(se3.log(np.linalg.inv(goal) @ se3.from_gamma(predicted_gamma))))
+
+
 def fit_and_predict(
     make_script: Callable[[Array], tuple[MotionScript, Authority]],
     gamma_goal: Array,
@@ -135,7 +140,7 @@ def fit_and_predict(
             script = stretch(script, peak * 1.02)
         cmds = props.commands(script, authority, rate_hz, calibration, compensate)
         pred = props.predicted_gamma(cmds, rate_hz, calibration, settle_s=settle)
-        miss = float(np.linalg.norm(se3.log(np.linalg.inv(goal) @ se3.from_gamma(pred))))
+        miss = predicted_miss(goal, pred)
         if best is None or miss < best.predicted_error:
             best = VehiclePlan(script, cmds, pred, miss, k)
         if miss < tol:

@@ -22,8 +22,8 @@ import serial_asyncio_fast
 
 import protocol as p
 from protocol.out_of_band import OutOfBandSplitter
-from protocol.ports import open_error_reason
 from protocol.vehicle import DEFAULT_BAUD, Calibration, line_rate_bytes_per_s
+from scamp_cli.ports import open_error_reason
 
 from .clock import LockstepClock, VehicleClock
 from .frame_log import FrameLog
@@ -124,7 +124,8 @@ class VehicleLink:
         self._writer: asyncio.StreamWriter | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self._last_rx = 0.0
-        self.closed = asyncio.Event()
+        self.closed = asyncio.Event()  # closed by the station, or failed
+        self._shut = False  # closed by the station
         self.splitter = OutOfBandSplitter() if lockstep else None
         self.stepper: Stepper | None = None  # while engaged in lockstep
         self._stepped: Stepper | None = None  # the one that was, once disengaged
@@ -504,7 +505,10 @@ class VehicleLink:
         """Zero the props and disarm while the link allows it, then close port and log. An
         engaged vehicle is let go back to real time (`leave_lockstep`), or left standing
         still where the session ended (the station's own embedded vehicle, which it stops
-        next: its truth log then ends where the session did)."""
+        next: its truth log then ends where the session did). Closing twice does nothing."""
+        if self._shut:
+            return
+        self._shut = True
         if zero_motors:
             await self._zero_motors()
         if self.stepper is not None and self._writer is not None:

@@ -1,59 +1,85 @@
-"""The pass/fail checks a session file asks for, judged on the station's own measurements."""
+"""The pass/fail checks a session file may ask for, in one registry: each kind, what it
+measures off the SessionResult and which limit it takes. The session file is validated
+against this table, and judged by it."""
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
 
-from .config import Check
+from .result import CheckOutcome, SessionResult
 
 
-def evaluate(checks: tuple[Check, ...], result: dict[str, Any]) -> list[dict[str, Any]]:
-    final = result.get("final", {})
-    switches = result.get("switches", [])
-    out = []
-    for c in checks:
-        observed: float | None
-        if c.kind == "position_error_mm":
-            observed = final.get("position_error_mm")
-        elif c.kind == "attitude_error_deg":
-            observed = final.get("attitude_error_deg")
-        elif c.kind == "yaw_deg":
-            observed = final.get("net_yaw_deg")
-        elif c.kind == "yaw_vs_prediction_deg":  # measured net yaw less the planner's forecast
-            plans = result.get("plans") or []
-            net = final.get("net_yaw_deg")
-            observed = (
-                None
-                if not plans or net is None
-                else (net - math.degrees(plans[0]["predicted_gamma"][2]))
-            )
-        elif c.kind == "switches":
-            observed = float(len(switches))
-        elif c.kind == "watchdog_trips":  # each one re-armed by the station
-            observed = float(len(result.get("watchdog_trips", [])))
-        else:  # switch_latency_ms: from the fault the station injected to its switch
-            lat = [
-                1000 * (s["time_s"] - s["fault_time_s"])
-                for s in switches
-                if s.get("fault_time_s") is not None
-            ]
-            observed = max(lat) if lat else None
-        if observed is None:
-            passed, limit = False, "nothing to measure"
-        elif c.max is not None:
-            passed, limit = observed <= c.max, f"<= {c.max:g}"
-        else:
-            tol = c.tolerance or 0.0
-            passed = abs(observed - (c.expected or 0.0)) <= tol
-            limit = f"{c.expected:g} +- {tol:g}"
-        out.append(
-            {
-                "name": c.name,
-                "kind": c.kind,
-                "observed": observed,
-                "limit": limit,
-                "passed": bool(passed),
-            }
-        )
-    return out
+@dataclass(frozen=True, slots=True)
+class Check:
+    """One check of a session file: a kind from CHECKS and its limit."""
+
+    kind: str
+    max: float | None = None
+    expected: float | None = None
+    tolerance: float | None = None
+    name: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class CheckKind:
+    limit: Literal["max", "expected"]  # `max = ...`, or `expected = ...` with a tolerance
+    means: str
+    observe: Callable[[SessionResult], float | None]
+
+
+def _final(name: str) -> Callable[[SessionResult], float | None]:
+    return lambda r: None if r.final is None else float(getattr(r.final, name))
+
+
+def _yaw_vs_prediction(r: SessionResult) -> float | None:
+    if r.final is None or not r.plans:
+        return None
+    return r.final.net_yaw_deg - math.degrees(r.plans[0].predicted_gamma[2])
+
+
+def _switch_latency_ms(r: SessionResult) -> float | None:
+    latencies = [
+        1000 * (s.time_s - s.fault_time_s) for s in r.switches if s.fault_time_s is not None
+    ]
+    return max(latencies) if latencies else None
+
+
+CHECKS: dict[str, CheckKind] = {
+    "position_error_mm": CheckKind(
+        "max", "final position error against the target", _final("position_error_mm")
+    ),
+    "attitude_error_deg": CheckKind(
+        "max", "final attitude error against the target", _final("attitude_error_deg")
+    ),
+    "yaw_deg": CheckKind("expected", "net yaw from start to end", _final("net_yaw_deg")),
+    "yaw_vs_prediction_deg": CheckKind(
+        "expected", "measured net yaw less the first plan's forecast", _yaw_vs_prediction
+    ),
+    "switch_latency_ms": CheckKind(
+        "max", "from an injected fault to its Level 2 switch, the longest", _switch_latency_ms
+    ),
+    "switches": CheckKind("expected", "Level 2 switches", lambda r: float(len(r.switches))),
+    "watchdog_trips": CheckKind(
+        "max", "watchdog trips, each re-armed", lambda r: float(len(r.watchdog_trips))
+    ),
+}
+
+
+def judge(check: Check, result: SessionResult) -> CheckOutcome:
+    observed = CHECKS[check.kind].observe(result)
+    if observed is None:
+        passed, limit = False, "nothing to measure"
+    elif check.max is not None:
+        passed, limit = observed <= check.max, f"<= {check.max:g}"
+    else:
+        tol = check.tolerance or 0.0
+        expected = check.expected or 0.0
+        passed, limit = abs(observed - expected) <= tol, f"{expected:g} +- {tol:g}"
+    return CheckOutcome(check.name, check.kind, observed, limit, bool(passed))
+
+
+def evaluate(checks: tuple[Check, ...], result: SessionResult) -> tuple[CheckOutcome, ...]:
+    return tuple(judge(c, result) for c in checks)

@@ -19,6 +19,7 @@ from protocol.vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
 
 from ..planning.planner import SCRIPT_NAMES
 from . import overrides as ov
+from .checks import CHECKS, Check
 
 
 class SessionError(ScampError, ValueError):
@@ -50,32 +51,12 @@ class Fault:
         return (self.prop, *self.more)
 
 
-@dataclass(frozen=True)
-class Check:
-    kind: str
-    max: float | None = None
-    expected: float | None = None
-    tolerance: float | None = None
-    name: str = ""
-
-
-CHECK_KINDS = {
-    "position_error_mm": "max",
-    "attitude_error_deg": "max",
-    "yaw_deg": "expected",
-    "yaw_vs_prediction_deg": "expected",
-    "switch_latency_ms": "max",
-    "switches": "expected",
-    "watchdog_trips": "max",
-}
-
-
 MAX_POSE_SAMPLES = 50  # POSEs averaged for one measurement, at most
 MAX_SESSION_S = 3600.0  # vehicle seconds: a maneuver's tf, a fault's time, at most
 
 
 @dataclass(frozen=True)
-class Level1:
+class Level1Settings:
     enabled: bool = True
     tolerance_mm: float = 1.0
     tolerance_deg: float = 0.2
@@ -105,7 +86,7 @@ class Session:
     maneuvers: tuple[Maneuver, ...] = ()
     faults: tuple[Fault, ...] = ()
     checks: tuple[Check, ...] = ()
-    level1: Level1 = field(default_factory=Level1)
+    level1: Level1Settings = field(default_factory=Level1Settings)
     # the file's tables as read, --set values applied: what the session folder keeps
     tables: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
@@ -356,7 +337,7 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         faults=tuple(_fault(file, i, t) for i, t in enumerate(top.get("fault", list, []), 1)),
         checks=tuple(_check(file, i, t) for i, t in enumerate(top.get("check", list, []), 1)),
         tables=data,
-        level1=Level1(
+        level1=Level1Settings(
             enabled=level1.get("enabled", bool, True),
             tolerance_mm=level1.number("tolerance_mm", 1.0, positive=True) or 1.0,
             tolerance_deg=level1.number("tolerance_deg", 0.2, positive=True) or 0.2,
@@ -483,8 +464,8 @@ def _fault_props(r: _Reader) -> tuple[int, ...]:
 def _check(file: str, i: int, t: object) -> Check:
     r = _table(file, f"check[{i}]", t)
     kind = r.get("kind", str, required=True)
-    if kind not in CHECK_KINDS:
-        raise r._fail("kind", f"unknown check {kind!r}; one of {', '.join(CHECK_KINDS)}")
+    if kind not in CHECKS:
+        raise r._fail("kind", f"unknown check {kind!r}; one of {', '.join(CHECKS)}")
     c = Check(
         kind=kind,
         max=r.number("max"),
@@ -492,9 +473,9 @@ def _check(file: str, i: int, t: object) -> Check:
         tolerance=r.number("tolerance"),
         name=r.get("name", str, kind),
     )
-    if CHECK_KINDS[kind] == "max" and c.max is None:
+    if CHECKS[kind].limit == "max" and c.max is None:
         raise r._fail("max", "is required for this check")
-    if CHECK_KINDS[kind] == "expected" and c.expected is None:
+    if CHECKS[kind].limit == "expected" and c.expected is None:
         raise r._fail("expected", "is required for this check")
     r.done()
     return c

@@ -3,17 +3,17 @@ event loop keeps streaming and reading meanwhile; planning holds the CPU for a w
 
 from __future__ import annotations
 
-from dataclasses import replace
-from typing import Any
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from protocol.vehicle import Calibration
 
 from ..planning import se3
-from ..planning.actuators import PropModel, VehiclePlan, fit_and_predict
+from ..planning.actuators import PropModel, VehiclePlan, fit_and_predict, predicted_miss
 from ..planning.authority import Authority
 from ..planning.commands import stretch_to_fit
+from ..planning.errors import PlanningError
 from ..planning.planner import SCRIPT_AUTHORITY, plan
 from ..planning.refine import refine
 from ..planning.script import MotionScript
@@ -28,48 +28,58 @@ def preferred_script(authority: Authority) -> str:
     return PAPER_SCRIPT_FOR.get(tuple(authority.names), "general")
 
 
-class LegError(Exception):
+class LegError(PlanningError):
     """Why a leg could not be planned (one sentence)."""
 
 
-def best_leg(
-    candidates: tuple[tuple[float, np.ndarray], ...],
-    good_enough: float,
-    script: str,
-    *rest: Any,
-) -> VehiclePlan:
-    """plan_leg for each (duration, target) candidate: the shortest plan predicted to land
-    within good_enough, else the one predicted to land closest (small corrections are at
-    the mercy of the 8-bit rounding, which differs from plan to plan). `rest` is
-    plan_leg's arguments after tf."""
-    plans, last = [], None
-    for tf, gamma in candidates:
+@dataclass(frozen=True, slots=True)
+class LegRequest:
+    """Everything a worker process needs to plan one leg. `candidates`: (duration, relative
+    target) pairs to try; the shortest predicted to land within `good_enough` (radians and
+    metres of se(3)) is taken, else the closest."""
+
+    candidates: tuple[tuple[float, tuple[float, ...]], ...]
+    script: str
+    authority: Authority
+    props: PropModel
+    rate_hz: float
+    calibration: Calibration
+    compensate: bool
+    eps: float | None = None
+    periods: float | None = None  # M, the script's periods
+    refined: bool = False
+    good_enough: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.candidates:
+            raise ValueError("a leg request needs at least one (duration, target) candidate")
+
+
+def best_leg(request: LegRequest) -> VehiclePlan:
+    """plan_leg for each candidate: the shortest plan predicted to land within good_enough,
+    else the one predicted to land closest (small corrections are at the mercy of the 8-bit
+    rounding, which differs from plan to plan)."""
+    plans: list[VehiclePlan] = []
+    last: Exception | None = None
+    for tf, gamma in request.candidates:
         try:
-            plans.append(plan_leg(script, gamma, tf, *rest))
+            plans.append(plan_leg(request, tf, np.asarray(gamma, dtype=float)))
         except (LegError, ValueError) as err:
             last = err
     if not plans:
         assert last is not None
         raise last
-    good = [vp for vp in plans if vp.predicted_error <= good_enough]
+    good = [vp for vp in plans if vp.predicted_error <= request.good_enough]
     if good:
         return min(good, key=lambda vp: vp.script.t_f)
     return min(plans, key=lambda vp: vp.predicted_error)
 
 
-def plan_leg(
-    script: str,
-    gamma: np.ndarray,
-    tf: float,
-    eps: float | None,
-    m: float | None,
-    refined: bool,
-    authority: Authority,
-    props: PropModel,
-    rate_hz: float,
-    calibration: Calibration,
-    compensate: bool,
-) -> VehiclePlan:
+def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
+    """One script of duration tf to the relative target gamma, fitted to 8 bits."""
+    script, authority, refined = request.script, request.authority, request.refined
+    eps, m = request.eps, request.periods
+    props, rate_hz, calibration = request.props, request.rate_hz, request.calibration
     gamma = np.asarray(gamma, dtype=float)
     if script != "general":
         needed = SCRIPT_AUTHORITY[script].split(",")
@@ -94,7 +104,7 @@ def plan_leg(
             scr = refine(replace(scr, gamma_f=tuple(float(v) for v in aim))).script
         return stretch_to_fit(scr, pl.authority), pl.authority
 
-    if compensate:
+    if request.compensate:
         return fit_and_predict(
             make,
             gamma,
@@ -107,7 +117,4 @@ def plan_leg(
     scr, a = make(gamma)
     cmds = props.commands(scr, a, rate_hz, calibration, compensate=False)
     pred = props.predicted_gamma(cmds, rate_hz, calibration, settle_s=props.settle_s)
-    miss = float(
-        np.linalg.norm(se3.log(np.linalg.inv(se3.from_gamma(gamma)) @ se3.from_gamma(pred)))
-    )
-    return VehiclePlan(scr, cmds, pred, miss, 1)
+    return VehiclePlan(scr, cmds, pred, predicted_miss(se3.from_gamma(gamma), pred), 1)

@@ -19,7 +19,8 @@ from .folder_writes import FolderWrites
 from .poses import pose_matrix
 
 if TYPE_CHECKING:
-    from .runner import RunState
+    from .progress import SessionProgress
+    from .result import SessionResult
 
 TELEMETRY_COLUMNS = (
     "vehicle_t",
@@ -101,7 +102,7 @@ class SessionOutputs:
         """The maneuver's target (a world pose), written beside each POSE from now on."""
         self._target = [*(float(v) for v in x[:3, 3]), *(float(v) for v in se3.gamma(x)[:3])]
 
-    def pose(self, msg: p.Pose, state: RunState, command: tuple[int, ...]) -> None:
+    def pose(self, msg: p.Pose, state: SessionProgress, command: tuple[int, ...]) -> None:
         g = se3.gamma(pose_matrix(msg))
         row = [
             msg.time_ms / 1000.0,
@@ -129,13 +130,14 @@ class SessionOutputs:
             with contextlib.suppress(OSError):
                 out.close()
 
-    def close(self, result: dict[str, Any], state: RunState) -> None:
-        """summary.json, the pictures and summary.txt; the summary's lines in `result` for
-        the terminal, also when the folder takes none of them."""
+    def close(self, result: SessionResult) -> tuple[str, ...]:
+        """summary.json, the pictures and summary.txt; the summary's lines for the terminal,
+        also when the folder takes none of them."""
         self._close_csv()
-        lines = summary_lines(result)
+        summary = result.summary()
+        lines = summary_lines(summary)
         try:
-            (self.folder / "summary.json").write_text(json.dumps(result, indent=2, default=str))
+            (self.folder / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
             if self.poses and self.plot:
                 try:
                     SessionFolder.read(self.folder, checked=False).draw()
@@ -147,4 +149,4 @@ class SessionOutputs:
         except OSError as err:
             self.writes.fail("the summary and pictures", err)
             lines.append(f"the folder took no summary: {err.strerror or err}")
-        result["summary_lines"] = lines
+        return tuple(lines)

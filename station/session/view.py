@@ -12,7 +12,7 @@ import protocol as p
 from .poses import errors, pose_matrix
 
 if TYPE_CHECKING:
-    from .runner import RunState
+    from .progress import SessionProgress
 
 
 def health_text(prop_ok: int) -> str:
@@ -61,7 +61,7 @@ class SessionView:
         self._status: p.Status | None = None
         self._pose: p.Pose | None = None
         self._link: dict[str, object] = {}
-        self._state: RunState | None = None
+        self._state: SessionProgress | None = None
         self._commands: tuple[int, ...] = (0,) * 6
         self._events: list[str] = []
         self._last = 0.0
@@ -93,7 +93,7 @@ class SessionView:
         self,
         msg: p.Status,
         link: dict[str, object],
-        state: RunState,
+        state: SessionProgress,
         commands: tuple[int, ...] | None = None,
     ) -> None:
         self._status, self._link, self._state = msg, link, state
@@ -101,7 +101,7 @@ class SessionView:
             self._commands = commands
         self._refresh()
 
-    def pose(self, msg: p.Pose, state: RunState) -> None:
+    def pose(self, msg: p.Pose, state: SessionProgress) -> None:
         self._pose, self._state = msg, state
         self._refresh()
 
@@ -123,12 +123,12 @@ class SessionView:
         st, po, state = self._status, self._pose, self._state
         if state is not None:
             of = f" of {state.maneuvers}" if state.maneuvers else ""
-            row("maneuver", f"{state.maneuver_index}{of}: {state.phase}")
+            row("maneuver", f"{state.maneuver_index}{of}: {state.activity}")
             flown = float(state.legs_done)
             if state.flight is not None and st is not None:
                 start, t_f = state.flight
                 row("flight", progress_text(st.time_ms / 1000, start, t_f))
-                if state.phase.startswith("leg"):
+                if state.activity.startswith("leg"):
                     flown += flight_share(st.time_ms / 1000, start, t_f)
             if state.legs:
                 row("session", session_progress_text(flown, state.legs))

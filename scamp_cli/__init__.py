@@ -1,4 +1,6 @@
-"""What the project's small CLIs share: an argument parser whose errors are one line."""
+"""What the project's console scripts share, whichever package they are in: one convention
+for exit statuses and for how a command ends, an argument parser whose errors are one line,
+the argument types, and the package's version."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import traceback
 from collections.abc import Callable
 from typing import Any, NoReturn
 
-from .errors import ScampError
+from protocol.errors import ScampError
 
 # Exit statuses, one convention for every console script of the project
 EXIT_PASSED = 0  # it ran, and every check passed

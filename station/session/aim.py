@@ -1,0 +1,86 @@
+"""Aiming a flight upstream of the water current: when it starts (the plan is made while the
+vehicle drifts), and how far the current carries the vehicle from the pose it was planned
+from to the pose that measures its landing."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .current import StillWaterCurrent
+from .poses import relative_gamma
+
+MIN_LEAD_S = 1.0  # vehicle seconds from a measured pose to the start of a flight, at least
+PLAN_BUDGET_FACTOR = 1.5  # times what the last planning took
+
+
+class Aim:
+    """`current`: the estimate of the water current. `flight_settle_s`: what a flight waits
+    after its last command; `stream_hz` and `pose_ms`: the rates that decide, on average,
+    when a flight's first command goes out and when the next POSE measures its landing."""
+
+    def __init__(
+        self,
+        current: StillWaterCurrent,
+        stream_hz: float,
+        pose_ms: int,
+        flight_settle_s: float,
+    ) -> None:
+        self.current = current
+        self.stream_hz = stream_hz
+        self.pose_ms = pose_ms
+        self.flight_settle_s = flight_settle_s
+        self.pose_t = 0.0  # vehicle time of the last measured pose
+        self.planned_from_t = 0.0  # ... of the pose the plan being made started from
+        self.start_at = 0.0  # vehicle time the next flight is to start (0: at once)
+        self.plan_s = MIN_LEAD_S  # vehicle seconds the last planning took
+
+    @property
+    def drift(self) -> np.ndarray:
+        """The water current as measured so far (world frame, m/s)."""
+        return self.current.velocity()
+
+    def current_mm_s(self) -> list[float]:
+        """The current as measured so far, for the summary (world frame, mm/s)."""
+        return [round(1000 * float(v), 4) for v in self.drift]
+
+    def schedule(self) -> None:
+        """Fix when the flight planned from the pose just measured starts. Under a current
+        the vehicle drifts while the planner works, so the start is set ahead by what
+        planning last took (and held to): the drift until then is aimed for too."""
+        self.planned_from_t = self.pose_t
+        budget = max(MIN_LEAD_S, PLAN_BUDGET_FACTOR * self.plan_s)
+        self.start_at = self.pose_t + budget if self.drift.any() else 0.0
+
+    def planned(self, now: float) -> None:
+        """A plan is in hand at vehicle time `now`: the next lead is set by how long it took."""
+        self.plan_s = now - self.planned_from_t
+
+    def lead(self) -> float:
+        """Vehicle seconds from the measured pose to the scheduled start of the flight."""
+        return max(0.0, self.start_at - self.planned_from_t)
+
+    def drift_span(self, duration: float) -> float:
+        """Vehicle seconds the water carries the vehicle from the measured pose to the pose
+        that measures the landing: the lead, half a stream period on average to the flight's
+        first deadline, the flight, its settling, and half a POSE period to the next POSE."""
+        return (
+            self.lead()
+            + 0.5 / self.stream_hz
+            + duration
+            + self.flight_settle_s
+            + 0.5 * self.pose_ms / 1000
+        )
+
+    def upstream(self, here: np.ndarray, goal: np.ndarray, duration: float) -> np.ndarray:
+        """The relative target that lands on `goal` once the current has carried the vehicle
+        through the lead, `duration` and the settling (vehicle seconds)."""
+        shifted = goal.copy()
+        shifted[:3, 3] -= self.drift * self.drift_span(duration)
+        return relative_gamma(here, shifted)
+
+    def landing(self, here: np.ndarray, moved: np.ndarray, duration: float) -> np.ndarray:
+        """Where a flight whose props move the vehicle by `moved` (a pose relative to `here`)
+        lands once the current has carried it too."""
+        out: np.ndarray = here @ moved
+        out[:3, 3] += self.drift * self.drift_span(duration)
+        return out

@@ -1,0 +1,123 @@
+"""One flight: a plan's 8-bit commands streamed on their deadlines, until the script and the
+props' settling are over or the vehicle's health says otherwise. The flight is the only
+writer of the stream's source: between flights it holds every prop at zero."""
+
+from __future__ import annotations
+
+import asyncio
+from dataclasses import dataclass, replace
+
+from protocol.vehicle import N_PROPS
+
+from ..planning.actuators import VehiclePlan
+from ..runtime.clock import VehicleClock
+from ..runtime.streamer import CommandStreamer
+from .health import Failsafe, HealthMonitor, PropHealthChanged
+
+ZERO = (0,) * N_PROPS
+
+
+@dataclass(frozen=True, slots=True)
+class Flown:
+    """The script ran to its end and the props settled."""
+
+
+@dataclass(frozen=True, slots=True)
+class CutShort:
+    """The vehicle's watchdog tripped during the flight. `rest`: what was left of the plan
+    when it tripped (None: the script had been flown whole, the props were spinning down)."""
+
+    trip: Failsafe
+    rest: VehiclePlan | None
+
+
+@dataclass(frozen=True, slots=True)
+class HealthChanged:
+    """A prop's health changed from the health the plan was made for: Level 2's turn."""
+
+    change: PropHealthChanged
+
+
+FlightOutcome = Flown | CutShort | HealthChanged
+
+
+class FlightStopped(Exception):
+    """The link closed, or the folder stopped taking the record, during a flight."""
+
+
+class Flight:
+    """Streams plans through `streamer`. `stops`: events that end a flight at once (the link
+    closed, the folder failed); the flight raises FlightStopped and the caller says why."""
+
+    def __init__(
+        self,
+        streamer: CommandStreamer,
+        clock: VehicleClock,
+        health: HealthMonitor,
+        stops: tuple[asyncio.Event, ...],
+        settle_s: float,
+    ) -> None:
+        self.streamer = streamer
+        self.clock = clock
+        self.health = health
+        self.stops = stops
+        self.settle_s = settle_s  # after the last command: the props' settling, the line
+        self.under_way: tuple[float, float] | None = None  # (start, t_f) of the flight
+        self.hold()
+
+    def hold(self) -> None:
+        """Every prop at zero."""
+        self.streamer.source = lambda t: ZERO
+
+    def start_after(self, t: float) -> float:
+        """The first stream deadline at or after t, and at least two periods from now."""
+        streamer = self.streamer
+        return streamer.next_deadline(max(t, self.clock.now() + 2 * streamer.period))
+
+    async def fly(self, plan: VehiclePlan, start: float, planned_ok: int) -> FlightOutcome:
+        """Stream `plan` from the deadline `start`. `planned_ok`: the prop health the plan's
+        authority was derived from; a change from it ends the flight."""
+        cmds, rate, n = plan.commands, self.streamer.rate_hz, len(plan.commands)
+
+        def source(t: float) -> tuple[int, ...]:
+            k = round((t - start) * rate)
+            return tuple(cmds[k].tolist()) if 0 <= k < n else ZERO
+
+        self.under_way = (start, plan.script.t_f)
+        self.streamer.source = source
+        end = asyncio.ensure_future(self.clock.sleep_until(start + plan.script.t_f + self.settle_s))
+        stopped = [asyncio.ensure_future(e.wait()) for e in self.stops]
+        try:
+            while True:
+                # what came first is taken first: a trip or a health change before the end
+                got = self.health.pending()
+                if got is None:
+                    if any(e.is_set() for e in self.stops):
+                        raise FlightStopped
+                    if end.done():
+                        return Flown()
+                    event = asyncio.ensure_future(self.health.next())
+                    await asyncio.wait({end, event, *stopped}, return_when=asyncio.FIRST_COMPLETED)
+                    if not event.done():
+                        event.cancel()  # what it would have taken stays queued
+                        continue
+                    got = event.result()
+                if isinstance(got, Failsafe):
+                    cut = min(n, max(0, round((got.t - start) * rate)))
+                    rest = None
+                    if cut < n:
+                        rest = replace(
+                            plan,
+                            script=replace(plan.script, t_f=(n - cut) / rate),
+                            commands=cmds[cut:],
+                        )
+                    return CutShort(got, rest)
+                if self.health.prop_ok != planned_ok:
+                    return HealthChanged(got)
+                # the health went back to what the plan was made for: the flight goes on
+        finally:
+            self.hold()
+            self.under_way = None
+            end.cancel()
+            for s in stopped:
+                s.cancel()

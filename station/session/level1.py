@@ -1,0 +1,242 @@
+"""Level 1: intermittent pose feedback. A maneuver is flown as legs to intermediate target
+points, each planned from the pose measured at its start; at the maneuver's end,
+corrections until the vehicle is within tolerance. No link in it: it measures, plans and
+flies through a Pilot, which the session runner is (and a test may be)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ..planning import se3
+from ..planning.actuators import VehiclePlan
+from ..planning.planner import leg_target
+from .aim import Aim
+from .config import MAX_POSE_SAMPLES, Level1Settings, Maneuver
+from .poses import errors, relative_gamma, target_matrix
+from .result import Level1Stop
+
+# of the Level 1 tolerance: the shortest correction predicted to land this close is taken
+GOOD_ENOUGH_SHARE = 0.2
+# the durations tried for a correction, as shares of [level1] correction_tf
+CORRECTION_DURATIONS = (1.0, 1.25, 1.5, 0.8)
+
+
+@dataclass(frozen=True, slots=True)
+class LegAsk:
+    """A leg Level 1 wants planned: the pilot adds the authority, the props and the link's
+    calibration. `paper_form`: the pilot may fly the paper's own script for the authority
+    (Example (a) -> (9), Example (b) -> (10)) instead of the general one."""
+
+    candidates: tuple[tuple[float, tuple[float, ...]], ...]  # (t_f, relative target)
+    script: str
+    eps: float | None
+    periods: float | None
+    refined: bool
+    good_enough: float = 0.0
+    paper_form: bool = False
+
+
+class Pilot(Protocol):
+    """What Level 1 needs of a session, all on the vehicle's clock."""
+
+    def now(self) -> float: ...
+
+    async def measure(self) -> tuple[np.ndarray, float]:
+        """The vehicle's pose (a 4x4 world pose) and the vehicle time it was measured at."""
+        ...
+
+    async def plan(self, ask: LegAsk) -> VehiclePlan: ...
+
+    async def fly(self, plan: VehiclePlan, what: str, start_at: float) -> bool:
+        """True when the plan was flown to its end (False: cut short, to be planned again)."""
+        ...
+
+    def target(self, target: np.ndarray, intermediate: bool) -> None:
+        """The maneuver's target (or an intermediate target point) from now on."""
+        ...
+
+    def say(self, text: str, level: str = "info") -> None: ...
+
+
+class Level1:
+    """Flies maneuvers through `pilot`. `paper_form`: the session flies the paper's scripts,
+    so re-plans use the paper's script for the authority where there is one."""
+
+    def __init__(
+        self, settings: Level1Settings, aim: Aim, pilot: Pilot, paper_form: bool = False
+    ) -> None:
+        self.settings = settings
+        self.aim = aim
+        self.pilot = pilot
+        self.paper_form = paper_form
+        self.maneuver_index = 0
+        self.legs_done = 0  # in all maneuvers so far
+        self.corrections = 0
+        self.stops: list[Level1Stop] = []
+
+    async def measure(self) -> np.ndarray:
+        here, t = await self.pilot.measure()
+        self.aim.pose_t = t
+        return here
+
+    async def maneuver(self, m: Maneuver, index: int) -> np.ndarray:
+        """Fly maneuver `m` (number `index` of the session) and correct at its end; the
+        maneuver's target (a world pose)."""
+        self.maneuver_index = index
+        here = await self.measure()
+        if m.target is not None:
+            target = target_matrix(*m.target)
+        else:
+            target = here @ se3.from_gamma(np.asarray(m.gamma))
+        self.pilot.target(target, intermediate=False)
+        legs_left, first = m.legs, True
+        while legs_left > 0:
+            # the next intermediate target point, from where the vehicle is now
+            goal = here @ se3.from_gamma(leg_target(relative_gamma(here, target), legs_left))
+            if legs_left > 1:
+                self.pilot.target(goal, intermediate=True)
+            script = m.script if first and m.gamma is not None and m.legs == 1 else "general"
+            tf = m.tf / m.legs
+            self.aim.schedule()
+            # a maneuver given as a relative gamma flies its first leg as given, unaimed
+            aim = (
+                self.aim.upstream(here, goal, tf)
+                if not first or m.target is not None
+                else relative_gamma(here, goal)
+            )
+            ask = LegAsk(
+                ((tf, tuple(float(v) for v in aim)),),
+                script,
+                m.eps,
+                m.m,
+                m.refine,
+                paper_form=self.paper_form and m.target is None,
+            )
+            flown = await self._fly(await self._plan(ask), "leg")
+            first = False
+            here = await self.measure()
+            if flown:
+                legs_left -= 1
+                self.legs_done += 1
+            # cut short (Level 2, the watchdog): the same leg again from the measured pose
+        await self.correct(target)
+        return target
+
+    async def _plan(self, ask: LegAsk) -> VehiclePlan:
+        plan = await self.pilot.plan(ask)
+        self.aim.planned(self.pilot.now())
+        return plan
+
+    async def _fly(self, plan: VehiclePlan, what: str) -> bool:
+        return await self.pilot.fly(plan, what, self.aim.start_at)
+
+    async def correct(self, target: np.ndarray) -> None:
+        """Measure, re-plan from there, until within tolerance; stopping short of it, say
+        why (in `stops`)."""
+        lv = self.settings
+        if not lv.enabled:
+            return
+        here = await self.measure()
+        self.warn_of_tracking_noise()
+        history: list[float] = []  # position error before each correction, mm
+        for n in range(lv.max_corrections + 1):
+            dp, da = errors(here, target)
+            if dp <= lv.tolerance_mm and da <= lv.tolerance_deg:
+                return
+            history.append(dp)
+            if n == lv.max_corrections:
+                why = f"out of corrections ({lv.max_corrections}, [level1] max_corrections)"
+                self._stopped_short(why, history, da)
+                return
+            self.pilot.say(f"Level 1: {dp:.2f} mm, {da:.3f} deg off target: correction {n + 1}")
+            self.corrections += 1
+            self.aim.schedule()
+            # several durations, each aimed upstream of the current for its own length
+            durations = [share * lv.correction_tf for share in CORRECTION_DURATIONS]
+            candidates = tuple(
+                (d, tuple(float(v) for v in self.aim.upstream(here, target, d))) for d in durations
+            )
+            ask = LegAsk(
+                candidates,
+                "general",
+                None,
+                None,
+                True,
+                good_enough=GOOD_ENOUGH_SHARE * lv.tolerance_mm / 1000,
+                paper_form=self.paper_form,
+            )
+            plan = await self._plan(ask)
+            landing = self.aim.landing(here, se3.from_gamma(plan.predicted_gamma), plan.script.t_f)
+            predicted_mm = 1000 * float(np.linalg.norm(landing[:3, 3] - target[:3, 3]))
+            if predicted_mm >= dp and da <= lv.tolerance_deg:
+                self._stopped_short(
+                    f"the best correction is predicted to land {predicted_mm:.2f} mm off, no "
+                    "closer: staying here",
+                    history,
+                    da,
+                )
+                return
+            await self._fly(plan, "correction")
+            here = await self.measure()
+
+    def _stopped_short(self, reason: str, history: list[float], da: float) -> None:
+        """Level 1 ends outside its tolerance: why, with what made it worse and the noise."""
+        lv = self.settings
+        why = [reason]
+        if len(history) >= 2 and history[-1] > history[-2]:
+            why.append(
+                f"the last correction made it worse ({history[-2]:.2f} -> {history[-1]:.2f} mm)"
+            )
+        off_mm = self.measurement_noise_mm()
+        if off_mm > lv.tolerance_mm / 4:
+            why.append(
+                f"the tracking noise leaves each measurement about {off_mm:.2f} mm off, against "
+                f"a {lv.tolerance_mm:g} mm tolerance"
+            )
+        text = "; ".join(why)
+        self.pilot.say(
+            f"Level 1 stops {history[-1]:.2f} mm, {da:.3f} deg off target (tolerance "
+            f"{lv.tolerance_mm:g} mm, {lv.tolerance_deg:g} deg): {text}",
+            "warning",
+        )
+        self.stops.append(
+            Level1Stop(
+                round(self.pilot.now(), 3),
+                self.maneuver_index,
+                round(history[-1], 4),
+                round(da, 4),
+                text,
+            )
+        )
+
+    def measurement_noise_mm(self) -> float:
+        """How far off a measurement (the mean of pose_samples POSEs) is for the tracking
+        noise alone: a POSE's scatter on each of 3 axes, averaged over the samples."""
+        sigma_mm = 1000 * self.aim.current.tracking_noise()
+        return sigma_mm * math.sqrt(3 / self.settings.pose_samples)
+
+    def warn_of_tracking_noise(self) -> None:
+        """Say so when the tracking system's noise leaves a measurement off by more than
+        half the tolerance: Level 1 then chases the noise; and how many POSEs would do."""
+        lv = self.settings
+        sigma_mm = 1000 * self.aim.current.tracking_noise()
+        off_mm = self.measurement_noise_mm()
+        if off_mm <= lv.tolerance_mm / 2:
+            return
+        needed = math.ceil(12 * (sigma_mm / lv.tolerance_mm) ** 2)
+        advice = (
+            f"[level1] pose_samples = {needed} would do"
+            if needed <= MAX_POSE_SAMPLES
+            else f"even {MAX_POSE_SAMPLES} POSEs (the most) need a tolerance of "
+            f"{2 * sigma_mm * math.sqrt(3 / MAX_POSE_SAMPLES):.2f} mm"
+        )
+        self.pilot.say(
+            f"Level 1: the tracking system's noise ({sigma_mm:.2f} mm a POSE on each axis) "
+            f"leaves a measurement of {lv.pose_samples} POSE(s) {off_mm:.2f} mm off, more "
+            f"than half the {lv.tolerance_mm:g} mm tolerance: {advice}",
+            "warning",
+        )

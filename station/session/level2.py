@@ -1,0 +1,97 @@
+"""Level 2: when a prop's health changes, the authority the healthy props leave, checked for
+controllability and taken, so that the next plan is made for it. No link in it: it reads a
+HealthMonitor and waits on the vehicle's clock through `settle`."""
+
+from __future__ import annotations
+
+from collections.abc import Awaitable, Callable
+from dataclasses import replace
+
+from protocol import ALL_PROPS_OK
+from protocol.vehicle import N_PROPS, Calibration
+
+from ..planning.authority import Authority, controllability
+from .authority_left import authority_left
+from .errors import SessionAbort
+from .health import HealthMonitor
+from .result import Switch
+from .stuck import stuck_push
+
+Say = Callable[[str, str], None]
+
+
+def health_change_text(before: int, ok: int) -> str:
+    """'prop 5 failed, prop 2 recovered'."""
+    failed = [i + 1 for i in range(N_PROPS) if before >> i & 1 and not ok >> i & 1]
+    back = [i + 1 for i in range(N_PROPS) if ok >> i & 1 and not before >> i & 1]
+    return ", ".join([f"prop {i} failed" for i in failed] + [f"prop {i} recovered" for i in back])
+
+
+class Level2:
+    """The session's authority (`declared`: a name, a list, or `props`) as the props' health
+    leaves it. `authority` and `planned_ok` are what the next plan is made for."""
+
+    def __init__(self, declared: str, say: Say) -> None:
+        self.declared = declared
+        self.say = say
+        self.authority: Authority = authority_left(declared)
+        self.planned_ok = ALL_PROPS_OK
+        self.switches: list[Switch] = []
+
+    def stale(self, health: HealthMonitor) -> bool:
+        """The props' health is not what the authority was derived from."""
+        return health.prop_ok != self.planned_ok
+
+    async def switch(
+        self,
+        health: HealthMonitor,
+        now: float,
+        settle: Callable[[], Awaitable[None]],
+        calibration: Calibration,
+        fault_time_s: float | None = None,
+    ) -> Switch:
+        """Take the authority for the props' health now (the props are held at zero by the
+        caller), let the props spin down (`settle`), and take any further change meanwhile
+        (the second prop of a pair, say) into the same switch. Raises SessionAbort when what
+        is left is not controllable, or a failed prop still spins."""
+        before, old = self.planned_ok, self.authority
+        self.switches.append(Switch(now, "", str(old), "", fault_time_s))
+        ok = health.prop_ok
+        self._adopt(before, ok, old)
+        await settle()
+        while health.prop_ok != ok:
+            ok = health.prop_ok
+            self._adopt(before, ok, old)
+            await settle()
+        health.adopted(ok)
+        self._refuse_a_stuck_prop(health, ok, calibration)
+        return self.switches[-1]
+
+    def _adopt(self, before: int, ok: int, old: Authority) -> None:
+        """The authority for prop health `ok`, checked and taken; the switch says why."""
+        new = authority_left(self.declared, ok)
+        reason = health_change_text(before, ok)
+        self.switches[-1] = replace(self.switches[-1], reason=reason, new=str(new))
+        self.say(f"Level 2: {reason}: all commands zeroed; authority {old} -> {new}", "warning")
+        c = controllability(new)
+        if not c.controllable:
+            raise SessionAbort(
+                f"after {reason} the authority {new} is not controllable (never reaches "
+                f"{', '.join(c.unreachable)}): session stopped"
+            )
+        self.authority = new
+        self.planned_ok = ok
+
+    def _refuse_a_stuck_prop(
+        self, health: HealthMonitor, ok: int, calibration: Calibration
+    ) -> None:
+        """Once the healthy props have spun down, a failed prop that still spins is a push
+        no drift-free script can be planned around: stop, and say what it pushes."""
+        failed = [i + 1 for i in range(N_PROPS) if not ok >> i & 1]
+        speeds = health.last_speeds
+        push = None if speeds is None else stuck_push(speeds, failed, calibration)
+        if push is not None:
+            raise SessionAbort(
+                f"{push}, which no motion script of {self.authority} can be planned "
+                "around (the planner's scripts assume no drift): session stopped"
+            )

@@ -1,0 +1,325 @@
+"""The session in flight, over the link: Level 1's Pilot. It measures the pose from POSE,
+plans in the worker process on the vehicle's clock, flies through the Flight, and answers
+the health monitor's events: the watchdog's FAILSAFE by re-arming, a prop's health by
+Level 2. It also reads every message the vehicle sends, for the view and the records."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable
+from concurrent.futures import BrokenExecutor, Executor
+
+import numpy as np
+
+import protocol as p
+
+from ..planning.actuators import PropModel, VehiclePlan
+from ..planning.authority import controllability
+from ..planning.errors import PlanningError
+from ..runtime.link import VehicleLink
+from ..runtime.streamer import CommandStreamer
+from .aim import Aim
+from .config import Session
+from .current import StillWaterCurrent
+from .errors import SessionAbort
+from .faults import FaultInjector
+from .flight import CutShort, Flight, FlightStopped, HealthChanged
+from .folder_writes import FolderWrites
+from .foxglove_record import FoxgloveRecord
+from .health import Failsafe, HealthMonitor
+from .leg_planner import LegRequest, best_leg, preferred_script
+from .level1 import LegAsk, Level1
+from .level2 import Level2
+from .outputs import SessionOutputs
+from .phases import Phase, Phases
+from .poses import mean_pose
+from .progress import SessionProgress
+from .result import PlanRecord
+from .view import SessionView
+
+MAX_WATCHDOG_REARMS = 3  # a fourth trip in one session stops it
+CURRENT_SETTLE_TAUS = 3.0  # lag time constants after the props read 0 before drift is measured
+
+
+class LinkPilot:
+    """Flies the session's maneuvers (`level1`) on `link`. Everything it is handed is open
+    and running; it owns none of it."""
+
+    def __init__(
+        self,
+        session: Session,
+        link: VehicleLink,
+        streamer: CommandStreamer,
+        pool: Executor,
+        phases: Phases,
+        outputs: SessionOutputs,
+        writes: FolderWrites,
+        record: FoxgloveRecord | None,
+        view: SessionView,
+        say: Callable[..., None],
+    ) -> None:
+        self.session = session
+        self.link = link
+        self.streamer = streamer
+        self.pool = pool
+        self.phases = phases
+        self.outputs = outputs
+        self.writes = writes
+        self.record = record
+        self.view = view
+        self._say = say
+        self.props = PropModel(session.lag, session.delay)
+        self.health = HealthMonitor()
+        flight_settle_s = self.props.settle_s + 2 / session.stream_hz
+        self.flight = Flight(
+            streamer, link.clock, self.health, (link.closed, writes.failed), flight_settle_s
+        )
+        self.current = StillWaterCurrent(session.delay + CURRENT_SETTLE_TAUS * session.lag)
+        self.aim = Aim(self.current, session.stream_hz, session.pose_ms, flight_settle_s)
+        paper_form = any(
+            m.script not in ("general", "yaw", "experiment") for m in session.maneuvers
+        )
+        self.level1 = Level1(session.level1, self.aim, self, paper_form)
+        self.level2 = Level2(session.authority, self.say)
+        self.faults = FaultInjector(link, session.faults, self.say)
+        self.first_leg = asyncio.Event()  # set when the first leg starts, at t_start
+        self.t_start = 0.0  # vehicle time the first leg started (until then: armed)
+        self.plans: list[PlanRecord] = []
+        self.watchdog_trips: list[float] = []
+        self.activity = "starting"
+        self.maneuver_target: np.ndarray | None = None
+        self._cut: VehiclePlan | None = None  # what a watchdog trip left of the last flight
+        self._lateness_seen = 0  # stream lateness figures already in session.mcap
+        # what the props were told and what STATUS said they did, for props_seen
+        self.sent: tuple[list[float], list[tuple[int, ...]]] = ([], [])
+        self.speeds: tuple[list[float], list[tuple[int, ...]], list[int]] = ([], [], [])
+        link.add_wire_listener(self._note_sent)
+        link.add_listener(self.on_message)
+
+    # ----------------------------------------------------------------------- the Pilot
+    def now(self) -> float:
+        return self.link.clock.now()
+
+    def say(self, text: str, level: str = "info") -> None:
+        self._say(text, level)
+
+    def target(self, target: np.ndarray, intermediate: bool) -> None:
+        if intermediate:
+            if self.record is not None:
+                self.record.target_point(self.now(), target)
+            return
+        self.maneuver_target = target
+        self.outputs.target(target)
+        if self.record is not None:
+            self.record.target(self.now(), target)
+
+    async def measure(self) -> tuple[np.ndarray, float]:
+        """The first POSE stamped after now or, with Level 1's pose_samples above 1 (a noisy
+        tracking system), the mean of that many in a row, taken as measured at their mean
+        time (exact for a vehicle at rest, or drifting at a steady speed with the current)."""
+        link = self.link
+        after = link.clock.now() - 1e-3 if link.clock.synced else -1.0
+        poses: list[p.Pose] = []
+        timeout_s = 5 * self.session.pose_ms / 1000 + 1
+        for _ in range(self.session.level1.pose_samples):
+
+            def stamped_after(m: p.Message | p.Undecodable, after: float = after) -> bool:
+                return isinstance(m, p.Pose) and m.time_ms / 1000.0 >= after
+
+            msg = await link.send_and_wait(p.Heartbeat(), stamped_after, timeout_s=timeout_s)
+            assert isinstance(msg, p.Pose)
+            poses.append(msg)
+            after = msg.time_ms / 1000.0 + 1e-3
+        return mean_pose(poses), sum(m.time_ms for m in poses) / 1000.0 / len(poses)
+
+    async def plan(self, ask: LegAsk) -> VehiclePlan:
+        """A plan for the leg, in the worker process while the stream goes on; in lockstep it
+        costs a fixed plan_s of vehicle time, whatever the machine. After a watchdog trip on
+        an authority that cannot be planned for from anywhere (the tank experiment's roll and
+        pitch pairs reach rotations only), the cut script goes on from where it was cut."""
+        self.phases.go(Phase.PLANNING, self.now())
+        auth = self.level2.authority
+        cut, self._cut = self._cut, None
+        if cut is not None and not controllability(auth).controllable:
+            self.say(
+                f"{auth} cannot be planned for from the measured pose: {cut.script.name} goes "
+                "on from where the watchdog cut it"
+            )
+            return cut
+        script, eps, periods = ask.script, ask.eps, ask.periods
+        if script == "general" and ask.paper_form:
+            script = preferred_script(auth)
+            eps, periods = None, None  # a substituted paper script takes its own eps and M
+        request = LegRequest(
+            ask.candidates,
+            script,
+            auth,
+            self.props,
+            self.session.stream_hz,
+            self.link.calibration,
+            self.session.compensate,
+            eps,
+            periods,
+            ask.refined,
+            ask.good_enough,
+        )
+        try:
+            work = asyncio.get_running_loop().run_in_executor(self.pool, best_leg, request)
+            vp = await self.link.clock.compute(work)
+        except PlanningError as err:
+            raise SessionAbort(f"planning failed: {err}") from err
+        except BrokenExecutor as err:
+            raise SessionAbort(
+                "the planning worker process died (killed, or out of memory) while it planned"
+            ) from err
+        self.plans.append(
+            PlanRecord(
+                round(self.now(), 3),
+                vp.script.name,
+                list(auth.names),
+                vp.script.t_f,
+                [float(v) for v in ask.candidates[0][1]],
+                [float(v) for v in vp.predicted_gamma],
+                vp.predicted_error,
+                self.aim.current_mm_s(),
+            )
+        )
+        return vp
+
+    async def fly(self, plan: VehiclePlan, what: str, start_at: float) -> bool:
+        """Stream one plan; True when it ran to the end, False when it was cut short (the
+        watchdog, Level 2) and the leg is to be planned again. The session is back to
+        planning (measuring the pose) when it returns."""
+        flown = await self._fly(plan, what, start_at)
+        self.phases.go(Phase.PLANNING, self.now())
+        return flown
+
+    async def _fly(self, plan: VehiclePlan, what: str, start_at: float) -> bool:
+        self.check_the_folder()
+        if self.health.failsafe is not None:  # tripped while this was planned: props at 0
+            await self._rearm(self.health.failsafe)
+        if self.level2.stale(self.health):  # the health changed while this was planned
+            await self._switch()
+            return False
+        start = self.flight.start_after(start_at)
+        if not self.first_leg.is_set():
+            self.t_start = start
+            self.first_leg.set()
+        self.phases.go(Phase.FLYING, start)
+        self.activity = f"{what}: {plan.script.name}"
+        cmds = plan.commands
+        self._say(
+            f"{what}: {plan.script.name} on {self.level2.authority}, {plan.script.t_f:.1f} s, "
+            f"commands {int(cmds.min())}..{int(cmds.max())}, predicted miss "
+            f"{plan.predicted_error:.2e}",
+            when=start,
+        )
+        self.current.commanding(start, start + plan.script.t_f)
+        try:
+            outcome = await self.flight.fly(plan, start, self.level2.planned_ok)
+        except FlightStopped:
+            if self.link.error is not None:
+                raise SessionAbort(f"link lost: {self.link.error}") from None
+            self.check_the_folder()
+            raise
+        self.check_the_folder()
+        if isinstance(outcome, CutShort):
+            if outcome.rest is None:  # tripped while the props spun down: flown whole
+                await self._rearm(outcome.trip, "the script had been flown whole")
+                return True
+            await self._rearm(outcome.trip)
+            self._cut = outcome.rest
+            return False
+        if isinstance(outcome, HealthChanged):
+            await self._switch()
+            return False
+        return True
+
+    # ----------------------------------------------------------------------- answers
+    def begin_maneuver(self) -> None:
+        """A new maneuver: what a watchdog trip cut of the last one is not resumed."""
+        self.check_the_folder()
+        self._cut = None
+
+    def check_the_folder(self) -> None:
+        """A folder that stopped taking the record stops the session."""
+        if self.writes.error is not None:
+            raise SessionAbort(f"{self.writes.error} (in {self.outputs.folder})")
+
+    async def _rearm(
+        self, trip: Failsafe, then: str = "planning again from the measured pose"
+    ) -> None:
+        """The vehicle's watchdog tripped: the stream stalled past watchdog_ms (a loaded
+        machine at a high time scale, say) and the vehicle went to FAILSAFE with its props
+        stopped. ARM again, as an operator would, let the props spin down, and go on."""
+        self.phases.go(Phase.REARMING, self.now())
+        watchdog = self.link.info.watchdog_ms if self.link.info else "?"
+        if len(self.watchdog_trips) >= MAX_WATCHDOG_REARMS:
+            raise SessionAbort(
+                f"the vehicle's watchdog tripped {len(self.watchdog_trips) + 1} times "
+                f"(FAILSAFE at t={trip.t:.2f} s): the command stream keeps stalling "
+                f"past {watchdog} ms; session stopped"
+            )
+        self.watchdog_trips.append(trip.t)
+        self._say(
+            f"the vehicle's watchdog tripped (no command for {watchdog} ms): re-arming, and {then}",
+            "warning",
+            when=trip.t,
+        )
+        await self.link.arm()
+        self.health.rearmed(self.now())
+        await self.link.clock.sleep(self.props.settle_s)
+
+    async def _switch(self) -> None:
+        """Level 2: every command zeroed (the flight holds them), the authority derived from
+        the props' health; the props spin down before the vehicle is measured again."""
+        self.phases.go(Phase.SWITCHING, self.now())
+        t = self.now()
+        await self.level2.switch(
+            self.health,
+            t,
+            lambda: self.link.clock.sleep(self.props.settle_s),
+            self.link.calibration,
+            self.faults.injected_before(t),
+        )
+
+    # ----------------------------------------------------------------------- what it hears
+    def progress(self) -> SessionProgress:
+        return SessionProgress(
+            self.level2.authority,
+            maneuvers=len(self.session.maneuvers),
+            maneuver_index=self.level1.maneuver_index,
+            activity=self.activity,
+            legs=sum(m.legs for m in self.session.maneuvers),
+            legs_done=self.level1.legs_done,
+            flight=self.flight.under_way,
+            target=self.maneuver_target,
+            prop_ok=self.health.prop_ok,
+        )
+
+    def _note_sent(
+        self, direction: str, seq: int, msg: p.Message | p.Undecodable, vt: float, raw: bytes
+    ) -> None:
+        if direction == "tx" and isinstance(msg, p.MotorCmd):
+            self.sent[0].append(vt)
+            self.sent[1].append(msg.commands)
+
+    def on_message(self, msg: p.Message, vt: float) -> None:
+        if isinstance(msg, p.Status):
+            t = msg.time_ms / 1000.0
+            self.speeds[0].append(t)
+            self.speeds[1].append(msg.prop_speeds)
+            self.speeds[2].append(msg.prop_ok)
+            self.health.status(msg)
+            self.current.status(t, msg.prop_speeds)
+            counters = self.link.counters()
+            self.view.status(msg, counters, self.progress(), self.streamer.last_command)
+            if self.record is not None:
+                lateness = self.streamer.lateness
+                self.record.link(vt, counters, lateness[self._lateness_seen :])
+                self._lateness_seen = len(lateness)
+        elif isinstance(msg, p.Pose):
+            self.current.pose(msg.time_ms / 1000.0, np.array(msg.position_m))
+            progress = self.progress()
+            self.outputs.pose(msg, progress, self.streamer.last_command)
+            self.view.pose(msg, progress)

@@ -1,0 +1,176 @@
+"""What a session leaves behind, typed: the runner builds a SessionResult, the checks judge
+it, the outputs write it (summary.json is `summary()`), and the CLIs and campaigns read it."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+
+class Ending(StrEnum):
+    """How a session ended; each console script maps it to one exit status."""
+
+    PASSED = "passed"  # flown to the end, every check passed
+    FAILED = "failed"  # flown to the end, a check failed
+    STOPPED = "stopped"  # stopped short: a plan refused, an authority left uncontrollable
+    NOT_STARTED = "not-started"  # no vehicle answered, or not as asked
+    LINK_FAILED = "link-failed"  # the link to the vehicle failed
+    FOLDER_FAILED = "folder-failed"  # the session folder stopped taking the record
+    INTERRUPTED = "interrupted"  # Ctrl-C
+
+
+@dataclass(frozen=True, slots=True)
+class FinalPose:
+    """The last measured pose against the last maneuver's target."""
+
+    position_error_mm: float
+    attitude_error_deg: float
+    position_m: list[float]
+    target_m: list[float]
+    pose_time_s: float  # vehicle time of the POSE measured
+    net_gamma: list[float]  # from the pose at the start to this one
+    net_yaw_deg: float
+    current_mm_s: list[float]  # Level 1's estimate of the water current (world frame)
+    tracking_noise_mm: float  # ... and of a POSE's scatter on each axis
+
+
+@dataclass(frozen=True, slots=True)
+class Switch:
+    """One Level 2 switch: when, why, from which authority to which."""
+
+    time_s: float
+    reason: str
+    old: str
+    new: str
+    fault_time_s: float | None = None  # the injected fault it answers, if any
+
+
+@dataclass(frozen=True, slots=True)
+class PlanRecord:
+    """One plan the station flew (or meant to): what it aimed for and what it forecast."""
+
+    t: float
+    script: str
+    authority: list[str]
+    t_f: float
+    gamma: list[float]
+    predicted_gamma: list[float]
+    predicted_miss: float
+    current_mm_s: list[float]  # the water current the aim allowed for
+
+
+@dataclass(frozen=True, slots=True)
+class Level1Stop:
+    """Level 1 stopped outside its tolerance, and why."""
+
+    t: float
+    maneuver: int
+    position_error_mm: float
+    attitude_error_deg: float
+    why: str
+
+
+@dataclass(frozen=True, slots=True)
+class FaultRecord:
+    t: float
+    prop: int
+    kind: str
+
+
+@dataclass(frozen=True, slots=True)
+class FaultNotInjected:
+    at: float
+    props: list[int]
+    why: str
+
+
+@dataclass(frozen=True, slots=True)
+class CheckOutcome:
+    name: str
+    kind: str
+    observed: float | None
+    limit: str
+    passed: bool
+
+
+@dataclass(frozen=True, slots=True)
+class SessionResult:
+    """One session's outcome. `ok`: flown to the end (the checks may still fail)."""
+
+    session: str
+    port: str
+    folder: Path
+    ok: bool = False
+    error: str | None = None
+    ending: Ending | None = None  # set by `judged` when the session did not stop early
+    final: FinalPose | None = None
+    versions: dict[str, str | None] = field(default_factory=dict)
+    clock: dict[str, Any] = field(default_factory=dict)
+    seed: int | None = None
+    link: dict[str, int] = field(default_factory=dict)
+    jitter_ms: dict[str, float] = field(default_factory=dict)
+    switches: tuple[Switch, ...] = ()
+    watchdog_trips: tuple[float, ...] = ()
+    corrections: int = 0
+    level1_stops: tuple[Level1Stop, ...] = ()
+    faults_not_injected: tuple[FaultNotInjected, ...] = ()
+    faults: tuple[FaultRecord, ...] = ()
+    plans: tuple[PlanRecord, ...] = ()
+    vehicle: dict[str, Any] | None = None  # the embedded vehicle's own summary
+    props_seen: dict[str, Any] | None = None
+    t_start: float = 0.0  # vehicle time the first leg began: fault times count from it
+    checks: tuple[CheckOutcome, ...] = ()
+    summary_lines: tuple[str, ...] = ()  # summary.txt, also printed by the CLIs
+
+    @property
+    def passed(self) -> bool:
+        return self.ok and all(c.passed for c in self.checks)
+
+    @property
+    def ended(self) -> Ending:
+        if self.ending is not None:
+            return self.ending
+        return Ending.PASSED if self.passed else Ending.FAILED
+
+    def judged(self, checks: tuple[CheckOutcome, ...]) -> SessionResult:
+        return replace(self, checks=checks)
+
+    def summary(self) -> dict[str, Any]:
+        """summary.json: every field but the printed lines, with `passed` and `ended`."""
+        out: dict[str, Any] = {
+            "session": self.session,
+            "port": self.port,
+            "folder": str(self.folder),
+            "ok": self.ok,
+        }
+        if self.error is not None:
+            out["error"] = self.error
+        if self.final is not None:
+            out["final"] = asdict(self.final)
+        out |= {
+            "versions": self.versions,
+            "clock": self.clock,
+            "seed": self.seed,
+            "link": self.link,
+            "jitter_ms": self.jitter_ms,
+            "switches": [asdict(s) for s in self.switches],
+            "watchdog_trips": list(self.watchdog_trips),
+            "corrections": self.corrections,
+            "level1_stops": [asdict(s) for s in self.level1_stops],
+            "faults_not_injected": [asdict(f) for f in self.faults_not_injected],
+            "faults": [asdict(f) for f in self.faults],
+            "plans": [asdict(pl) for pl in self.plans],
+        }
+        if self.vehicle is not None:
+            out["vehicle"] = self.vehicle
+        if self.props_seen is not None:
+            out["props_seen"] = self.props_seen
+        out |= {
+            "t_start": self.t_start,
+            "checks": [asdict(c) for c in self.checks],
+            "passed": self.passed,
+            "ended": str(self.ended),
+        }
+        return out

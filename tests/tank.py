@@ -1,0 +1,138 @@
+"""An in-process tank for Level 1 and Level 2: the emulator on a virtual clock, spoken to in
+frames, with no link, no pty and no processes. `TankPilot` is Level 1's Pilot over it: it
+measures from the POSE the vehicle sends, plans in this process, and flies a plan by
+writing its MOTOR_CMD frames on their deadlines while the emulator's ticks run."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+import protocol as p
+from firmware_sim import Emulator, EmulatorConfig
+from protocol.vehicle import Calibration
+from station.planning.actuators import PropModel, VehiclePlan
+from station.planning.authority import Authority
+from station.session.health import HealthMonitor
+from station.session.leg_planner import LegRequest, best_leg, preferred_script
+from station.session.level1 import LegAsk
+from station.session.poses import pose_matrix
+
+RATE_HZ = 50.0
+ZERO = (0,) * 6
+
+
+class Tank:
+    """The vehicle, armed, streaming STATUS and POSE; `health` reads every STATUS. The
+    station's side streams MOTOR_CMD at 50 Hz, as the station does, from `source` (the
+    commands for a deadline); between flights, zeros (the watchdog is fed)."""
+
+    def __init__(self, config: EmulatorConfig | None = None) -> None:
+        self.emu = Emulator(config or EmulatorConfig(pendulum_tau_s=0.0))
+        self.source: Callable[[float], tuple[int, ...]] = lambda t: ZERO
+        self._deadline = 0.0
+        self.decoder = p.MessageDecoder()
+        self.seq = p.SeqCounter()
+        self.health = HealthMonitor()
+        self.poses: list[p.Pose] = []
+        self.heard: list[p.Message] = []
+        self.send(p.SetRate(p.MsgType.STATUS, 50))
+        self.send(p.SetRate(p.MsgType.POSE, 100))
+        self.send(p.Arm(True))
+        self.run_for(0.2)
+
+    @property
+    def now(self) -> float:
+        return self.emu.time_s
+
+    def next_deadline(self, after: float) -> float:
+        return self._deadline + max(0, round((after - self._deadline) * RATE_HZ)) / RATE_HZ
+
+    def send(self, message: p.Message) -> None:
+        self.emu.receive(message.to_frame(self.seq.take()), at=self.now)
+
+    def run_for(self, seconds: float) -> None:
+        self.run_until(self.now + seconds)
+
+    def run_until(self, t: float) -> None:
+        """The vehicle's clock to t, a MOTOR_CMD written at each deadline on the way."""
+        while self._deadline < t - 1e-9:
+            self._step_to(self._deadline)
+            self.send(p.MotorCmd(self.source(self._deadline)))
+            self._deadline += 1 / RATE_HZ
+        self._step_to(t)
+
+    def _step_to(self, t: float) -> None:
+        self.emu.run_until(t)
+        for msg in self.decoder.feed(self.emu.take_output()):
+            if isinstance(msg, p.Status):
+                self.health.status(msg)
+            elif isinstance(msg, p.Pose):
+                self.poses.append(msg)
+            if isinstance(msg, p.Message):
+                self.heard.append(msg)
+
+    def true_position(self) -> np.ndarray:
+        return np.array(self.emu.body.position)
+
+
+class TankPilot:
+    """Level 1's Pilot on a Tank: the station's side, with no link in between."""
+
+    def __init__(self, tank: Tank, authority: Authority, props: PropModel) -> None:
+        self.tank = tank
+        self.authority = authority
+        self.props = props
+        self.said: list[str] = []
+        self.targets: list[np.ndarray] = []
+        self.flights: list[str] = []
+
+    def now(self) -> float:
+        return self.tank.now
+
+    def say(self, text: str, level: str = "info") -> None:
+        self.said.append(text)
+
+    def target(self, target: np.ndarray, intermediate: bool) -> None:
+        self.targets.append(target)
+
+    async def measure(self) -> tuple[np.ndarray, float]:
+        seen = len(self.tank.poses)
+        while len(self.tank.poses) == seen:
+            self.tank.run_for(0.01)
+        pose = self.tank.poses[-1]
+        return pose_matrix(pose), pose.time_ms / 1000.0
+
+    async def plan(self, ask: LegAsk) -> VehiclePlan:
+        script = preferred_script(self.authority) if ask.paper_form else ask.script
+        paper = script != ask.script
+        return best_leg(
+            LegRequest(
+                ask.candidates,
+                script,
+                self.authority,
+                self.props,
+                RATE_HZ,
+                Calibration(),
+                compensate=True,
+                eps=None if paper else ask.eps,
+                periods=None if paper else ask.periods,
+                refined=ask.refined,
+                good_enough=ask.good_enough,
+            )
+        )
+
+    async def fly(self, plan: VehiclePlan, what: str, start_at: float) -> bool:
+        self.flights.append(what)
+        tank, cmds = self.tank, plan.commands
+        start = tank.next_deadline(max(start_at, tank.now + 2 / RATE_HZ))
+
+        def source(t: float) -> tuple[int, ...]:
+            k = round((t - start) * RATE_HZ)
+            return tuple(int(v) for v in cmds[k]) if 0 <= k < len(cmds) else ZERO
+
+        tank.source = source
+        tank.run_until(start + plan.script.t_f + self.props.settle_s + 2 / RATE_HZ)
+        tank.source = lambda t: ZERO
+        return True

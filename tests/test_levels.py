@@ -1,0 +1,126 @@
+"""Level 1 and Level 2 driven directly, against the emulator in this process on its virtual
+clock: no link, no pty, no station process. What they decide is checked on the vehicle's
+true pose and on the authority they leave."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+
+import protocol as p
+from firmware_sim import EmulatorConfig
+from protocol.vehicle import Calibration
+from station.planning.actuators import PropModel
+from station.planning.authority import Authority
+from station.session.aim import Aim
+from station.session.config import Level1Settings, Maneuver
+from station.session.current import StillWaterCurrent
+from station.session.errors import SessionAbort
+from station.session.health import Failsafe, HealthMonitor, PropHealthChanged
+from station.session.level1 import Level1
+from station.session.level2 import Level2
+from tests.tank import Tank, TankPilot
+
+PARK = Maneuver(script="park-a", gamma=(0, 0, 0, 0, 0.05, 0), tf=16, eps=0.05, m=7)
+PROPS = PropModel(0.3, 0.1)  # the emulator's own lag and delay
+
+
+def _level1(settings: Level1Settings, tank: Tank) -> tuple[Level1, TankPilot]:
+    pilot = TankPilot(tank, Authority.parse("a"), PROPS)
+    aim = Aim(StillWaterCurrent(1.0), 50.0, 100, PROPS.settle_s + 0.04)
+    return Level1(settings, aim, pilot), pilot
+
+
+def test_level1_parks_the_vehicle_within_its_tolerance_on_the_true_pose() -> None:
+    """The park of Example (a): one leg, then corrections from the measured pose until the
+    vehicle is within 0.5 mm; the emulator's own body says where it is."""
+    tank = Tank()
+    start = tank.true_position()
+    settings = Level1Settings(tolerance_mm=0.5, tolerance_deg=0.1, max_corrections=4)
+    level1, pilot = _level1(settings, tank)
+    asyncio.run(level1.maneuver(PARK, 1))
+    moved = tank.true_position() - start
+    assert np.linalg.norm(moved - [0, 0.05, 0]) < 0.5e-3, moved
+    assert pilot.flights[0] == "leg" and level1.legs_done == 1
+    assert level1.corrections == len(pilot.flights) - 1 <= 4
+    assert level1.stops == []
+
+
+def test_level1_out_of_corrections_says_so_and_keeps_the_stop() -> None:
+    tank = Tank()
+    settings = Level1Settings(tolerance_mm=1e-6, tolerance_deg=0.1, max_corrections=0)
+    level1, pilot = _level1(settings, tank)
+    asyncio.run(level1.maneuver(PARK, 1))
+    (stop,) = level1.stops
+    assert stop.maneuver == 1 and "out of corrections (0" in stop.why
+    assert pilot.flights == ["leg"]
+    assert any(text.startswith("Level 1 stops") for text in pilot.said)
+
+
+def test_level1_flies_a_maneuver_in_legs_to_intermediate_points() -> None:
+    tank = Tank()
+    level1, pilot = _level1(Level1Settings(enabled=False), tank)
+    two = Maneuver(script="general", target=(0.0, 0.02, 0.0, 0.0), tf=24, legs=2)
+    asyncio.run(level1.maneuver(two, 1))
+    assert pilot.flights == ["leg", "leg"] and level1.legs_done == 2
+    assert len(pilot.targets) == 2  # the maneuver's target, then the one intermediate point
+
+
+def test_the_health_monitor_turns_status_into_one_event_each() -> None:
+    health = HealthMonitor()
+    fs = p.Status(time_ms=1000, mode=p.Mode.FAILSAFE)
+    health.status(fs)
+    health.status(p.Status(time_ms=1050, mode=p.Mode.FAILSAFE))  # the same trip
+    health.status(p.Status(time_ms=1100, mode=p.Mode.FAILSAFE, prop_ok=0b011111))
+    assert health.pending() == Failsafe(1.0)
+    change = health.pending()
+    assert change == PropHealthChanged(1.1, 0b111111, 0b011111)
+    assert isinstance(change, PropHealthChanged) and change.failed == [6]
+    assert health.pending() is None
+    health.rearmed(1.2)
+    health.status(p.Status(time_ms=1150, mode=p.Mode.FAILSAFE, prop_ok=0b011111))  # stale
+    assert health.pending() is None and health.failsafe is None
+
+
+def _settled(tank: Tank):
+    async def settle() -> None:
+        tank.run_for(PROPS.settle_s)
+
+    return settle
+
+
+def test_level2_takes_the_authority_the_healthy_props_leave() -> None:
+    """The yaw pair fails one prop after the other: one switch, to Example (b)."""
+    tank = Tank()
+    level2 = Level2("a", lambda text, level: None)
+    tank.send(p.SimFault(5, p.FaultKind.DEAD))
+    tank.run_for(0.2)
+    tank.send(p.SimFault(6, p.FaultKind.DEAD))
+    assert level2.stale(tank.health)
+    switch = asyncio.run(level2.switch(tank.health, tank.now, _settled(tank), Calibration()))
+    assert str(level2.authority) == "{A1, A2, A4}" and switch.new == "{A1, A2, A4}"
+    assert switch.reason == "prop 5 failed, prop 6 failed" and len(level2.switches) == 1
+    assert not level2.stale(tank.health)
+
+
+def test_level2_refuses_an_authority_that_is_not_controllable() -> None:
+    tank = Tank()
+    level2 = Level2("a", lambda text, level: None)
+    for prop in (3, 4):  # a pitch-heave pair: only {A1, A3} are left
+        tank.send(p.SimFault(prop, p.FaultKind.DEAD))
+    tank.run_for(0.2)
+    with pytest.raises(SessionAbort, match=r"the authority \{A1, A3\} is not controllable"):
+        asyncio.run(level2.switch(tank.health, tank.now, _settled(tank), Calibration()))
+    assert level2.switches[-1].reason == "prop 3 failed, prop 4 failed"
+    assert str(level2.authority) == "{A1, A2, A3, A4}"  # not taken
+
+
+def test_level2_refuses_a_failed_prop_that_still_spins() -> None:
+    tank = Tank(EmulatorConfig(pendulum_tau_s=0.0))
+    level2 = Level2("props", lambda text, level: None)
+    tank.send(p.SimFault(5, p.FaultKind.STUCK, 20))
+    tank.run_for(0.2)
+    with pytest.raises(SessionAbort, match="prop 5 is stuck at 20 units"):
+        asyncio.run(level2.switch(tank.health, tank.now, _settled(tank), Calibration()))
