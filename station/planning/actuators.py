@@ -15,27 +15,46 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from protocol.vehicle import COMMAND_MAX, COMMAND_MIN, Calibration
+from protocol.vehicle import COMMAND_MAX, COMMAND_MIN, N_PROPS, Calibration
 
 from . import se3
 from .authority import Authority
 from .commands import held_speeds_gamma, prop_speeds, stretch, to_commands
+from .prop_specs import PropSpec, VehicleProfile
 from .script import MotionScript
 from .se3 import Array
 
 
 @dataclass(frozen=True)
 class PropModel:
+    """The props as the station models them: every prop ideal with one lag and one delay,
+    or (`props`) each its own delay, lag and gain each way, deadband and curve, as
+    `scamp-station identify` measures them (`from_profile`)."""
+
     lag_s: float = 0.0
     delay_s: float = 0.0
+    props: tuple[PropSpec, ...] | None = None
 
     #: lag time constants the props take to spin down to nothing worth counting (e^-5)
     SETTLE_TAUS = 5.0
+
+    @classmethod
+    def from_profile(cls, profile: VehicleProfile) -> PropModel:
+        """Each prop as measured; `lag_s` and `delay_s` the slowest of them."""
+        return cls(profile.max_lag_s, profile.max_delay_s, profile.props)
 
     @property
     def settle_s(self) -> float:
         """Vehicle seconds for the props to spin down once the commands stop."""
         return self.delay_s + self.SETTLE_TAUS * self.lag_s
+
+    @property
+    def _uniform(self) -> bool:
+        """Every prop ideal with the same lag and delay: the one-lag model's fast path."""
+        return self.props is None or all(
+            p.ideal and p.lag_forward_s == self.lag_s and p.delay_s == self.delay_s
+            for p in self.props
+        )
 
     def commands(
         self,
@@ -59,6 +78,8 @@ class PropModel:
         """The commands before rounding and saturation."""
         n = max(1, round(script.t_f * rate_hz))
         mid: Array = (np.arange(n, dtype=float) + 0.5) / rate_hz
+        if compensate and not self._uniform:
+            return self._profile_commands(script, authority, rate_hz, calibration, n)
         speeds = prop_speeds(script, authority, mid, calibration)
         if compensate and self.lag_s > 0:
             h = 0.25 / rate_hz
@@ -69,9 +90,45 @@ class PropModel:
             speeds = speeds + self.lag_s * ds
         return speeds
 
+    def _profile_commands(
+        self,
+        script: MotionScript,
+        authority: Authority,
+        rate_hz: float,
+        calibration: Calibration | None,
+        n: int,
+    ) -> Array:
+        """Each prop's commands for the script's speeds: the lag compensated with the time
+        constant of the way the prop is heading, the curve inverted, and the props with less
+        delay than the slowest started later by the difference, so that every prop's speed
+        follows the script in step (the paper counted on equal delays; these need not be)."""
+        assert self.props is not None
+        shifts = [round((self.delay_s - p.delay_s) * rate_hz) for p in self.props]
+        rows = n + max(shifts)
+        out = np.zeros((rows, N_PROPS))
+        h = 0.25 / rate_hz
+        for shift in sorted(set(shifts)):
+            t: Array = (np.arange(rows, dtype=float) - shift + 0.5) / rate_hz
+            inside = (t >= 0) & (t <= script.t_f)
+            s = prop_speeds(script, authority, t, calibration)
+            ds = (
+                prop_speeds(script, authority, t + h, calibration)
+                - prop_speeds(script, authority, t - h, calibration)
+            ) / (2 * h)
+            for i, spec in enumerate(self.props):
+                if shifts[i] != shift:
+                    continue
+                ahead_f = s[:, i] + spec.lag_forward_s * ds[:, i]
+                ahead_r = s[:, i] + spec.lag_reverse_s * ds[:, i]
+                target = np.where(ahead_f > 0, ahead_f, np.where(ahead_r < 0, ahead_r, 0.0))
+                out[:, i] = np.where(inside, spec.command_for(target), 0.0)
+        return out
+
     def speeds(self, commands: Array, rate_hz: float, substeps: int = 8) -> tuple[Array, Array]:
         """Prop speeds on a grid of substeps per command: (times, speeds (n*substeps, 6))."""
         dt = 1.0 / (rate_hz * substeps)
+        if not self._uniform:
+            return self._profile_speeds(commands, rate_hz, substeps, dt)
         delay_n = round(self.delay_s * rate_hz)
         held = np.repeat(np.vstack([np.zeros((delay_n, 6)), commands]), substeps, axis=0)
         # imported here: scipy.signal takes most of a second to import, and only the
@@ -82,6 +139,34 @@ class PropModel:
         # y[n] = decay * y[n-1] + (1 - decay) * c[n]: the exact lag over each substep
         out: Array = lfilter([1.0 - decay], [1.0, -decay], held.astype(float), axis=0)
         times: Array = (np.arange(len(held), dtype=float) + 1) * dt
+        return times, out
+
+    def _profile_speeds(
+        self, commands: Array, rate_hz: float, substeps: int, dt: float
+    ) -> tuple[Array, Array]:
+        """Each prop through its own delay, curve and lag (the forward time constant while
+        it heads for a forward speed, or coasts down from one; the reverse one otherwise)."""
+        assert self.props is not None
+        longest = round(self.delay_s * rate_hz)
+        rows = len(commands) + longest
+        held = np.zeros((rows, N_PROPS))
+        for i, spec in enumerate(self.props):
+            d = round(spec.delay_s * rate_hz)
+            held[d : d + len(commands), i] = spec.speed_of(commands[:, i])
+        target = np.repeat(held, substeps, axis=0)
+
+        def decay(lag: float) -> float:
+            return math.exp(-dt / lag) if lag > 0 else 0.0
+
+        forward = np.array([decay(p.lag_forward_s) for p in self.props])
+        reverse = np.array([decay(p.lag_reverse_s) for p in self.props])
+        out = np.empty_like(target)
+        y = np.zeros(N_PROPS)
+        for k, goal in enumerate(target):
+            heading_forward = (goal > 0) | ((goal == 0) & (y > 0))
+            y = goal + (y - goal) * np.where(heading_forward, forward, reverse)
+            out[k] = y
+        times: Array = (np.arange(len(target), dtype=float) + 1) * dt
         return times, out
 
     def predicted_gamma(
@@ -145,6 +230,6 @@ def fit_and_predict(
             best = VehiclePlan(script, cmds, pred, miss, k)
         if miss < tol:
             break
-        aim = se3.gamma(se3.from_gamma(aim) @ np.linalg.inv(se3.from_gamma(pred)) @ goal)
+        aim = se3.gamma_near(se3.from_gamma(aim) @ np.linalg.inv(se3.from_gamma(pred)) @ goal, aim)
     assert best is not None
     return best

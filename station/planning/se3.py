@@ -140,6 +140,17 @@ def gamma(x: ArrayLike) -> Array:
     return np.concatenate([[g1, g2, g3], r.T @ p])
 
 
+def gamma_near(x: ArrayLike, ref: ArrayLike) -> Array:
+    """gamma(x) with g1 and g3 moved by whole turns to lie nearest `ref`'s: the same X (each
+    is the angle of one rotation factor), without the chart's jump at +-pi (a yaw of 180
+    degrees reads as pi or -pi by rounding)."""
+    g = gamma(x)
+    r = np.asarray(ref, dtype=float)
+    for k in (0, 2):
+        g[k] += 2 * np.pi * np.round((r[k] - g[k]) / (2 * np.pi))
+    return g
+
+
 def wei_norman_rhs(g: ArrayLike, u: ArrayLike) -> Array:
     """Equation (8): d gamma / dt for body twist u (the check on the exact flow)."""
     g = np.asarray(g, dtype=float)

@@ -28,6 +28,7 @@ class CheckKind:
     limit: Literal["max", "expected"]  # `max = ...`, or `expected = ...` with a tolerance
     means: str
     observe: Callable[[SessionResult], float | None]
+    degrees: bool = False  # an angle: -179.9 is 0.1 from 180
 
 
 def _final(name: str) -> Callable[[SessionResult], float | None]:
@@ -54,7 +55,9 @@ CHECKS: dict[str, CheckKind] = {
     "attitude_error_deg": CheckKind(
         "max", "final attitude error against the target", _final("attitude_error_deg")
     ),
-    "yaw_deg": CheckKind("expected", "net yaw from start to end", _final("net_yaw_deg")),
+    "yaw_deg": CheckKind(
+        "expected", "net yaw from start to end", _final("net_yaw_deg"), degrees=True
+    ),
     "yaw_vs_prediction_deg": CheckKind(
         "expected", "measured net yaw less the first plan's forecast", _yaw_vs_prediction
     ),
@@ -69,7 +72,11 @@ CHECKS: dict[str, CheckKind] = {
 
 
 def judge(check: Check, result: SessionResult) -> CheckOutcome:
-    observed = CHECKS[check.kind].observe(result)
+    kind = CHECKS[check.kind]
+    observed = kind.observe(result)
+    if observed is not None and kind.degrees and check.expected is not None:
+        # the same angle, the turn nearest the expected one: a yaw of -179.9 is 180.1
+        observed = check.expected + (observed - check.expected + 180.0) % 360.0 - 180.0
     if observed is None:
         passed, limit = False, "nothing to measure"
     elif check.max is not None:

@@ -18,6 +18,7 @@ from protocol import FaultKind, ScampError
 from protocol.vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
 
 from ..planning.planner import SCRIPT_NAMES
+from ..planning.prop_specs import VehicleProfile, VehicleProfileError
 from . import overrides as ov
 from .checks import CHECKS, Check
 
@@ -77,6 +78,8 @@ class Session:
     lag: float = 0.3
     delay: float = 0.1
     compensate: bool = True
+    profile: VehicleProfile | None = None  # [vehicle] profile: each prop as measured
+    identify: bool = False  # [vehicle] identify: measure the vehicle before flying
     authority: str = "full"
     current_mm_s: tuple[int, int, int] = (0, 0, 0)
     sim_time_scale: int = 1
@@ -140,6 +143,13 @@ class _Reader:
         if most is not None and value > most:
             raise self._fail(key, f"must be at most {most:g}, got {value!r}")
         return float(value)
+
+    def value(
+        self, key: str, default: float, positive: bool = False, most: float | None = None
+    ) -> float:
+        """number() for a key with a default: the default when the key is absent."""
+        value = self.number(key, default, positive=positive, most=most)
+        return default if value is None else value
 
     def numbers(self, key: str, n: int, default: Any = None) -> tuple[float, ...] | None:
         value = self.get(key, list, default)
@@ -220,6 +230,32 @@ def _vehicle_options(sim: _Reader) -> tuple[str, ...]:
     return tuple(args)
 
 
+def _profile(vehicle: _Reader, session_path: Path) -> VehicleProfile | None:
+    """[vehicle] profile = "vehicle.toml" (what `scamp-station identify` wrote), relative to
+    the session file; `identify = true` instead measures the vehicle first."""
+    name = vehicle.get("profile", str, None)
+    if name is None:
+        return None
+    if vehicle.get("identify", bool, False):
+        raise vehicle._fail("identify", "give profile or identify = true, not both")
+    try:
+        return VehicleProfile.load(session_path.parent / name)
+    except VehicleProfileError as err:
+        raise vehicle._fail("profile", str(err)) from None
+
+
+def _sim_prop_profile(sim: _Reader, session_path: Path) -> tuple[str, ...]:
+    """[sim] prop_profile = "file": the embedded vehicle's props (scamp-sim --prop-profile),
+    relative to the session file."""
+    name = sim.get("prop_profile", str, None)
+    if name is None:
+        return ()
+    path = (session_path.parent / name).resolve()
+    if not path.is_file():
+        raise sim._fail("prop_profile", f"no such file: {path}")
+    return ("--prop-profile", str(path))
+
+
 def _sim_args(sim: _Reader) -> tuple[str, ...]:
     args = sim.get("args", list, [])
     keyed = {option: key for key, (option, _, _) in VEHICLE_OPTIONS.items()}
@@ -259,14 +295,14 @@ def _seed(sim: _Reader) -> int:
 
 
 def _max_corrections(level1: _Reader) -> int:
-    n = level1.get("max_corrections", int, 3)
+    n = level1.get("max_corrections", int, _LEVEL1.max_corrections)
     if not 0 <= n <= 100:
         raise level1._fail("max_corrections", f"must be 0..100, got {n!r}")
     return int(n)
 
 
 def _pose_samples(level1: _Reader) -> int:
-    n = level1.get("pose_samples", int, 1)
+    n = level1.get("pose_samples", int, _LEVEL1.pose_samples)
     if not 1 <= n <= MAX_POSE_SAMPLES:
         raise level1._fail("pose_samples", f"must be 1..{MAX_POSE_SAMPLES}, got {n!r}")
     return int(n)
@@ -297,6 +333,11 @@ def load(path: str | Path, overrides: Sequence[tuple[str, Any]] = ()) -> Session
     return loads(text, path, overrides)
 
 
+#: each session key's default, written once: in the dataclasses above
+_SESSION = Session(name="", path=Path())
+_LEVEL1 = Level1Settings()
+
+
 def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> Session:
     file = path.name
     try:
@@ -318,19 +359,21 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         name=top.get("name", str, path.stem),
         path=path,
         description=top.get("description", str, ""),
-        authority=top.get("authority", str, "full"),
-        baud=int(vehicle.number("baud", DEFAULT_BAUD, positive=True) or DEFAULT_BAUD),
-        stream_hz=vehicle.number("stream_hz", 50.0, positive=True) or 50.0,
-        status_ms=int(vehicle.number("status_ms", 50, positive=True) or 50),
-        pose_ms=int(vehicle.number("pose_ms", 100, positive=True) or 100),
-        lag=vehicle.number("lag", 0.3) or 0.0,
-        delay=vehicle.number("delay", 0.1) or 0.0,
-        compensate=vehicle.get("compensate", bool, True),
+        authority=top.get("authority", str, _SESSION.authority),
+        baud=int(vehicle.value("baud", _SESSION.baud, positive=True)),
+        stream_hz=vehicle.value("stream_hz", _SESSION.stream_hz, positive=True),
+        status_ms=int(vehicle.value("status_ms", _SESSION.status_ms, positive=True)),
+        pose_ms=int(vehicle.value("pose_ms", _SESSION.pose_ms, positive=True)),
+        lag=vehicle.value("lag", _SESSION.lag),
+        delay=vehicle.value("delay", _SESSION.delay),
+        compensate=vehicle.get("compensate", bool, _SESSION.compensate),
+        profile=_profile(vehicle, path),
+        identify=vehicle.get("identify", bool, False),
         current_mm_s=_current(current),
-        sim_time_scale=int(sim.number("time_scale", 1, positive=True) or 1),
-        sim_args=_vehicle_options(sim) + _sim_args(sim),
+        sim_time_scale=int(sim.value("time_scale", _SESSION.sim_time_scale, positive=True)),
+        sim_args=_vehicle_options(sim) + _sim_prop_profile(sim, path) + _sim_args(sim),
         seed=_seed(sim),
-        plan_s=lockstep.number("plan_s", 0.5, positive=True, most=MAX_PLAN_S) or 0.5,
+        plan_s=lockstep.value("plan_s", _SESSION.plan_s, positive=True, most=MAX_PLAN_S),
         maneuvers=tuple(
             _maneuver(file, i, t) for i, t in enumerate(top.get("maneuver", list, []), 1)
         ),
@@ -338,11 +381,11 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         checks=tuple(_check(file, i, t) for i, t in enumerate(top.get("check", list, []), 1)),
         tables=data,
         level1=Level1Settings(
-            enabled=level1.get("enabled", bool, True),
-            tolerance_mm=level1.number("tolerance_mm", 1.0, positive=True) or 1.0,
-            tolerance_deg=level1.number("tolerance_deg", 0.2, positive=True) or 0.2,
+            enabled=level1.get("enabled", bool, _LEVEL1.enabled),
+            tolerance_mm=level1.value("tolerance_mm", _LEVEL1.tolerance_mm, positive=True),
+            tolerance_deg=level1.value("tolerance_deg", _LEVEL1.tolerance_deg, positive=True),
             max_corrections=_max_corrections(level1),
-            correction_tf=level1.number("correction_tf", 12.0, positive=True) or 12.0,
+            correction_tf=level1.value("correction_tf", _LEVEL1.correction_tf, positive=True),
             pose_samples=_pose_samples(level1),
         ),
     )

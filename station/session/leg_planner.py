@@ -93,7 +93,13 @@ def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
             eps = eps or PAPER_EPS[script]
             m = m or max(3, int(np.ceil(1 / (np.pi * eps))))
 
+    # an authority of rotations only keeps the vehicle where it is: a script refined for it
+    # aims at the attitude alone (a prop model's pair asymmetry predicts a push it cannot undo)
+    rotations_only = not np.any(authority.directions[:, 3:])
+
     def make(aim: np.ndarray) -> tuple[MotionScript, Authority]:
+        if rotations_only:
+            aim = np.concatenate([aim[:3], np.zeros(3)])
         if script == "general":
             pl = plan("general", tuple(aim), tf, eps, m, authority, stretch=True)
             return pl.script, pl.authority

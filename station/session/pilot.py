@@ -16,6 +16,7 @@ import protocol as p
 from ..planning.actuators import PropModel, VehiclePlan
 from ..planning.authority import controllability
 from ..planning.errors import PlanningError
+from ..planning.prop_specs import VehicleProfile
 from ..runtime.link import VehicleLink
 from ..runtime.streamer import CommandStreamer
 from .aim import Aim
@@ -57,6 +58,7 @@ class LinkPilot:
         record: FoxgloveRecord | None,
         view: SessionView,
         say: Callable[..., None],
+        profile: VehicleProfile | None = None,
     ) -> None:
         self.session = session
         self.link = link
@@ -68,13 +70,25 @@ class LinkPilot:
         self.record = record
         self.view = view
         self._say = say
-        self.props = PropModel(session.lag, session.delay)
+        # the props as measured (a profile, or identified by the session) or as declared
+        self.profile = profile
+        self.props = (
+            PropModel.from_profile(profile)
+            if profile is not None
+            else PropModel(session.lag, session.delay)
+        )
+        # prop speed to body rate, as the vehicle reports it. A profile's gains already
+        # carry command to speed; its Figure-11 lines (command to rate) hold the gains too,
+        # and a lag longer than their steady second bends them: they are kept, not used
+        self.calibration = link.calibration
         self.health = HealthMonitor()
         flight_settle_s = self.props.settle_s + 2 / session.stream_hz
         self.flight = Flight(
             streamer, link.clock, self.health, (link.closed, writes.failed), flight_settle_s
         )
-        self.current = StillWaterCurrent(session.delay + CURRENT_SETTLE_TAUS * session.lag)
+        self.current = StillWaterCurrent(
+            self.props.delay_s + CURRENT_SETTLE_TAUS * self.props.lag_s
+        )
         self.aim = Aim(self.current, session.stream_hz, session.pose_ms, flight_settle_s)
         paper_form = any(
             m.script not in ("general", "yaw", "experiment") for m in session.maneuvers
@@ -156,7 +170,7 @@ class LinkPilot:
             auth,
             self.props,
             self.session.stream_hz,
-            self.link.calibration,
+            self.calibration,
             self.session.compensate,
             eps,
             periods,
@@ -279,7 +293,7 @@ class LinkPilot:
             self.health,
             t,
             lambda: self.link.clock.sleep(self.props.settle_s),
-            self.link.calibration,
+            self.calibration,
             self.faults.injected_before(t),
         )
 

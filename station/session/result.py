@@ -120,6 +120,7 @@ class SessionResult:
     plans: tuple[PlanRecord, ...] = ()
     vehicle: dict[str, Any] | None = None  # the embedded vehicle's own summary
     props_seen: dict[str, Any] | None = None
+    prop_model: dict[str, Any] | None = None  # the props as the plans modelled them
     t_start: float = 0.0  # vehicle time the first leg began: fault times count from it
     checks: tuple[CheckOutcome, ...] = ()
     summary_lines: tuple[str, ...] = ()  # summary.txt, also printed by the CLIs
@@ -167,6 +168,8 @@ class SessionResult:
             out["vehicle"] = self.vehicle
         if self.props_seen is not None:
             out["props_seen"] = self.props_seen
+        if self.prop_model is not None:
+            out["prop_model"] = self.prop_model
         out |= {
             "t_start": self.t_start,
             "checks": [asdict(c) for c in self.checks],

@@ -27,6 +27,7 @@ from scamp_cli import package_version
 from ..identify.props_seen import props_seen
 from ..lifetime import planning_worker_init
 from ..planning.errors import PlanningError
+from ..planning.prop_specs import VehicleProfile
 from ..runtime.frame_log import FrameLog
 from ..runtime.link import CLOCK_CHOICES, VehicleLink
 from ..runtime.streamer import CommandStreamer
@@ -106,6 +107,7 @@ class SessionRunner:
         self.record: FoxgloveRecord | None = None  # session.mcap, once the link is open
         self.pilot: LinkPilot | None = None  # once the vehicle is met
         self.start_pose: np.ndarray | None = None  # measured once armed
+        self._profile: VehicleProfile | None = None  # the props as measured, if they were
         self._hello_lost = 0  # frames lost (by SEQ) before the first handshake's answer
         self._lost_between_hellos = 0  # ... from it to the closing handshake's
 
@@ -185,6 +187,12 @@ class SessionRunner:
             timed=False,
         )
         self._hello_lost = link.stream.decoder.lost
+        profile = self.session.profile
+        if self.session.identify:
+            profile = await self._identify(link)
+        if profile is not None:
+            self._say(f"the props as measured ({profile.source}): {profile.describe()}")
+        self._profile = profile
         if info.simulator:
             await link.expect_ok(p.SimReset())
             if any(self.session.current_mm_s):
@@ -203,6 +211,7 @@ class SessionRunner:
             self.record,
             self.view,
             self._say,
+            profile,
         )
         self.pilot = pilot
         await pilot.measure()
@@ -230,6 +239,22 @@ class SessionRunner:
             pilot.flight.hold()
             await self._finish(link, streamer, stream)
 
+    async def _identify(self, link: VehicleLink) -> VehicleProfile:
+        """`[vehicle] identify = true`: the experiments of `scamp-station identify` on the
+        vehicle as it is, their vehicle.toml and vehicle.png in the folder, and the props as
+        they measured them for the session's plans."""
+        from ..identify.identification import identify_on, write
+
+        self._say("identifying the vehicle (scamp-station identify's experiments)")
+        found = await identify_on(link)
+        try:
+            write(found, self.folder / "vehicle.toml")
+        except OSError as err:
+            self.writes.fail("vehicle.toml", err)
+        for line in found.lines():
+            self._say(line)
+        return VehicleProfile.from_tables(found.tables(), "identified by the session")
+
     def _stopped(self, err: Exception | str, ending: Ending) -> dict[str, Any]:
         """The session stopped short: why, said and kept."""
         self._say(f"session stopped: {err}", "error")
@@ -254,6 +279,13 @@ class SessionRunner:
         import tomli_w
 
         tables = dict(self.session.tables)
+        if self.session.profile is not None:  # the folder's copy finds it from anywhere
+            vehicle = dict(tables.get("vehicle", {}))
+            tables["vehicle"] = vehicle | {"profile": self.session.profile.source}
+        profile_arg = [a for a in self.session.sim_args if a == "--prop-profile"]
+        if profile_arg and "prop_profile" in tables.get("sim", {}):
+            at = self.session.sim_args.index("--prop-profile") + 1
+            tables["sim"] = dict(tables["sim"]) | {"prop_profile": self.session.sim_args[at]}
         if self.port is None:
             tables["sim"] = dict(tables.get("sim", {})) | {"seed": self.seed}
         head = (
@@ -474,8 +506,9 @@ class SessionRunner:
             "residual_rms": round(seen.residual_rms, 3),
             "statuses": seen.statuses,
         }
-        if seen.disagrees(self.session.delay, self.session.lag):
-            out["warning"] = seen.line(self.session.delay, self.session.lag)
+        believed = pilot.props  # as declared, or the slowest prop as measured
+        if seen.disagrees(believed.delay_s, believed.lag_s):
+            out["warning"] = seen.line(believed.delay_s, believed.lag_s)
         return out
 
 
@@ -494,8 +527,25 @@ def _with_pilot(
         faults=tuple(pilot.faults.injected),
         plans=tuple(pilot.plans),
         props_seen=seen,
+        prop_model=_prop_model(pilot),
         t_start=pilot.t_start,
     )
+
+
+def _prop_model(pilot: LinkPilot) -> dict[str, Any]:
+    """The props as the session's plans modelled them."""
+    props, profile = pilot.props, pilot.profile
+    out: dict[str, Any] = {"lag_s": props.lag_s, "delay_s": props.delay_s}
+    if profile is not None:
+        out |= {
+            "source": profile.source,
+            "props": profile.describe(),
+            "figure11_rot_units_per_rad_s": profile.rot_units_per_rad_s,
+            "figure11_trans_units_per_m_s": profile.trans_units_per_m_s,
+        }
+    else:
+        out["source"] = "declared ([vehicle] lag and delay)"
+    return out
 
 
 async def _settled(work: asyncio.Future[Any]) -> None:
