@@ -107,7 +107,6 @@ class SessionRunner:
         self.record: FoxgloveRecord | None = None  # session.mcap, once the link is open
         self.pilot: LinkPilot | None = None  # once the vehicle is met
         self.start_pose: np.ndarray | None = None  # measured once armed
-        self._profile: VehicleProfile | None = None  # the props as measured, if they were
         self._hello_lost = 0  # frames lost (by SEQ) before the first handshake's answer
         self._lost_between_hellos = 0  # ... from it to the closing handshake's
 
@@ -192,7 +191,6 @@ class SessionRunner:
             profile = await self._identify(link)
         if profile is not None:
             self._say(f"the props as measured ({profile.source}): {profile.describe()}")
-        self._profile = profile
         if info.simulator:
             await link.expect_ok(p.SimReset())
             if any(self.session.current_mm_s):
