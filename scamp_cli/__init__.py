@@ -73,6 +73,16 @@ class OneLineParser(argparse.ArgumentParser):
         sys.exit(2)
 
 
+def add_port_argument(ap: argparse.ArgumentParser, does: str) -> None:
+    """`--port`, as every station command that can start its own vehicle takes it: `does`
+    says what the command does with the vehicle ("drives", "watches", "identifies")."""
+    ap.add_argument(
+        "--port",
+        help=f"the vehicle's port (pyserial URL); without it the station starts scamp-sim on "
+        f"a pty and {does} that",
+    )
+
+
 def writable_folder(path: str, option: str = "--out") -> str:
     """The folder named by `option`, made if need be and checked writable before anything
     starts: one line naming it (an OSError's reason) where it cannot be."""

@@ -9,17 +9,13 @@ import shlex
 import sys
 from pathlib import Path
 
-from scamp_cli import EXIT_BAD_INPUT, EXIT_PASSED
+from scamp_cli import EXIT_BAD_INPUT, EXIT_PASSED, add_port_argument
 
 from .runtime.lockstep import lockstep_loop_factory
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
-    ap.add_argument(
-        "--port",
-        help="the vehicle's port (pyserial URL); without it the station starts scamp-sim "
-        "(lockstep) and identifies that",
-    )
+    add_port_argument(ap, "identifies")
     ap.add_argument(
         "--out",
         type=Path,

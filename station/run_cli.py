@@ -17,6 +17,7 @@ from scamp_cli import (
     EXIT_INTERRUPTED,
     EXIT_LINK_FAILED,
     EXIT_PASSED,
+    add_port_argument,
     time_scale,
     writable_folder,
 )
@@ -43,11 +44,7 @@ DEMO_VEHICLE_MINUTES = {
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("session", help="a session file (TOML), or the name of a bundled one")
-    p.add_argument(
-        "--port",
-        help="drive the vehicle on this port (pyserial URL); without it "
-        "the station starts scamp-sim on a pty and drives that",
-    )
+    add_port_argument(p, "drives")
     p.add_argument(
         "--clock",
         choices=CLOCK_CHOICES,

@@ -12,7 +12,7 @@ import sys
 
 import protocol as p
 from protocol.vehicle import DEFAULT_BAUD
-from scamp_cli import EXIT_BAD_INPUT, positive_float, positive_int, time_scale
+from scamp_cli import EXIT_BAD_INPUT, add_port_argument, positive_float, positive_int, time_scale
 
 from .runtime.link import VehicleLink
 from .session.config import SessionError
@@ -23,11 +23,7 @@ from .sim_process import SimProcess
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
-    ap.add_argument(
-        "--port",
-        help="the vehicle's port (pyserial URL); without it the station starts scamp-sim on "
-        "a pty and watches that",
-    )
+    add_port_argument(ap, "watches")
     ap.add_argument(
         "--baud",
         type=positive_int,

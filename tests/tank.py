@@ -15,7 +15,7 @@ from protocol.vehicle import Calibration
 from station.planning.actuators import PropModel, VehiclePlan
 from station.planning.authority import Authority
 from station.session.health import HealthMonitor
-from station.session.leg_planner import LegRequest, best_leg, preferred_script
+from station.session.leg_planner import best_leg
 from station.session.level1 import LegAsk
 from station.session.poses import pose_matrix
 
@@ -105,23 +105,7 @@ class TankPilot:
         return pose_matrix(pose), pose.time_ms / 1000.0
 
     async def plan(self, ask: LegAsk) -> VehiclePlan:
-        script = preferred_script(self.authority) if ask.paper_form else ask.script
-        paper = script != ask.script
-        return best_leg(
-            LegRequest(
-                ask.candidates,
-                script,
-                self.authority,
-                self.props,
-                RATE_HZ,
-                Calibration(),
-                compensate=True,
-                eps=None if paper else ask.eps,
-                periods=None if paper else ask.periods,
-                refined=ask.refined,
-                good_enough=ask.good_enough,
-            )
-        )
+        return best_leg(ask.request(self.authority, self.props, RATE_HZ, Calibration(), True))
 
     async def fly(self, plan: VehiclePlan, what: str, start_at: float) -> bool:
         self.flights.append(what)

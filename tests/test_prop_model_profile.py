@@ -102,3 +102,19 @@ def test_a_bad_profile_is_one_line_naming_it(tmp_path, vehicle, profile, message
         (tmp_path / "v.toml").write_text(profile)
     with pytest.raises(SessionError, match=message):
         loads(_session(tmp_path, vehicle), tmp_path / "s.toml")
+
+
+def test_the_session_keeps_its_profiles_found_from_anywhere(tmp_path: Path) -> None:
+    """The folder's session.toml is written from the tables: both profiles' paths resolved."""
+    text = PROFILE + "".join(f"\n[prop.{n}]\ndelay = 0.1\n" for n in range(2, 7))
+    (tmp_path / "vehicle.toml").write_text(text)
+    body = _session(tmp_path, 'profile = "vehicle.toml"') + '[sim]\nprop_profile = "vehicle.toml"\n'
+    session = loads(body, tmp_path / "s.toml")
+    resolved = str((tmp_path / "vehicle.toml").resolve())
+    assert session.tables["vehicle"]["profile"] == resolved
+    assert session.tables["sim"]["prop_profile"] == resolved
+    assert session.sim_args[-2:] == ("--prop-profile", resolved)
+    with pytest.raises(SessionError, match=r"--prop-profile is set by sim\.prop_profile too"):
+        loads(
+            body.replace("[sim]\n", '[sim]\nargs = ["--prop-profile", "x"]\n'), tmp_path / "s.toml"
+        )

@@ -230,18 +230,21 @@ def _vehicle_options(sim: _Reader) -> tuple[str, ...]:
     return tuple(args)
 
 
-def _profile(vehicle: _Reader, session_path: Path) -> VehicleProfile | None:
+def _profile(vehicle: _Reader, session_path: Path, identify: bool) -> VehicleProfile | None:
     """[vehicle] profile = "vehicle.toml" (what `scamp-station identify` wrote), relative to
-    the session file; `identify = true` instead measures the vehicle first."""
+    the session file; `identify = true` instead measures the vehicle first. The tables keep
+    the path resolved, so that the session folder's copy finds it from anywhere."""
     name = vehicle.get("profile", str, None)
     if name is None:
         return None
-    if vehicle.get("identify", bool, False):
+    if identify:
         raise vehicle._fail("identify", "give profile or identify = true, not both")
     try:
-        return VehicleProfile.load(session_path.parent / name)
+        profile = VehicleProfile.load(session_path.parent / name)
     except VehicleProfileError as err:
         raise vehicle._fail("profile", str(err)) from None
+    vehicle.table["profile"] = profile.source
+    return profile
 
 
 def _sim_prop_profile(sim: _Reader, session_path: Path) -> tuple[str, ...]:
@@ -253,12 +256,14 @@ def _sim_prop_profile(sim: _Reader, session_path: Path) -> tuple[str, ...]:
     path = (session_path.parent / name).resolve()
     if not path.is_file():
         raise sim._fail("prop_profile", f"no such file: {path}")
+    sim.table["prop_profile"] = str(path)  # as for [vehicle] profile
     return ("--prop-profile", str(path))
 
 
 def _sim_args(sim: _Reader) -> tuple[str, ...]:
     args = sim.get("args", list, [])
     keyed = {option: key for key, (option, _, _) in VEHICLE_OPTIONS.items()}
+    keyed["--prop-profile"] = "prop_profile"
     for a in args:
         if not isinstance(a, str):
             raise sim._fail("args", f"must be a list of strings, got {a!r}")
@@ -355,6 +360,7 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
     current = top.sub("current")
     level1 = top.sub("level1")
     lockstep = top.sub("lockstep")
+    identify = vehicle.get("identify", bool, _SESSION.identify)
     session = Session(
         name=top.get("name", str, path.stem),
         path=path,
@@ -367,8 +373,8 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         lag=vehicle.value("lag", _SESSION.lag),
         delay=vehicle.value("delay", _SESSION.delay),
         compensate=vehicle.get("compensate", bool, _SESSION.compensate),
-        profile=_profile(vehicle, path),
-        identify=vehicle.get("identify", bool, False),
+        identify=identify,
+        profile=_profile(vehicle, path, identify),
         current_mm_s=_current(current),
         sim_time_scale=int(sim.value("time_scale", _SESSION.sim_time_scale, positive=True)),
         sim_args=_vehicle_options(sim) + _sim_prop_profile(sim, path) + _sim_args(sim),

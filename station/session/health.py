@@ -18,6 +18,14 @@ class Failsafe:
     t: float
 
 
+def failed_and_recovered(old: int, new: int) -> tuple[list[int], list[int]]:
+    """The props (from 1) that failed and those that recovered from health `old` to `new`
+    (STATUS's prop_ok bits)."""
+    failed = [i + 1 for i in range(N_PROPS) if old >> i & 1 and not new >> i & 1]
+    recovered = [i + 1 for i in range(N_PROPS) if new >> i & 1 and not old >> i & 1]
+    return failed, recovered
+
+
 @dataclass(frozen=True, slots=True)
 class PropHealthChanged:
     """STATUS's prop_ok changed from `old` to `new` at vehicle time t."""
@@ -28,11 +36,11 @@ class PropHealthChanged:
 
     @property
     def failed(self) -> list[int]:
-        return [i + 1 for i in range(N_PROPS) if self.old >> i & 1 and not self.new >> i & 1]
+        return failed_and_recovered(self.old, self.new)[0]
 
     @property
     def recovered(self) -> list[int]:
-        return [i + 1 for i in range(N_PROPS) if self.new >> i & 1 and not self.old >> i & 1]
+        return failed_and_recovered(self.old, self.new)[1]
 
 
 HealthEvent = Failsafe | PropHealthChanged

@@ -11,11 +11,15 @@ from typing import Protocol
 
 import numpy as np
 
+from protocol.vehicle import Calibration
+
 from ..planning import se3
-from ..planning.actuators import VehiclePlan
+from ..planning.actuators import PropModel, VehiclePlan
+from ..planning.authority import Authority
 from ..planning.planner import leg_target
 from .aim import Aim
 from .config import MAX_POSE_SAMPLES, Level1Settings, Maneuver
+from .leg_planner import LegRequest, preferred_script
 from .poses import errors, relative_gamma, target_matrix
 from .result import Level1Stop
 
@@ -38,6 +42,35 @@ class LegAsk:
     refined: bool
     good_enough: float = 0.0
     paper_form: bool = False
+
+    def request(
+        self,
+        authority: Authority,
+        props: PropModel,
+        rate_hz: float,
+        calibration: Calibration,
+        compensate: bool,
+    ) -> LegRequest:
+        """The leg for the worker process, on `authority` through `props`: a general leg
+        of a paper-form session flies the paper's script for the authority, with its own
+        eps and M."""
+        script, eps, periods = self.script, self.eps, self.periods
+        if script == "general" and self.paper_form:
+            script = preferred_script(authority)
+            eps, periods = None, None
+        return LegRequest(
+            self.candidates,
+            script,
+            authority,
+            props,
+            rate_hz,
+            calibration,
+            compensate,
+            eps,
+            periods,
+            self.refined,
+            self.good_enough,
+        )
 
 
 class Pilot(Protocol):
@@ -83,9 +116,8 @@ class Level1:
         self.aim.pose_t = t
         return here
 
-    async def maneuver(self, m: Maneuver, index: int) -> np.ndarray:
-        """Fly maneuver `m` (number `index` of the session) and correct at its end; the
-        maneuver's target (a world pose)."""
+    async def maneuver(self, m: Maneuver, index: int) -> None:
+        """Fly maneuver `m` (number `index` of the session) and correct at its end."""
         self.maneuver_index = index
         here = await self.measure()
         if m.target is not None:
@@ -124,7 +156,6 @@ class Level1:
                 self.legs_done += 1
             # cut short (Level 2, the watchdog): the same leg again from the measured pose
         await self.correct(target)
-        return target
 
     async def _plan(self, ask: LegAsk) -> VehiclePlan:
         plan = await self.pilot.plan(ask)

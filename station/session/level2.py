@@ -13,7 +13,7 @@ from protocol.vehicle import N_PROPS, Calibration
 from ..planning.authority import Authority, controllability
 from .authority_left import authority_left
 from .errors import SessionAbort
-from .health import HealthMonitor
+from .health import HealthMonitor, failed_and_recovered
 from .result import Switch
 from .stuck import stuck_push
 
@@ -22,8 +22,7 @@ Say = Callable[[str, str], None]
 
 def health_change_text(before: int, ok: int) -> str:
     """'prop 5 failed, prop 2 recovered'."""
-    failed = [i + 1 for i in range(N_PROPS) if before >> i & 1 and not ok >> i & 1]
-    back = [i + 1 for i in range(N_PROPS) if ok >> i & 1 and not before >> i & 1]
+    failed, back = failed_and_recovered(before, ok)
     return ", ".join([f"prop {i} failed" for i in failed] + [f"prop {i} recovered" for i in back])
 
 

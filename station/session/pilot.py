@@ -28,7 +28,7 @@ from .flight import CutShort, Flight, FlightStopped, HealthChanged
 from .folder_writes import FolderWrites
 from .foxglove_record import FoxgloveRecord
 from .health import Failsafe, HealthMonitor
-from .leg_planner import LegRequest, best_leg, preferred_script
+from .leg_planner import best_leg
 from .level1 import LegAsk, Level1
 from .level2 import Level2
 from .outputs import SessionOutputs
@@ -101,6 +101,7 @@ class LinkPilot:
         self.plans: list[PlanRecord] = []
         self.watchdog_trips: list[float] = []
         self.activity = "starting"
+        self._legs = sum(m.legs for m in session.maneuvers)  # in the whole session
         self.maneuver_target: np.ndarray | None = None
         self._cut: VehiclePlan | None = None  # what a watchdog trip left of the last flight
         self._lateness_seen = 0  # stream lateness figures already in session.mcap
@@ -160,22 +161,8 @@ class LinkPilot:
                 "on from where the watchdog cut it"
             )
             return cut
-        script, eps, periods = ask.script, ask.eps, ask.periods
-        if script == "general" and ask.paper_form:
-            script = preferred_script(auth)
-            eps, periods = None, None  # a substituted paper script takes its own eps and M
-        request = LegRequest(
-            ask.candidates,
-            script,
-            auth,
-            self.props,
-            self.session.stream_hz,
-            self.calibration,
-            self.session.compensate,
-            eps,
-            periods,
-            ask.refined,
-            ask.good_enough,
+        request = ask.request(
+            auth, self.props, self.session.stream_hz, self.calibration, self.session.compensate
         )
         try:
             work = asyncio.get_running_loop().run_in_executor(self.pool, best_leg, request)
@@ -304,7 +291,7 @@ class LinkPilot:
             maneuvers=len(self.session.maneuvers),
             maneuver_index=self.level1.maneuver_index,
             activity=self.activity,
-            legs=sum(m.legs for m in self.session.maneuvers),
+            legs=self._legs,
             legs_done=self.level1.legs_done,
             flight=self.flight.under_way,
             target=self.maneuver_target,

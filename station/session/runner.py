@@ -277,13 +277,6 @@ class SessionRunner:
         import tomli_w
 
         tables = dict(self.session.tables)
-        if self.session.profile is not None:  # the folder's copy finds it from anywhere
-            vehicle = dict(tables.get("vehicle", {}))
-            tables["vehicle"] = vehicle | {"profile": self.session.profile.source}
-        profile_arg = [a for a in self.session.sim_args if a == "--prop-profile"]
-        if profile_arg and "prop_profile" in tables.get("sim", {}):
-            at = self.session.sim_args.index("--prop-profile") + 1
-            tables["sim"] = dict(tables["sim"]) | {"prop_profile": self.session.sim_args[at]}
         if self.port is None:
             tables["sim"] = dict(tables.get("sim", {})) | {"seed": self.seed}
         head = (
