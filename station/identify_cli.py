@@ -29,6 +29,12 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
         help="options for the embedded scamp-sim, as one string: --sim '--prop-profile "
         "props.toml --pendulum-tau 0'",
     )
+    ap.add_argument(
+        "--fly-back",
+        action="store_true",
+        help="put the vehicle back between experiments by flying it there on POSE, as on a "
+        "vehicle without SIM_RESET (the default where the vehicle offers SIM_RESET: reset it)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -43,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"scamp-station identify: no folder {args.out.parent} for --out", file=sys.stderr)
         return EXIT_BAD_INPUT
     with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
-        result = runner.run(identify(args.port, shlex.split(args.sim)))
+        result = runner.run(identify(args.port, shlex.split(args.sim), args.fly_back))
     for line in result.lines():
         print(line)
     try:

@@ -8,12 +8,13 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 import protocol as p
 from firmware_sim import Emulator, EmulatorConfig
 from protocol.vehicle import Calibration
 from station.planning.actuators import PropModel, VehiclePlan
-from station.planning.authority import Authority
+from station.planning.authority import Authority, attitude_only
 from station.session.health import HealthMonitor
 from station.session.leg_planner import best_leg
 from station.session.level1 import LegAsk
@@ -76,6 +77,14 @@ class Tank:
     def true_position(self) -> np.ndarray:
         return np.array(self.emu.body.position)
 
+    def true_pose(self) -> np.ndarray:
+        """The body's pose as a 4x4 world matrix, from the emulator's own state."""
+        w, x, y, z = self.emu.body.attitude
+        pose = np.eye(4)
+        pose[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix()
+        pose[:3, 3] = self.emu.body.position
+        return pose
+
 
 class TankPilot:
     """Level 1's Pilot on a Tank: the station's side, with no link in between."""
@@ -96,6 +105,9 @@ class TankPilot:
 
     def target(self, target: np.ndarray, intermediate: bool) -> None:
         self.targets.append(target)
+
+    def attitude_only(self) -> bool:
+        return attitude_only(self.authority)
 
     async def measure(self) -> tuple[np.ndarray, float]:
         seen = len(self.tank.poses)

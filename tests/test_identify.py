@@ -5,6 +5,7 @@ of vehicle time, and leave the vehicle where it found it."""
 from __future__ import annotations
 
 import json
+import math
 import tomllib
 from pathlib import Path
 
@@ -69,7 +70,9 @@ def test_identify_does_the_papers_figure_11_and_writes_a_profile_scamp_sim_reads
 def test_identify_leaves_the_vehicle_where_it_found_it(identified) -> None:
     _, _, truth = identified
     records = [json.loads(line) for line in truth.read_text().splitlines()[1:]]
-    assert records[-1]["t"] < 360  # a few minutes of vehicle time (5.3 here)
+    # a few minutes of vehicle time: 6 here, the calibration waiting for the slowest prop
+    # (lag 0.5 s, delay 0.2 s) to settle at each command
+    assert records[-1]["t"] < 420
     last = records[-1]
     assert last["mode"] == "DISARMED" and last["cmd"] == [0] * 6
     assert last["p"] == [0.0, 0.0, 0.0] and last["q"] == [1.0, 0.0, 0.0, 0.0]  # SIM_RESET
@@ -90,3 +93,35 @@ def test_identify_tolerates_tracking_noise_and_a_noisy_line(tmp_path) -> None:
         pair = tables["calibration"][f"pair{k}"]
         assert pair["rot_units_per_rad_s"] == pytest.approx(163, rel=0.01)
         assert pair["trans_units_per_m_s"] == pytest.approx(500, rel=0.01)
+
+
+def test_identify_flies_the_vehicle_back_where_it_found_it_without_sim_reset(tmp_path) -> None:
+    """`--fly-back`, as on a vehicle without SIM_RESET: between the experiments and at the
+    end the station steers the vehicle home on POSE, with what it has measured of the props
+    so far. Slow props (lag 0.6 s, delay 0.2 s), one weak in reverse, one with a deadband,
+    and no pendulum to right it: the truth ends within 1 degree and 5 mm of the start. With
+    the lag of 0.6 s the Figure-11 line still reads 163 and 500 (it waits for the slowest
+    prop to settle)."""
+    (tmp_path / "props.toml").write_text(
+        "delay = 0.2\nlag = 0.6\n[prop.1]\ngain_reverse = 0.5\n[prop.4]\ndeadband = 5\n"
+    )
+    truth, out = tmp_path / "truth.jsonl", tmp_path / "vehicle.toml"
+    sim = f"--pendulum-tau 0 --prop-profile {tmp_path / 'props.toml'} --truth-log {truth}"
+    assert main(["identify", "--fly-back", "--out", str(out), "--sim", sim]) == 0
+    records = [json.loads(line) for line in truth.read_text().splitlines()[1:]]
+    first, last = records[0], records[-1]
+    assert last["t"] < 600 and last["mode"] == "DISARMED" and last["cmd"] == [0] * 6
+    moved_mm = 1000 * math.dist(first["p"], last["p"])
+    overlap = abs(sum(a * b for a, b in zip(first["q"], last["q"], strict=True)))
+    turned_deg = math.degrees(2 * math.acos(min(1.0, overlap)))
+    # it started where SIM_RESET would have put it, and ends within 1 degree and 5 mm of it
+    assert max(abs(v) for v in first["p"]) < 1e-9 and first["q"][0] == 1.0
+    assert moved_mm <= 5 and turned_deg <= 1, (moved_mm, turned_deg)
+    assert max(math.hypot(*r["p"][:2]) for r in records) > 0.1  # it had been moved well away
+    tables = tomllib.loads(out.read_text())
+    assert tables["prop"]["1"]["gain_reverse"] == pytest.approx(0.5, rel=0.02)
+    assert tables["prop"]["2"]["lag_forward"] == pytest.approx(0.6, rel=0.03)
+    assert abs(tables["prop"]["4"]["deadband"] - 5) <= 1
+    pair3 = tables["calibration"]["pair3"]
+    assert pair3["rot_units_per_rad_s"] == pytest.approx(163, rel=0.01)
+    assert pair3["trans_units_per_m_s"] == pytest.approx(500, rel=0.01)

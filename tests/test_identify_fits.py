@@ -75,3 +75,25 @@ def test_figure_11_gives_back_163_units_per_rad_s_and_shows_a_curve_that_bends()
     assert not bent.straight  # the saturation shows in the residuals
     noisy = fit_line(commands, [r + 0.002 * (-1) ** k for k, r in enumerate(rates)])
     assert abs(noisy.units_per_rate.value - 163) < 3 * noisy.units_per_rate.sigma + 1.0
+
+
+def test_the_flight_home_steers_toward_home_at_a_steady_pace_through_each_props_curve() -> None:
+    """Displaced 0.3 m along the body's x and yawed 20 degrees: every pair pushes back, no
+    faster than the flight's pace, and a prop with a deadband is asked past it."""
+    from protocol.vehicle import Calibration
+    from station.identify.homing import MAX_SPEED, home_commands
+    from station.planning import se3
+    from station.planning.prop_specs import PropSpec
+
+    home = np.eye(4)
+    here = se3.from_gamma(np.array([0, 0, np.radians(20), 0.3, 0, 0]))
+    calibration = Calibration()
+    ideal = home_commands(here, home, calibration, [None] * 6)
+    twist = np.array(calibration.twist_from_speeds(ideal))
+    assert twist[2] < 0 and twist[3] < 0  # yawing back, and surging back
+    way_home = se3.log(np.linalg.inv(here) @ home)  # the screw that ends at home
+    cosine = twist @ way_home / np.linalg.norm(twist) / np.linalg.norm(way_home)
+    assert cosine > 0.999 and np.abs(twist[3:]).max() <= MAX_SPEED * 1.05
+    banded = home_commands(here, home, calibration, [None] * 4 + [PropSpec(deadband=5)] * 2)
+    assert [abs(c) for c in banded[4:]] == [abs(c) + 5 for c in ideal[4:]]
+    assert home_commands(home, home, calibration, [None] * 6) == (0,) * 6

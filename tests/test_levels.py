@@ -12,6 +12,7 @@ import pytest
 import protocol as p
 from firmware_sim import EmulatorConfig
 from protocol.vehicle import Calibration
+from station.planning import se3
 from station.planning.actuators import PropModel
 from station.planning.authority import Authority
 from station.session.aim import Aim
@@ -21,6 +22,7 @@ from station.session.errors import SessionAbort
 from station.session.health import Failsafe, HealthMonitor, PropHealthChanged
 from station.session.level1 import Level1
 from station.session.level2 import Level2
+from station.session.poses import errors
 from tests.tank import Tank, TankPilot
 
 PARK = Maneuver(script="park-a", gamma=(0, 0, 0, 0, 0.05, 0), tf=16, eps=0.05, m=7)
@@ -66,6 +68,29 @@ def test_level1_flies_a_maneuver_in_legs_to_intermediate_points() -> None:
     asyncio.run(level1.maneuver(two, 1))
     assert pilot.flights == ["leg", "leg"] and level1.legs_done == 2
     assert len(pilot.targets) == 2  # the maneuver's target, then the one intermediate point
+
+
+def test_level1_corrects_the_attitude_alone_with_rotations_only() -> None:
+    """The tank experiment's authority, the roll and pitch pairs: not controllable on SE(3),
+    but on SO(3). The leg is planned for props quicker than the vehicle's (lag 0.3 s, not
+    0.45), so it lands off; Level 1 corrects the attitude with the same two pairs, and leaves
+    the position (which rotations cannot move) out of its tolerance."""
+    tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, lag_s=0.45, delay_s=0.1))
+    believed = PropModel(0.3, 0.1)
+    pilot = TankPilot(tank, Authority.parse("A1,A2"), believed)
+    assert pilot.attitude_only()
+    aim = Aim(StillWaterCurrent(1.0), 50.0, 100, believed.settle_s + 0.04)
+    settings = Level1Settings(tolerance_mm=1e-6, tolerance_deg=0.02, max_corrections=4)
+    level1 = Level1(settings, aim, pilot)
+    yaw = Maneuver(script="general", gamma=(0, 0, 0.05, 0, 0, 0), tf=12)
+    start = tank.true_pose()
+    asyncio.run(level1.maneuver(yaw, 1))
+    assert pilot.flights[0] == "leg" and level1.corrections >= 1, pilot.said
+    assert level1.stops == [], pilot.said
+    target = start @ se3.from_gamma(np.array([0, 0, 0.05, 0, 0, 0]))
+    _, off_deg = errors(tank.true_pose(), target)
+    assert off_deg <= 0.02, pilot.said
+    assert any("attitude only" in text for text in pilot.said)
 
 
 def test_the_health_monitor_turns_status_into_one_event_each() -> None:

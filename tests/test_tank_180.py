@@ -1,6 +1,8 @@
 """The tank experiment flown to 180 degrees (sessions/tank-experiment-180.toml): on vehicles
-the station knows nothing of beforehand, identified first, in both directions. Asserted on
-the emulator's ground truth: yaw 180 +- 0.5 degrees, roll and pitch within 0.5."""
+the station knows nothing of beforehand, identified first, in both directions, then Level 1
+correcting the attitude with the same two pairs. Asserted on the emulator's ground truth:
+yaw 180 +- 0.5 degrees, roll and pitch within 0.5 (the issue's goal), and the attitude
+within Level 1's own 0.1-degree tolerance."""
 
 from __future__ import annotations
 
@@ -58,5 +60,8 @@ async def test_the_tank_experiment_yaws_180_degrees_on_a_vehicle_it_identified(
     assert abs(roll) <= 0.5 and abs(pitch) <= 0.5, (roll, pitch, yaw)
     # the rotation as a whole: within 0.5 degree of a half turn about the body's b3
     target = Rotation.from_euler("z", sign * 180, degrees=True)
-    assert np.degrees((target.inv() * net).magnitude()) <= 0.5
+    off_deg = np.degrees((target.inv() * net).magnitude())
+    assert off_deg <= 0.5
+    # Level 1 corrected the attitude to its tolerance, with no stop short of it
+    assert summary["level1_stops"] == [] and off_deg <= 0.1, (off_deg, summary["level1_stops"])
     assert summary["passed"], summary["checks"]

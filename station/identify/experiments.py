@@ -25,6 +25,7 @@ from ..planning import se3
 from ..runtime.link import VehicleLink
 from ..runtime.streamer import CommandStreamer
 from ..session.poses import pose_matrix
+from .homing import Homing
 
 STEP_COMMAND = 100
 STEP_HOLD_S = 3.0  # each step held this long: five lags of 0.6 s
@@ -76,13 +77,19 @@ def pair_commands(pair: int, command: int, rotation: bool) -> tuple[int, ...]:
     return tuple(out)
 
 
-def calibration_schedule(pair: int, rotation: bool) -> Schedule:
+def settle_time(delay_s: float, lag_s: float) -> float:
+    """From a new constant command to its steady rate: the delay and six lags (the speed
+    within 0.25% of its end), and never less than SETTLE_S."""
+    return max(SETTLE_S, delay_s + 6 * lag_s)
+
+
+def calibration_schedule(pair: int, rotation: bool, settle_s: float = SETTLE_S) -> Schedule:
     """Each calibration command forward then reverse (the vehicle comes back), each held
-    for its settling and its measuring window."""
+    for its settling (`settle_s`, from the props as measured) and its measuring window."""
     steps: Schedule = [(1.0, (0,) * N_PROPS)]
     for c in CALIBRATION_COMMANDS:
         for sign in (1, -1):
-            steps.append((SETTLE_S + WINDOW_S, pair_commands(pair, sign * c, rotation)))
+            steps.append((settle_s + WINDOW_S, pair_commands(pair, sign * c, rotation)))
     return [*steps, (2.0, (0,) * N_PROPS)]
 
 
@@ -113,17 +120,20 @@ def rate_over(
 
 class Experimenter:
     """Plays schedules through the command stream on an armed vehicle and keeps what the
-    vehicle says meanwhile. `reset`: the vehicle offers SIM_RESET (a simulator)."""
+    vehicle says meanwhile. Between experiments it puts the vehicle back where it started:
+    by SIM_RESET (`homing` None: a simulator that offers it), or by flying it there."""
 
-    def __init__(self, link: VehicleLink, streamer: CommandStreamer, reset: bool) -> None:
+    def __init__(self, link: VehicleLink, streamer: CommandStreamer, homing: Homing | None) -> None:
         self.link = link
         self.streamer = streamer
-        self.reset = reset
+        self.homing = homing
         self.vehicle_s = 0.0  # vehicle seconds of experiments flown
+        self._rates = (0, 0)  # STATUS and POSE periods the experiments asked for
 
     async def rates(self, status_ms: int, pose_ms: int) -> None:
         await self.link.expect_ok(p.SetRate(p.MsgType.STATUS, status_ms))
         await self.link.expect_ok(p.SetRate(p.MsgType.POSE, pose_ms))
+        self._rates = (status_ms, pose_ms)
 
     async def play(self, schedule: Schedule) -> tuple[Readings, list[float]]:
         """Fly the schedule from the next stream deadline; the readings and its change
@@ -150,11 +160,16 @@ class Experimenter:
             raise self.link.error
         return readings, times
 
-    async def put_back(self) -> None:
-        """Between experiments, the vehicle where it started (SIM_RESET), re-armed."""
-        if self.reset:
+    async def put_back(self, settle_s: float = SETTLE_S) -> None:
+        """Between experiments, the vehicle where it started: SIM_RESET and re-armed, or
+        flown back (its props then given `settle_s` to spin down), the experiments' rates
+        restored."""
+        if self.homing is None:
             await self.link.expect_ok(p.SimReset())
             await self.link.arm()
+            return
+        await self.homing.fly_home(settle_s)
+        await self.rates(*self._rates)
 
 
 def resting(t: float) -> tuple[int, ...] | None:

@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Any
 
 import protocol as p
-from protocol.vehicle import N_PAIRS, N_PROPS
+from protocol.vehicle import COMMAND_MAX, N_PAIRS, N_PROPS
 from scamp_cli import package_version
 
+from ..planning.prop_specs import PropSpec
 from ..runtime.link import VehicleLink
 from ..runtime.streamer import CommandStreamer
 from ..sim_process import SimProcess
@@ -36,7 +37,9 @@ from .experiments import (
     prop_schedule,
     rate_over,
     resting,
+    settle_time,
 )
+from .homing import TOLERANCE_DEG, TOLERANCE_MM, Homecoming, Homing
 from .step_fit import Figure, deadband, fit_step, gain
 
 STREAM_HZ = 25.0  # MOTOR_CMD rate: room on the line for STATUS every 30 ms
@@ -54,6 +57,22 @@ class PropFigures:
 
     KEYS = ("delay", "lag_forward", "lag_reverse", "gain_forward", "gain_reverse", "deadband")
 
+    def spec(self) -> PropSpec:
+        """The prop as the station steers it, each figure kept within PropSpec's ranges (a
+        fit that strays outside them is not worth failing a flight home for)."""
+
+        def within(value: float, low: float, high: float) -> float:
+            return min(max(value, low), high)
+
+        return PropSpec(
+            delay_s=within(self.delay.value, 0.0, 10.0),
+            lag_forward_s=within(self.lag_forward.value, 0.0, 10.0),
+            lag_reverse_s=within(self.lag_reverse.value, 0.0, 10.0),
+            gain_forward=within(self.gain_forward.value, 0.05, 10.0),
+            gain_reverse=within(self.gain_reverse.value, 0.05, 10.0),
+            deadband=within(self.deadband.value, 0.0, COMMAND_MAX - 1.0),
+        )
+
 
 @dataclass(frozen=True)
 class Identification:
@@ -62,6 +81,7 @@ class Identification:
     rotation: tuple[LineFit, ...]  # command units per rad/s, per pair
     translation: tuple[LineFit, ...]  # command units per m/s, per pair
     vehicle_s: float
+    homecomings: tuple[Homecoming, ...] = ()  # flights back, on a vehicle not reset
 
     def tables(self) -> dict[str, Any]:
         """The vehicle profile: [prop.N] in a scamp-sim profile's keys, [uncertainty.prop.N]
@@ -105,6 +125,19 @@ class Identification:
                 f"{trans.units_per_rate} units per m/s"
                 f"{'' if trans.straight else ' (not straight: see the points)'}"
             )
+        if self.homecomings:
+            last = self.homecomings[-1]
+            out.append(
+                f"flown back where it was found {len(self.homecomings)} times (no SIM_RESET): "
+                f"it ends {last.position_mm:.2f} mm and {last.attitude_deg:.3f} degrees from "
+                "its starting pose"
+                + (
+                    ""
+                    if last.home
+                    else f", outside the {TOLERANCE_MM:g} mm and {TOLERANCE_DEG:g} degree it "
+                    "aims for"
+                )
+            )
         return out
 
 
@@ -147,41 +180,62 @@ def analyse_prop(prop: int, readings: Readings, times: list[float]) -> PropFigur
     )
 
 
-def analyse_pair(pair: int, rotation: bool, readings: Readings, times: list[float]) -> LineFit:
+def analyse_pair(
+    pair: int, rotation: bool, readings: Readings, times: list[float], settle_s: float = SETTLE_S
+) -> LineFit:
     commands, rates = [], []
     for i, c in enumerate(c * s for c in CALIBRATION_COMMANDS for s in (1, -1)):
         start, end = times[1 + i], times[2 + i]
         commands.append(float(c))
-        rates.append(rate_over(readings.poses, start + SETTLE_S, end, pair, rotation))
+        rates.append(rate_over(readings.poses, start + settle_s, end, pair, rotation))
     return fit_line(commands, rates)
 
 
-async def identify_on(link: VehicleLink) -> Identification:
-    """The experiments on a vehicle whose link is open and met (HELLO_ACK in hand)."""
+def settle_of(props: Sequence[PropFigures]) -> float:
+    """How long the slowest prop measured so far takes to settle (SETTLE_S if none yet)."""
+    if not props:
+        return SETTLE_S
+    return settle_time(
+        max(f.delay.value for f in props),
+        max(max(f.lag_forward.value, f.lag_reverse.value) for f in props),
+    )
+
+
+async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identification:
+    """The experiments on a vehicle whose link is open and met (HELLO_ACK in hand). Between
+    and after them the vehicle is put back where it was found: by SIM_RESET where the
+    vehicle offers it, else (or with `fly_back`) by flying it there on POSE."""
     assert link.info is not None
-    reset = link.info.simulator
+    reset = link.info.simulator and not fly_back
     if reset:
         await link.expect_ok(p.SimReset())
     streamer = CommandStreamer(link, STREAM_HZ)
     streamer.source = resting
     task = asyncio.create_task(streamer.run(), name="identify-stream")
-    experimenter = Experimenter(link, streamer, reset)
+    homing = None if reset else Homing(link, streamer)
+    experimenter = Experimenter(link, streamer, homing)
     props: list[PropFigures] = []
     rotation: list[LineFit] = []
     translation: list[LineFit] = []
     try:
+        if homing is not None:
+            await homing.note_home()
         await link.arm()
         await experimenter.rates(STATUS_MS_PROPS, 0)
         for prop in range(N_PROPS):
             readings, times = await experimenter.play(prop_schedule(prop))
             props.append(analyse_prop(prop, readings, times))
-            await experimenter.put_back()
+            if homing is not None:
+                homing.props[prop] = props[-1].spec()
+            await experimenter.put_back(settle_of(props))
+        settle_s = settle_of(props)
         await experimenter.rates(STATUS_MS_CALIBRATION, POSE_MS_CALIBRATION)
         for rotating, out in ((True, rotation), (False, translation)):
             for pair in range(N_PAIRS):
-                readings, times = await experimenter.play(calibration_schedule(pair, rotating))
-                out.append(analyse_pair(pair, rotating, readings, times))
-                await experimenter.put_back()
+                schedule = calibration_schedule(pair, rotating, settle_s)
+                readings, times = await experimenter.play(schedule)
+                out.append(analyse_pair(pair, rotating, readings, times, settle_s))
+                await experimenter.put_back(settle_s)
     finally:
         streamer.stop()
         with contextlib.suppress(asyncio.CancelledError, Exception):
@@ -199,10 +253,13 @@ async def identify_on(link: VehicleLink) -> Identification:
         tuple(rotation),
         tuple(translation),
         experimenter.vehicle_s,
+        tuple(homing.flights) if homing is not None else (),
     )
 
 
-async def identify(port: str | None, sim_args: Sequence[str] = ()) -> Identification:
+async def identify(
+    port: str | None, sim_args: Sequence[str] = (), fly_back: bool = False
+) -> Identification:
     """On the vehicle on `port`, or on the embedded scamp-sim (lockstep) with `sim_args`."""
     with contextlib.ExitStack() as stack:
         sim = stack.enter_context(SimProcess("--lockstep", *sim_args)) if port is None else None
@@ -210,7 +267,7 @@ async def identify(port: str | None, sim_args: Sequence[str] = ()) -> Identifica
         await link.open()
         try:
             await link.meet(embedded=sim is not None)
-            return await identify_on(link)
+            return await identify_on(link, fly_back)
         finally:
             await link.close(zero_motors=True, leave_lockstep=sim is None)
 

@@ -194,9 +194,14 @@ class VehiclePlan:
     iterations: int
 
 
-def predicted_miss(goal: Array, predicted_gamma: Array) -> float:
-    """How far a predicted end point lands from the goal pose: |log(X_goal^-1 X_predicted)|."""
-    return float(np.linalg.norm(se3.log(np.linalg.inv(goal) @ se3.from_gamma(predicted_gamma))))
+def predicted_miss(goal: Array, predicted_gamma: Array, attitude_only: bool = False) -> float:
+    """How far a predicted end point lands from the goal pose: |log(X_goal^-1 X_predicted)|;
+    `attitude_only` (an authority of rotations only, which cannot undo a push): the angle
+    between their attitudes alone."""
+    miss = np.linalg.inv(goal) @ se3.from_gamma(predicted_gamma)
+    if attitude_only:
+        miss[:3, 3] = 0.0
+    return float(np.linalg.norm(se3.log(miss)))
 
 
 def fit_and_predict(
@@ -208,11 +213,13 @@ def fit_and_predict(
     compensate: bool = True,
     iterations: int = 4,
     tol: float = 1e-5,
+    attitude_only: bool = False,
 ) -> VehiclePlan:
     """Plan, map to 8-bit commands (stretched until the compensated commands fit), predict
     the end point through the props, and aim past the predicted miss (X_aim <- X_aim
     X_pred^-1 X_goal) for a few rounds: the 8 bits and the lag are then planned for, not
-    left to Level 1. Keeps the round that is predicted to land closest."""
+    left to Level 1. Keeps the round that is predicted to land closest (in attitude alone,
+    `attitude_only`)."""
     goal = se3.from_gamma(gamma_goal)
     aim = np.asarray(gamma_goal, dtype=float)
     best: VehiclePlan | None = None
@@ -225,7 +232,7 @@ def fit_and_predict(
             script = stretch(script, peak * 1.02)
         cmds = props.commands(script, authority, rate_hz, calibration, compensate)
         pred = props.predicted_gamma(cmds, rate_hz, calibration, settle_s=settle)
-        miss = predicted_miss(goal, pred)
+        miss = predicted_miss(goal, pred, attitude_only)
         if best is None or miss < best.predicted_error:
             best = VehiclePlan(script, cmds, pred, miss, k)
         if miss < tol:

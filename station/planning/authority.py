@@ -132,6 +132,17 @@ class Controllability:
         return self.rank == 6
 
     @property
+    def attitude_controllable(self) -> bool:
+        """Every attitude is reachable: the Lie algebra holds all of so(3) (A1, A2, A3)."""
+        return all(self.direction_depth[f"A{i}"] is not None for i in (1, 2, 3))
+
+    @property
+    def attitude_depth(self) -> int | None:
+        """The brackets needed to reach every rotation; None if some never is."""
+        depths = [self.direction_depth[f"A{i}"] for i in (1, 2, 3)]
+        return None if None in depths else max(d for d in depths if d is not None)
+
+    @property
     def kind(self) -> str:
         if not self.controllable:
             return f"not controllable: never reaches {', '.join(self.unreachable)}"
@@ -179,9 +190,30 @@ def controllability(authority: Authority) -> Controllability:
     return Controllability(authority, len(span), depth, reach, unreachable, words)
 
 
-def require_controllable(authority: Authority) -> Controllability:
+def rotations_only(authority: Authority) -> bool:
+    """The authority pushes no translation: its flow keeps the vehicle where it is."""
+    return not np.any(authority.directions[:, 3:])
+
+
+def attitude_only(authority: Authority) -> bool:
+    """Rotations only, but every attitude within reach (the tank experiment's roll and pitch
+    pairs): on SO(3) it is controllable, so a target with no translation can be planned."""
+    return rotations_only(authority) and controllability(authority).attitude_controllable
+
+
+def require_controllable(authority: Authority, gamma_f: Array | None = None) -> Controllability:
+    """The rank condition on se(3); or, for a target `gamma_f` that asks no translation, on
+    so(3) for an authority of rotations only (attitude_only)."""
     c = controllability(authority)
     if not c.controllable:
+        pure_rotation = gamma_f is not None and not np.any(np.abs(np.asarray(gamma_f)[3:]) > 1e-12)
+        if pure_rotation and rotations_only(authority) and c.attitude_controllable:
+            return c
+        if rotations_only(authority) and c.attitude_controllable:
+            raise PlanningError(
+                f"authority {authority} pushes rotations only: it reaches every attitude but "
+                "never a position, so only a target with no translation can be planned"
+            )
         raise PlanningError(
             f"authority {authority} is not controllable: its Lie algebra has rank {c.rank}; "
             f"it can never reach {', '.join(c.unreachable) or 'a combination of directions'}"

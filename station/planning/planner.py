@@ -100,7 +100,7 @@ def plan(
         auth = Authority.parse(SCRIPT_AUTHORITY[name])
     # yaw and experiment push roll and pitch only: not controllable in all of se(3), but
     # their target needs only the bracket of the two (reported as such, not refused)
-    ctrl = require_controllable(auth) if name in ("general", "a", "b") else controllability(auth)
+    ctrl = require_controllable(auth, g) if name in ("general", "a", "b") else controllability(auth)
     notes: list[str] = []
     steps = None
     if name == "general":

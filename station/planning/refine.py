@@ -153,11 +153,13 @@ def synthesize(
     tol: float = TOLERANCE,
     attempts: int = 4,
 ) -> Refined:
-    """A refined script for any controllable authority, from the harmonic start above."""
-    c = require_controllable(authority)
+    """A refined script for any controllable authority, from the harmonic start above; for
+    one of rotations only that reaches every attitude, to a target with no translation (the
+    flow stays on SO(3), so Newton meets the three rotation residuals alone)."""
+    c = require_controllable(authority, np.asarray(gamma_f))
     m = periods or max(2, math.ceil(1.0 / (math.pi * eps)))
     # a fully actuated authority needs no oscillation: the direct terms alone are exact
-    harmonics = c.depth or 0
+    harmonics = (c.depth if c.controllable else c.attitude_depth) or 0
     last: PlanningError | None = None
     total_steps = 0
     for seed in range(attempts):

@@ -12,6 +12,7 @@ from protocol.vehicle import Calibration
 from ..planning import se3
 from ..planning.actuators import PropModel, VehiclePlan, fit_and_predict, predicted_miss
 from ..planning.authority import Authority
+from ..planning.authority import rotations_only as authority_rotations_only
 from ..planning.commands import stretch_to_fit
 from ..planning.errors import PlanningError
 from ..planning.planner import SCRIPT_AUTHORITY, plan
@@ -94,8 +95,9 @@ def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
             m = m or max(3, int(np.ceil(1 / (np.pi * eps))))
 
     # an authority of rotations only keeps the vehicle where it is: a script refined for it
-    # aims at the attitude alone (a prop model's pair asymmetry predicts a push it cannot undo)
-    rotations_only = not np.any(authority.directions[:, 3:])
+    # aims at the attitude alone (a prop model's pair asymmetry predicts a push it cannot
+    # undo), and its miss is the attitude's
+    rotations_only = authority_rotations_only(authority)
 
     def make(aim: np.ndarray) -> tuple[MotionScript, Authority]:
         if rotations_only:
@@ -119,8 +121,10 @@ def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
             calibration,
             True,
             iterations=3,
+            attitude_only=rotations_only,
         )
     scr, a = make(gamma)
     cmds = props.commands(scr, a, rate_hz, calibration, compensate=False)
     pred = props.predicted_gamma(cmds, rate_hz, calibration, settle_s=props.settle_s)
-    return VehiclePlan(scr, cmds, pred, predicted_miss(se3.from_gamma(gamma), pred), 1)
+    miss = predicted_miss(se3.from_gamma(gamma), pred, rotations_only)
+    return VehiclePlan(scr, cmds, pred, miss, 1)

@@ -94,6 +94,11 @@ class Pilot(Protocol):
 
     def say(self, text: str, level: str = "info") -> None: ...
 
+    def attitude_only(self) -> bool:
+        """The authority now pushes rotations only, though it reaches every attitude (the
+        tank experiment's roll and pitch pairs): Level 1 corrects the attitude alone."""
+        ...
+
 
 class Level1:
     """Flies maneuvers through `pilot`. `paper_form`: the session flies the paper's scripts,
@@ -167,23 +172,32 @@ class Level1:
 
     async def correct(self, target: np.ndarray) -> None:
         """Measure, re-plan from there, until within tolerance; stopping short of it, say
-        why (in `stops`)."""
+        why (in `stops`). An authority of rotations only corrects the attitude alone: it
+        cannot move the vehicle, so the position tolerance is not its to meet."""
         lv = self.settings
         if not lv.enabled:
             return
+        attitude_only = self.pilot.attitude_only()
         here = await self.measure()
-        self.warn_of_tracking_noise()
-        history: list[float] = []  # position error before each correction, mm
+        if not attitude_only:
+            self.warn_of_tracking_noise()
+        history: list[float] = []  # the error before each correction: mm (degrees, attitude)
         for n in range(lv.max_corrections + 1):
             dp, da = errors(here, target)
-            if dp <= lv.tolerance_mm and da <= lv.tolerance_deg:
+            if (attitude_only or dp <= lv.tolerance_mm) and da <= lv.tolerance_deg:
                 return
-            history.append(dp)
+            history.append(da if attitude_only else dp)
             if n == lv.max_corrections:
                 why = f"out of corrections ({lv.max_corrections}, [level1] max_corrections)"
-                self._stopped_short(why, history, da)
+                self._stopped_short(why, history, dp, da, attitude_only)
                 return
-            self.pilot.say(f"Level 1: {dp:.2f} mm, {da:.3f} deg off target: correction {n + 1}")
+            what = (
+                f"{da:.3f} deg off target (attitude only: {dp:.2f} mm from where it started, "
+                "which rotations cannot undo)"
+                if attitude_only
+                else f"{dp:.2f} mm, {da:.3f} deg off target"
+            )
+            self.pilot.say(f"Level 1: {what}: correction {n + 1}")
             self.corrections += 1
             self.aim.schedule()
             # several durations, each aimed upstream of the current for its own length
@@ -191,54 +205,74 @@ class Level1:
             candidates = tuple(
                 (d, tuple(float(v) for v in self.aim.upstream(here, target, d))) for d in durations
             )
+            good_enough = (
+                math.radians(lv.tolerance_deg) if attitude_only else lv.tolerance_mm / 1000
+            )
             ask = LegAsk(
                 candidates,
                 "general",
                 None,
                 None,
                 True,
-                good_enough=GOOD_ENOUGH_SHARE * lv.tolerance_mm / 1000,
+                good_enough=GOOD_ENOUGH_SHARE * good_enough,
                 paper_form=self.paper_form,
             )
             plan = await self._plan(ask)
             landing = self.aim.landing(here, se3.from_gamma(plan.predicted_gamma), plan.script.t_f)
-            predicted_mm = 1000 * float(np.linalg.norm(landing[:3, 3] - target[:3, 3]))
-            if predicted_mm >= dp and da <= lv.tolerance_deg:
+            predicted_mm, predicted_deg = errors(landing, target)
+            no_closer = (
+                predicted_deg >= da
+                if attitude_only
+                else predicted_mm >= dp and da <= lv.tolerance_deg
+            )
+            if no_closer:
+                landing_text = (
+                    f"{predicted_deg:.3f} deg" if attitude_only else f"{predicted_mm:.2f} mm"
+                )
                 self._stopped_short(
-                    f"the best correction is predicted to land {predicted_mm:.2f} mm off, no "
+                    f"the best correction is predicted to land {landing_text} off, no "
                     "closer: staying here",
                     history,
+                    dp,
                     da,
+                    attitude_only,
                 )
                 return
             await self._fly(plan, "correction")
             here = await self.measure()
 
-    def _stopped_short(self, reason: str, history: list[float], da: float) -> None:
+    def _stopped_short(
+        self, reason: str, history: list[float], dp: float, da: float, attitude_only: bool
+    ) -> None:
         """Level 1 ends outside its tolerance: why, with what made it worse and the noise."""
         lv = self.settings
         why = [reason]
+        unit = "deg" if attitude_only else "mm"
         if len(history) >= 2 and history[-1] > history[-2]:
             why.append(
-                f"the last correction made it worse ({history[-2]:.2f} -> {history[-1]:.2f} mm)"
+                f"the last correction made it worse ({history[-2]:.3f} -> {history[-1]:.3f} {unit})"
             )
         off_mm = self.measurement_noise_mm()
-        if off_mm > lv.tolerance_mm / 4:
+        if not attitude_only and off_mm > lv.tolerance_mm / 4:
             why.append(
                 f"the tracking noise leaves each measurement about {off_mm:.2f} mm off, against "
                 f"a {lv.tolerance_mm:g} mm tolerance"
             )
         text = "; ".join(why)
+        tolerance = (
+            f"{lv.tolerance_deg:g} deg, attitude only"
+            if attitude_only
+            else f"{lv.tolerance_mm:g} mm, {lv.tolerance_deg:g} deg"
+        )
         self.pilot.say(
-            f"Level 1 stops {history[-1]:.2f} mm, {da:.3f} deg off target (tolerance "
-            f"{lv.tolerance_mm:g} mm, {lv.tolerance_deg:g} deg): {text}",
+            f"Level 1 stops {dp:.2f} mm, {da:.3f} deg off target (tolerance {tolerance}): {text}",
             "warning",
         )
         self.stops.append(
             Level1Stop(
                 round(self.pilot.now(), 3),
                 self.maneuver_index,
-                round(history[-1], 4),
+                round(dp, 4),
                 round(da, 4),
                 text,
             )

@@ -14,7 +14,7 @@ import numpy as np
 import protocol as p
 
 from ..planning.actuators import PropModel, VehiclePlan
-from ..planning.authority import controllability
+from ..planning.authority import attitude_only, controllability
 from ..planning.errors import PlanningError
 from ..planning.prop_specs import VehicleProfile
 from ..runtime.link import VehicleLink
@@ -117,6 +117,9 @@ class LinkPilot:
 
     def say(self, text: str, level: str = "info") -> None:
         self._say(text, level)
+
+    def attitude_only(self) -> bool:
+        return attitude_only(self.level2.authority)
 
     def target(self, target: np.ndarray, intermediate: bool) -> None:
         if intermediate:
