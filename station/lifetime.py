@@ -37,6 +37,4 @@ def planning_worker_init(parent_pid: int, niceness: int) -> None:
     # Ctrl-C at a terminal reaches the whole process group: it is the station's to handle
     # (it shuts the worker down), not a traceback of the worker's own
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    import scipy.signal  # noqa: F401  (the prop model's filter)
-
     from .session import leg_planner  # noqa: F401

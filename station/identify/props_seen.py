@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..planning.lag_filter import first_order_lag
+
 GRID_S = 0.005  # the simulation's step
 MIN_MOVING = 5.0  # command units: a flight that never commanded more has nothing to fit
 
@@ -56,7 +58,6 @@ def props_seen(
     props each STATUS calls healthy (`healthy`: its prop_ok bits; a DEAD or STUCK prop
     does not follow its commands); None when the flight gives nothing to fit."""
     from scipy.optimize import least_squares
-    from scipy.signal import lfilter
 
     if len(command_t) < 10 or len(status_t) < 20:
         return None
@@ -84,7 +85,7 @@ def props_seen(
             [np.interp(grid - delay, grid, held[:, i], left=0.0) for i in range(held.shape[1])]
         )
         a = math.exp(-GRID_S / lag) if lag > 1e-4 else 0.0
-        y = lfilter([1.0 - a], [1.0, -a], u, axis=0)
+        y = first_order_lag(u, a)
         at = np.clip(np.searchsorted(grid, st) - 1, 0, len(grid) - 1)
         out: np.ndarray = y[at]
         return out

@@ -20,6 +20,7 @@ from protocol.vehicle import COMMAND_MAX, COMMAND_MIN, N_PROPS, Calibration
 from . import se3
 from .authority import Authority
 from .commands import held_speeds_gamma, prop_speeds, stretch, to_commands
+from .lag_filter import first_order_lag
 from .prop_specs import PropSpec, VehicleProfile
 from .script import MotionScript
 from .se3 import Array
@@ -131,13 +132,9 @@ class PropModel:
             return self._profile_speeds(commands, rate_hz, substeps, dt)
         delay_n = round(self.delay_s * rate_hz)
         held = np.repeat(np.vstack([np.zeros((delay_n, 6)), commands]), substeps, axis=0)
-        # imported here: scipy.signal takes most of a second to import, and only the
-        # planning worker gets this far (the station's own process never does)
-        from scipy.signal import lfilter
-
         decay = math.exp(-dt / self.lag_s) if self.lag_s > 0 else 0.0
         # y[n] = decay * y[n-1] + (1 - decay) * c[n]: the exact lag over each substep
-        out: Array = lfilter([1.0 - decay], [1.0, -decay], held.astype(float), axis=0)
+        out: Array = first_order_lag(held, decay)
         times: Array = (np.arange(len(held), dtype=float) + 1) * dt
         return times, out
 
