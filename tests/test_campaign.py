@@ -92,6 +92,9 @@ def test_a_campaign_on_a_local_cluster_and_two_of_its_runs_alone(tmp_path) -> No
         assert truth == (Path(row["folder"]) / "truth.jsonl").read_bytes()
         summary = json.loads((folder / "summary.json").read_text())
         assert summary["final"]["position_error_mm"] == row["position_error_mm"]
+        # a campaign's run writes no session.mcap (13% of its time); its rerun alone does
+        assert not (Path(row["folder"]) / "session.mcap").exists()
+        assert (folder / "session.mcap").stat().st_size > 0
 
 
 def test_the_same_seed_gives_the_same_table_with_one_worker(tmp_path) -> None:

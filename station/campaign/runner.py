@@ -64,6 +64,7 @@ def fly(base: str, values: tuple[tuple[str, Any], ...], seed: int, folder: str,
             view=SessionView(session.name, quiet=True),
             planner=_worker_planner(),
             plot=False,
+            record=False,  # the rerun command flies it again, session.mcap and all
         )
         with asyncio.Runner(loop_factory=lockstep_loop_factory) as loop:
             result = loop.run(runner.run())

@@ -77,11 +77,13 @@ class SessionRunner:
         planner: Executor | None = None,
         plot: bool = True,
         foxglove_port: int | None = None,
+        record: bool = True,
     ) -> None:
         """`planner`: a planning worker pool to use (and leave running), as a campaign does
         for its many sessions; by default the session starts its own. `plot`: draw
         session.png. `foxglove_port`: serve the session live to Foxglove on this localhost
-        port (0: any free one) while it runs."""
+        port (0: any free one) while it runs. `record`: write session.mcap (a campaign's
+        runs do without it: each is flown again exactly by its rerun command)."""
         if clock not in CLOCK_CHOICES:
             raise ValueError(f"clock must be one of {', '.join(CLOCK_CHOICES)}, got {clock!r}")
         if time_scale is not None and clock == "auto":
@@ -94,6 +96,7 @@ class SessionRunner:
         self._own_pool = planner is None
         self.pool = planner if planner is not None else new_planning_pool()
         self.plot = plot
+        self.record_mcap = record
         self.foxglove_port = foxglove_port
         self.seed = session.seed if seed is None else seed
         self.time_scale = time_scale or session.sim_time_scale
@@ -346,6 +349,8 @@ class SessionRunner:
             shutil.rmtree(self.folder, ignore_errors=True)
             raise
         self.link = link
+        if not self.record_mcap and self.live is None:
+            return sim, link
         try:
             self.record = FoxgloveRecord(
                 self.folder / "session.mcap",
