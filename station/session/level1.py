@@ -192,8 +192,8 @@ class Level1:
                 self._stopped_short(why, history, dp, da, attitude_only)
                 return
             what = (
-                f"{da:.3f} deg off target (attitude only: {dp:.2f} mm from where it started, "
-                "which rotations cannot undo)"
+                f"{da:.3f} deg off target (the attitude only: the vehicle is {dp:.2f} mm from "
+                "the target's position, which rotations cannot move it to or from)"
                 if attitude_only
                 else f"{dp:.2f} mm, {da:.3f} deg off target"
             )
