@@ -87,6 +87,22 @@ def test_uncontrollable_authority_is_refused_with_what_it_cannot_reach() -> None
         Authority.parse("A1,Z9")
 
 
+def test_roll_and_pitch_alone_reach_every_attitude_and_no_position() -> None:
+    """The tank experiment's pairs: controllable on SO(3), not on SE(3). A target with no
+    translation is synthesized exactly and moves the vehicle nowhere; one that asks a
+    translation is refused, saying why."""
+    roll_pitch = Authority.parse("A1,A2")
+    c = controllability(roll_pitch)
+    assert not c.controllable and c.attitude_controllable and c.attitude_depth == 1
+    assert not controllability(Authority.parse("A1,A4")).attitude_controllable
+    target = np.array([0.003, -0.002, 0.004, 0, 0, 0])
+    found = synthesize(roll_pitch, target, 12.0)
+    end = exact_flow(found.script)
+    assert np.allclose(se3.gamma(end), target, atol=1e-9) and np.allclose(end[:3, 3], 0)
+    with pytest.raises(PlanningError, match="rotations only: it reaches every attitude"):
+        synthesize(roll_pitch, np.array([0, 0, 0.004, 0.001, 0, 0]), 12.0)
+
+
 def test_authority_from_healthy_props_follows_the_spec_geometry() -> None:
     assert Authority.from_healthy_props(range(1, 7)).names == ("A1", "A2", "A3", "A4", "A5", "A6")
     yaw_dead = Authority.from_healthy_props({1, 2, 3, 4})
