@@ -41,3 +41,29 @@ async def test_props_that_differ_are_said_in_one_line_with_both_figures(
     assert float(said.group(1)) == pytest.approx(seen["lag_s"], abs=0.006)
     assert float(said.group(2)) == pytest.approx(seen["delay_s"], abs=0.006)
     assert "not the lag 0.3 s and delay 0.1 s the session declares" in line
+
+
+async def test_a_vehicle_profile_is_checked_prop_by_prop(tmp_path) -> None:
+    """With a vehicle profile each prop is fitted alone, through its declared curve, and
+    held against its own line: prop 3 of this vehicle lags 0.8 s where the profile says 0.3,
+    and the note names prop 3 alone, with both figures."""
+    from dataclasses import replace
+
+    from station.planning.prop_specs import PropSpec, VehicleProfile
+
+    declared = VehicleProfile((PropSpec(delay_s=0.1, lag_forward_s=0.3, lag_reverse_s=0.3),) * 6)
+
+    def with_profile(session):
+        return replace(session, profile=declared)
+
+    result = await run_session(
+        "park", tmp_path, extra_sim_args=("--prop", "3:lag=0.8"), edit=with_profile
+    )
+    seen = result["props_seen"]
+    lags = {e["prop"]: e["lag_s"] for e in seen["each"] if e is not None}
+    assert lags[3] == pytest.approx(0.8, rel=0.1)
+    assert all(lag == pytest.approx(0.3, abs=0.05) for prop, lag in lags.items() if prop != 3)
+    text = (Path(result["folder"]) / "summary.txt").read_text()
+    (line,) = [ln for ln in text.splitlines() if ln.startswith("note: ")]
+    assert line.startswith("note: prop 3 responds with lag 0.") and "prop 1" not in line
+    assert "not the lag 0.3 s and delay 0.1 s of its profile" in line

@@ -2,12 +2,14 @@
 STATUS said its props did under the commands the station sent, to hold against what the
 session file declares. (The paper's tank vehicle was flown on a belief nobody checked; a
 vehicle whose props have no lag made the bundled tank experiment miss its own forecast by
-8 degrees, with nothing to say why.) IO-free; it needs scipy, and runs in the planning
-worker, which has it loaded."""
+8 degrees, with nothing to say why.) With a vehicle profile, the same fit for each prop
+alone, through its declared curve, held against its own declared delay and lags. IO-free;
+it needs scipy.optimize, and runs in the planning worker."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,15 +29,29 @@ class PropsSeen:
     residual_rms: float  # command units
     statuses: int
 
-    def disagrees(self, delay_s: float, lag_s: float) -> bool:
+    def disagrees(self, delay_s: float, lag_s: float, lag_high_s: float | None = None) -> bool:
         """Off by more than the fit's reach and than what matters to a script: 20%, and
         50 ms of lag or two 20 ms ticks of delay (the delay through the link is the
-        vehicle's plus up to a tick to its next one)."""
+        vehicle's plus up to a tick to its next one). A prop whose lag differs by direction
+        (lag_s forward, lag_high_s the other way, either order) shows one lag in between:
+        off is outside that range."""
+        low, high = sorted((lag_s, lag_s if lag_high_s is None else lag_high_s))
         lag_reach = 3 * self.lag_sigma if math.isfinite(self.lag_sigma) else 0.0
         delay_reach = 3 * self.delay_sigma if math.isfinite(self.delay_sigma) else 0.0
-        lag_off = abs(self.lag_s - lag_s) > max(0.05, 0.2 * lag_s, lag_reach)
+        lag_off = self.lag_s < low - max(0.05, 0.2 * low, lag_reach) or self.lag_s > high + max(
+            0.05, 0.2 * high, lag_reach
+        )
         delay_off = abs(self.delay_s - delay_s) > max(0.04, 0.2 * delay_s, delay_reach)
         return lag_off or delay_off
+
+    def prop_line(self, prop: int, delay_s: float, lag_s: float, lag_reverse_s: float) -> str:
+        """What one prop showed against its line in the vehicle profile (prop 1-based)."""
+        lags = f"{lag_s:g} s" if lag_s == lag_reverse_s else f"{lag_s:g} / {lag_reverse_s:g} s"
+        return (
+            f"prop {prop} responds with lag {self.lag_s:.2f} s and delay {self.delay_s:.2f} s "
+            f"(fitted to {self.statuses} STATUS), not the lag {lags} and delay {delay_s:g} s "
+            "of its profile"
+        )
 
     def line(self, delay_s: float, lag_s: float) -> str:
         return (
@@ -57,6 +73,36 @@ def props_seen(
     into the speeds STATUS reported (at status_t), every prop alike, counting only the
     props each STATUS calls healthy (`healthy`: its prop_ok bits; a DEAD or STUCK prop
     does not follow its commands); None when the flight gives nothing to fit."""
+    return _fit(command_t, commands, status_t, speeds, healthy, None, None)
+
+
+def props_seen_each(
+    command_t: list[float],
+    commands: list[tuple[int, ...]],
+    status_t: list[float],
+    speeds: list[tuple[int, ...]],
+    healthy: list[int] | None,
+    curves: Sequence[Callable[[np.ndarray], np.ndarray]],
+) -> tuple[PropsSeen | None, ...]:
+    """The same fit for each prop alone, its commands passed through its declared curve
+    first (`curves[i]`: command to steady speed, its gains and deadband), so that what is
+    left to fit is its own delay and lag; None for a prop the flight hardly moved."""
+    return tuple(
+        _fit(command_t, commands, status_t, speeds, healthy, i, curve)
+        for i, curve in enumerate(curves)
+    )
+
+
+def _fit(
+    command_t: list[float],
+    commands: list[tuple[int, ...]],
+    status_t: list[float],
+    speeds: list[tuple[int, ...]],
+    healthy: list[int] | None,
+    prop: int | None,
+    curve: Callable[[np.ndarray], np.ndarray] | None,
+) -> PropsSeen | None:
+    """props_seen over every prop (`prop` None) or over one, through `curve` if given."""
     from scipy.optimize import least_squares
 
     if len(command_t) < 10 or len(status_t) < 20:
@@ -67,11 +113,15 @@ def props_seen(
     sv = np.asarray(speeds, dtype=float)
     bits = np.asarray(healthy if healthy is not None else [0x3F] * len(st), dtype=int)
     mask = ((bits[:, None] >> np.arange(sv.shape[1])) & 1).astype(float)
+    if prop is not None:
+        cu, sv, mask = cu[:, prop : prop + 1], sv[:, prop : prop + 1], mask[:, prop : prop + 1]
+    if curve is not None:
+        cu = curve(cu)
     if np.abs(cu).max() < MIN_MOVING:
         return None
     inside = (st > ct[0]) & (st <= ct[-1] + 2.0)
     st, sv, mask = st[inside], sv[inside], mask[inside]
-    if len(st) < 20:
+    if len(st) < 20 or mask.sum() < 20:
         return None
     grid = np.arange(ct[0], st[-1] + GRID_S, GRID_S)
     # the commands as held, on the grid; shifted by the delay with linear interpolation,

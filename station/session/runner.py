@@ -24,7 +24,7 @@ import numpy as np
 import protocol as p
 from scamp_cli import package_version
 
-from ..identify.props_seen import props_seen
+from ..identify.props_seen import props_seen, props_seen_each
 from ..lifetime import planning_worker_init
 from ..planning.errors import PlanningError
 from ..planning.prop_specs import VehicleProfile
@@ -502,9 +502,40 @@ class SessionRunner:
             "residual_rms": round(seen.residual_rms, 3),
             "statuses": seen.statuses,
         }
-        believed = pilot.props  # as declared, or the slowest prop as measured
-        if seen.disagrees(believed.delay_s, believed.lag_s):
-            out["warning"] = seen.line(believed.delay_s, believed.lag_s)
+        believed = pilot.props
+        if believed.props is None:  # one lag and one delay, as declared
+            if seen.disagrees(believed.delay_s, believed.lag_s):
+                out["warning"] = seen.line(believed.delay_s, believed.lag_s)
+            return out
+        # a vehicle profile: each prop against its own line in it
+        try:
+            curves = [spec.speed_of for spec in believed.props]
+            each = await loop.run_in_executor(
+                self.pool, props_seen_each, sent_t, sent, status_t, speeds, healthy, curves
+            )
+        except Exception:  # as above: nothing to say
+            return out
+        out["each"] = [
+            None
+            if f is None
+            else {
+                "prop": n,
+                "delay_s": round(f.delay_s, 4),
+                "lag_s": round(f.lag_s, 4),
+                "lag_sigma": round(f.lag_sigma, 4),
+            }
+            for n, f in enumerate(each, 1)
+        ]
+        off = [
+            f.prop_line(n, spec.delay_s, spec.lag_forward_s, spec.lag_reverse_s)
+            for n, (f, spec) in enumerate(zip(each, believed.props, strict=True), 1)
+            if f is not None and f.disagrees(spec.delay_s, spec.lag_forward_s, spec.lag_reverse_s)
+        ]
+        if off:
+            out["warning"] = (
+                "; ".join(off) + ": the vehicle profile is not this vehicle's, and the forecasts "
+                "are off by that; scamp-station identify measures it again"
+            )
         return out
 
 
