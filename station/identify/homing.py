@@ -93,18 +93,7 @@ class Homing:
 
     async def measure(self, samples: int = 1) -> np.ndarray:
         """The mean of the next `samples` POSEs stamped from now on (POSE must be on)."""
-        link = self.link
-        after = link.clock.now() - 1e-3 if link.clock.synced else -1.0
-        poses: list[p.Pose] = []
-        for _ in range(samples):
-
-            def stamped_after(m: p.Message | p.Undecodable, after: float = after) -> bool:
-                return isinstance(m, p.Pose) and m.time_ms / 1000.0 >= after
-
-            msg = await link.send_and_wait(p.Heartbeat(), stamped_after, timeout_s=2.0)
-            assert isinstance(msg, p.Pose)
-            poses.append(msg)
-            after = msg.time_ms / 1000.0 + 1e-3
+        poses = await self.link.next_poses(samples, timeout_s=2.0)
         return mean_pose(poses)
 
     async def note_home(self) -> None:

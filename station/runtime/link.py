@@ -324,6 +324,23 @@ class VehicleLink:
             if entry in self._waiters:
                 self._waiters.remove(entry)
 
+    async def next_poses(self, count: int, timeout_s: float) -> list[p.Pose]:
+        """The next `count` POSEs stamped from now on (the vehicle must be sending POSE),
+        each within `timeout_s` of vehicle time; the HEARTBEAT that asks for each keeps the
+        watchdog fed meanwhile."""
+        after = self.clock.now() - 1e-3 if self.clock.synced else -1.0
+        poses: list[p.Pose] = []
+        for _ in range(count):
+
+            def stamped_after(m: Received, after: float = after) -> bool:
+                return isinstance(m, p.Pose) and m.time_ms / 1000.0 >= after
+
+            msg = await self.send_and_wait(p.Heartbeat(), stamped_after, timeout_s=timeout_s)
+            assert isinstance(msg, p.Pose)
+            poses.append(msg)
+            after = msg.time_ms / 1000.0 + 1e-3
+        return poses
+
     async def request(
         self,
         message: p.Message,

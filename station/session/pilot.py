@@ -135,19 +135,8 @@ class LinkPilot:
         """The first POSE stamped after now or, with Level 1's pose_samples above 1 (a noisy
         tracking system), the mean of that many in a row, taken as measured at their mean
         time (exact for a vehicle at rest, or drifting at a steady speed with the current)."""
-        link = self.link
-        after = link.clock.now() - 1e-3 if link.clock.synced else -1.0
-        poses: list[p.Pose] = []
         timeout_s = 5 * self.session.pose_ms / 1000 + 1
-        for _ in range(self.session.level1.pose_samples):
-
-            def stamped_after(m: p.Message | p.Undecodable, after: float = after) -> bool:
-                return isinstance(m, p.Pose) and m.time_ms / 1000.0 >= after
-
-            msg = await link.send_and_wait(p.Heartbeat(), stamped_after, timeout_s=timeout_s)
-            assert isinstance(msg, p.Pose)
-            poses.append(msg)
-            after = msg.time_ms / 1000.0 + 1e-3
+        poses = await self.link.next_poses(self.session.level1.pose_samples, timeout_s)
         return mean_pose(poses), sum(m.time_ms for m in poses) / 1000.0 / len(poses)
 
     async def plan(self, ask: LegAsk) -> VehiclePlan:
