@@ -30,8 +30,10 @@ TOLERANCE_DEG = 1.0  # the issue's "where it found it": within 1 degree and 5 mm
 TOLERANCE_MM = 5.0
 GAIN = 0.6  # 1/s: the share of the way home commanded per second (the props' lag and
 # delay, 0.6 s and 0.2 s at most, leave this loop well damped)
-MAX_RATE = 0.3  # rad/s and m/s the commanded twist is scaled to stay within: far from home
-MAX_SPEED = 0.08  # it flies at a steady pace, not at full thrust
+# far from home the commanded twist is scaled to stay within these: a steady pace, not full
+# thrust
+MAX_RATE = 0.3  # rad/s
+MAX_SPEED = 0.08  # m/s
 COMMAND_LIMIT = 100  # of the 127 a prop takes: room for the curve's inverse
 HOLD_S = 1.0  # inside half the tolerance this long: arrived
 MAX_FLIGHT_S = 120.0
