@@ -131,8 +131,7 @@ class Experimenter:
         self._rates = (0, 0)  # STATUS and POSE periods the experiments asked for
 
     async def rates(self, status_ms: int, pose_ms: int) -> None:
-        await self.link.expect_ok(p.SetRate(p.MsgType.STATUS, status_ms))
-        await self.link.expect_ok(p.SetRate(p.MsgType.POSE, pose_ms))
+        await self.link.set_rates(status_ms, pose_ms)
         self._rates = (status_ms, pose_ms)
 
     async def play(self, schedule: Schedule) -> tuple[Readings, list[float]]:

@@ -90,8 +90,7 @@ class Homing:
         self.flights: list[Homecoming] = []
 
     async def rates(self) -> None:
-        await self.link.expect_ok(p.SetRate(p.MsgType.STATUS, STATUS_MS))
-        await self.link.expect_ok(p.SetRate(p.MsgType.POSE, POSE_MS))
+        await self.link.set_rates(STATUS_MS, POSE_MS)
 
     async def measure(self, samples: int = 1) -> np.ndarray:
         """The mean of the next `samples` POSEs stamped from now on (POSE must be on)."""

@@ -378,6 +378,11 @@ class VehicleLink:
     async def disarm(self) -> None:
         await self.expect_ok(p.Arm(False))
 
+    async def set_rates(self, status_ms: int, pose_ms: int) -> None:
+        """The vehicle's STATUS and POSE periods (SET_RATE, each ACKed; 0: off)."""
+        await self.expect_ok(p.SetRate(p.MsgType.STATUS, status_ms))
+        await self.expect_ok(p.SetRate(p.MsgType.POSE, pose_ms))
+
     # receiving -------------------------------------------------------------------------
     def add_listener(self, listener: Listener) -> None:
         self._listeners.append(listener)

@@ -198,8 +198,7 @@ class SessionRunner:
             await link.expect_ok(p.SimReset())
             if any(self.session.current_mm_s):
                 await link.expect_ok(p.SimCurrent(self.session.current_mm_s))
-        await link.expect_ok(p.SetRate(p.MsgType.STATUS, self.session.status_ms))
-        await link.expect_ok(p.SetRate(p.MsgType.POSE, self.session.pose_ms))
+        await link.set_rates(self.session.status_ms, self.session.pose_ms)
         streamer = CommandStreamer(link, self.session.stream_hz)
         pilot = LinkPilot(
             self.session,
@@ -422,8 +421,7 @@ class SessionRunner:
                 link.send(p.MotorCmd((0,) * 6))
                 await link.disarm()
                 disarmed = True
-                await link.expect_ok(p.SetRate(p.MsgType.STATUS, 0))
-                await link.expect_ok(p.SetRate(p.MsgType.POSE, 0))
+                await link.set_rates(0, 0)
                 await link.clock.sleep(0.3)
                 # the last frame the vehicle sends: all before it counted. With the streams off
                 # the link's silence watchdog is running: a HELLO the line damaged must be sent
