@@ -137,6 +137,7 @@ class PtyServer:
     def install_signal_handlers(self) -> None:
         signal.signal(signal.SIGINT, self.stop)
         signal.signal(signal.SIGTERM, self.stop)
+        signal.signal(signal.SIGHUP, self.stop)
 
     def _new_reader(self) -> PtyReader:
         cfg = self.emulator.config

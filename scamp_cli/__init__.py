@@ -5,10 +5,12 @@ the argument types, and the package's version."""
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import tempfile
 import traceback
 from collections.abc import Callable
+from types import FrameType
 from typing import Any, NoReturn
 
 from protocol.errors import ScampError
@@ -18,12 +20,60 @@ EXIT_PASSED = 0  # it ran, and every check passed
 EXIT_FAILED = 1  # it ran, and a check failed (or the session stopped short of its end)
 EXIT_BAD_INPUT = 2  # bad input, or nothing could be started (no vehicle answered)
 EXIT_LINK_FAILED = 3  # the link failed mid-session
-EXIT_INTERRUPTED = 130  # Ctrl-C
+EXIT_INTERRUPTED = 130  # Ctrl-C (SIGINT)
+EXIT_TERMINATED = 143  # SIGTERM (systemd, docker stop, a batch scheduler)
+EXIT_HUNG_UP = 129  # SIGHUP (the terminal closed)
 
 EXIT_STATUSES = (
     "exit status: 0 passed, 1 a check failed, 2 bad input or nothing could be started, "
-    "3 the link failed mid-session, 130 interrupted"
+    "3 the link failed mid-session, 130/143/129 stopped by SIGINT (Ctrl-C)/SIGTERM/SIGHUP"
 )
+
+#: the signals that stop a console script the way Ctrl-C does, and the status each gives
+STOP_SIGNALS = {
+    signal.SIGINT: EXIT_INTERRUPTED,
+    signal.SIGTERM: EXIT_TERMINATED,
+    signal.SIGHUP: EXIT_HUNG_UP,
+}
+_stopped_by: list[int] = []  # the first stop signal received, once one is
+
+
+def _like_ctrl_c(signum: int, frame: FrameType | None) -> None:
+    """SIGTERM or SIGHUP: whatever handles Ctrl-C right now handles it (asyncio.Runner
+    cancels the session, which zeroes the props, disarms and writes its folder; elsewhere
+    KeyboardInterrupt), and the exit status names the signal."""
+    if not _stopped_by:
+        _stopped_by.append(signum)
+    handler = signal.getsignal(signal.SIGINT)
+    if callable(handler):
+        handler(signal.SIGINT, frame)
+    else:
+        raise KeyboardInterrupt
+
+
+def stop_like_ctrl_c() -> None:
+    """Make SIGTERM and SIGHUP stop this process as Ctrl-C does (main thread only)."""
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _like_ctrl_c)
+
+
+def stop_signal() -> int:
+    """The signal that stopped this process: SIGTERM or SIGHUP when one came, else SIGINT."""
+    return _stopped_by[0] if _stopped_by else signal.SIGINT
+
+
+def stopped_status(prog: str) -> int:
+    """One line saying which signal stopped `prog`, and its exit status (130, 143, 129)."""
+    sig = signal.Signals(stop_signal())
+    print(f"{prog}: {stop_words(sig)}", file=sys.stderr)
+    return STOP_SIGNALS[sig]
+
+
+def stop_words(sig: int | None = None) -> str:
+    """How a stop by `sig` (by default the one received) is said: "interrupted" for Ctrl-C,
+    "stopped by SIGTERM" and "stopped by SIGHUP" for the others."""
+    sig = stop_signal() if sig is None else sig
+    return "interrupted" if sig == signal.SIGINT else f"stopped by {signal.Signals(sig).name}"
 
 
 def exit_status_of(prog: str, body: Callable[[], int]) -> int:
@@ -31,15 +81,16 @@ def exit_status_of(prog: str, body: Callable[[], int]) -> int:
     status: the one place every CLI of the project does so. A ScampError (no vehicle, a
     link that could not be opened) is bad input or nothing started (2), Ctrl-C is 130, a
     closed pipe (output into `head`) is a quiet end, and any other exception, a fault of
-    the project's own, is one line naming it, its traceback kept in a file."""
+    the project's own, is one line naming it, its traceback kept in a file. SIGTERM and
+    SIGHUP stop it as Ctrl-C does, with 143 and 129."""
+    stop_like_ctrl_c()
     try:
         return body()
     except ScampError as err:
         print(f"{prog}: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return stopped_status(prog)
     except BrokenPipeError:  # output piped into head and the like
         sys.stderr.close()
         return EXIT_PASSED

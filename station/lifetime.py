@@ -5,11 +5,14 @@ elsewhere a child outlives a killed parent, as before."""
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import os
 import signal
 import sys
+import threading
+from collections.abc import Iterator
 
 PR_SET_PDEATHSIG = 1
 
@@ -30,11 +33,42 @@ def end_with_parent(sig: int = signal.SIGTERM) -> None:
 def planning_worker_init(parent_pid: int, niceness: int) -> None:
     """The planning worker's start: end with the station, yield the CPU to its stream, and
     import what planning needs now, while the station meets its vehicle."""
-    end_with_parent()
+    # it ignores SIGTERM (below), so the station's death is a SIGKILL to it: a worker only
+    # computes, and has nothing to leave tidy
+    end_with_parent(signal.SIGKILL)
     if os.getppid() != parent_pid:  # the station died before the request took hold
         os._exit(1)
     os.nice(niceness)
-    # Ctrl-C at a terminal reaches the whole process group: it is the station's to handle
-    # (it shuts the worker down), not a traceback of the worker's own
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    ignore_stop_signals()
     from .session import leg_planner  # noqa: F401
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+@contextlib.contextmanager
+def stop_signals_blocked() -> Iterator[None]:
+    """Start worker processes in here: a child starts with these signals blocked (the mask
+    is inherited across fork and exec), so a SIGTERM or SIGHUP to the process group while it
+    starts cannot kill it before it ignores them. The station gets its own on leaving.
+    multiprocessing's resource tracker, started with the first pool, only ever unblocks
+    SIGINT and SIGTERM: SIGHUP stays blocked there, where it killed it (and the station's
+    pool then spoke to a new tracker that knew none of its semaphores: a traceback each)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def ignore_stop_signals() -> None:
+    """In a worker process of the station's: Ctrl-C at a terminal, and SIGTERM or SIGHUP
+    sent to the process group (systemd, a batch scheduler, a closed terminal), reach every
+    process of the group. They are the station's to handle (it ends the session, disarms the
+    vehicle and shuts its workers down), not a traceback or a sudden death of the worker's."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)  # see stop_signals_blocked

@@ -18,6 +18,7 @@ from scamp_cli import (
     EXIT_LINK_FAILED,
     EXIT_PASSED,
     add_port_argument,
+    stop_signal,
     time_scale,
     writable_folder,
 )
@@ -153,11 +154,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
     order = sorted(DEMO_SESSIONS, key=lambda name: -DEMO_VEHICLE_MINUTES.get(name, 0.0))
     lock = threading.Lock()
     results: dict[str, int] = {}
+    running: list[subprocess.Popen[str]] = []
+    stopping = threading.Event()
 
     clock = "lockstep" if args.time_scale is None else f"real time x{args.time_scale}"
 
     def run_session(name: str) -> None:
         with lock:
+            if stopping.is_set():
+                return
             print(f"=== {name} ({clock}) ===", flush=True)
         cmd = [sys.executable, "-m", "station", "run", name, "--out", args.out]
         if args.time_scale is not None:
@@ -169,14 +174,29 @@ def cmd_demo(args: argparse.Namespace) -> int:
             text=True,
             preexec_fn=end_with_parent,  # a killed demo leaves no session running
         ) as proc:
+            with lock:
+                running.append(proc)
             assert proc.stdout is not None
             for line in proc.stdout:
                 with lock:
                     print(line if line.startswith("[") else f"[{name}] {line}", end="", flush=True)
         results[name] = proc.returncode
 
-    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+    pool = ThreadPoolExecutor(max_workers=args.jobs)
+    try:
         list(pool.map(run_session, order))
+    except KeyboardInterrupt:
+        # Ctrl-C, SIGTERM or SIGHUP to the demo alone: each session running is stopped the
+        # same way (it zeroes its props, disarms its vehicle and writes its folder), and
+        # none is started after
+        with lock:
+            stopping.set()
+            for proc in running:
+                if proc.poll() is None:
+                    proc.send_signal(stop_signal())
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     passed = [name for name in DEMO_SESSIONS if results.get(name) == 0]
     for name in DEMO_SESSIONS:
         print(f"{'PASS' if name in passed else 'FAIL'} {name}")

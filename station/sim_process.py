@@ -6,7 +6,6 @@ the pty it announces, exactly as it would talk to a serial port.
 
 from __future__ import annotations
 
-import shutil
 import signal
 import subprocess
 import sys
@@ -18,8 +17,10 @@ from .lifetime import end_with_parent
 
 
 def sim_command() -> list[str]:
-    exe = shutil.which("scamp-sim")
-    return [exe] if exe else [sys.executable, "-m", "firmware_sim"]
+    """scamp-sim of this station's own installation: the interpreter running the station,
+    never whichever `scamp-sim` is first on PATH (a venv that is not activated, a pipx-style
+    install, another checkout's broken one)."""
+    return [sys.executable, "-m", "firmware_sim"]
 
 
 class SimProcess:

@@ -150,7 +150,7 @@ def test_a_worker_killed_mid_run_has_its_run_flown_elsewhere(tmp_path) -> None:
     deadline = time.monotonic() + 300
     while killed is None and time.monotonic() < deadline:
         for child in children(station.pid):  # a worker flying a run has a scamp-sim
-            if any("scamp-sim" in _cmdline(c) for c in children(child)):
+            if any("firmware_sim" in _cmdline(c) for c in children(child)):
                 os.kill(child, signal.SIGKILL)
                 killed = child
                 break

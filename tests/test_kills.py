@@ -71,7 +71,7 @@ def test_a_killed_vehicle_is_a_link_failure_in_one_line(tmp_path) -> None:
     station, lines = station_run_to_first_leg("park", "--time-scale", "2", "--out", str(tmp_path))
     assert station.stdout is not None
     time.sleep(1.0)  # into the leg
-    _kill_child(station.pid, "scamp-sim")
+    _kill_child(station.pid, "firmware_sim")
     lines += station.stdout.readlines()
     assert station.wait(timeout=60) == 3, "".join(lines)  # the link failed mid-session
     text = "".join(lines)

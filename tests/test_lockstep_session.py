@@ -137,6 +137,25 @@ def test_a_port_vehicle_that_offers_lockstep_is_engaged_and_let_go(tmp_path) -> 
     assert json.loads((folder / "summary.json").read_text())["clock"]["kind"] == "lockstep"
 
 
+def test_a_fault_is_injected_on_a_simulator_started_apart(tmp_path) -> None:
+    """Whether the vehicle is a simulator is what its HELLO_ACK says (flags bit 0), not
+    whether the station started it: park-yaw-failure on a `scamp-sim --lockstep` started by
+    hand fails its yaw props on time and Level 2 switches, as on the embedded vehicle."""
+    with SimProcess("--lockstep") as sim:
+        station = subprocess.run(
+            [sys.executable, "-m", "station", "run", "park-yaw-failure", "--port", sim.port,
+             "--out", str(tmp_path)],
+            capture_output=True, text=True, timeout=180,
+        )  # fmt: skip
+    text = station.stdout + station.stderr
+    assert station.returncode == 0, text
+    assert "skipped" not in text
+    summary = json.loads((next(tmp_path.iterdir()) / "summary.json").read_text())
+    assert [f["prop"] for f in summary["faults"]] == [5, 6]
+    assert summary["faults_not_injected"] == []
+    assert len(summary["switches"]) == 1
+
+
 async def test_lockstep_and_real_time_at_time_scale_1_land_together(tmp_path) -> None:
     """The same park, once lockstep and once paced at time scale 1 (real time, as on
     hardware): each parks within the session's 0.5 mm Level 1 tolerance, so the two land
@@ -164,16 +183,18 @@ def test_the_folder_keeps_the_session_as_flown_and_running_it_repeats_it(tmp_pat
     the versions of the station and the vehicle."""
     from scamp_cli import package_version
 
-    def run(*args: str, out: Path) -> Path:
-        subprocess.run([sys.executable, "-m", "station", "run", *args, "--out", str(out)],
-                       capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
-        return next(out.iterdir())
+    def run(*args: str, out: Path) -> tuple[int, Path]:
+        done = subprocess.run([sys.executable, "-m", "station", "run", *args, "--out", str(out)],
+                              capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
+        assert done.returncode in (0, 1), done.stdout + done.stderr  # flown to its end
+        return done.returncode, next(out.iterdir())
 
-    first = run("park", "--seed", "5", "--set", "sim.pose_noise_mm=0.3", "--set",
-                "level1.enabled=false", out=tmp_path / "first")  # fmt: skip
+    code, first = run("park", "--seed", "5", "--set", "sim.pose_noise_mm=0.3", "--set",
+                      "level1.enabled=false", out=tmp_path / "first")  # fmt: skip
     kept = (first / "session.toml").read_text()
     assert "pose_noise_mm = 0.3" in kept and "seed = 5" in kept
-    again = run(str(first / "session.toml"), out=tmp_path / "again")
+    code_again, again = run(str(first / "session.toml"), out=tmp_path / "again")
+    assert code_again == code  # the same checks passed, or failed, again
     assert (again / "truth.jsonl").read_bytes() == (first / "truth.jsonl").read_bytes()
     summary = json.loads((first / "summary.json").read_text())
     assert summary["versions"] == {"station": package_version(), "vehicle": "SCAMPSIM"}

@@ -1,5 +1,6 @@
 """The package as a user installs it: a wheel, in a fresh venv, run from an empty directory,
-with the bundled sessions as package data (not files beside a checkout)."""
+with the bundled sessions as package data (not files beside a checkout), called by its path
+with the venv not activated, another installation's broken scamp-sim first on PATH."""
 
 import json
 import os
@@ -26,7 +27,14 @@ def test_a_wheel_in_a_fresh_venv_runs_a_bundled_session_from_an_empty_directory(
                    check=True, capture_output=True, timeout=300)  # fmt: skip
     empty = tmp_path / "empty"
     empty.mkdir()
-    env = os.environ | {"PATH": f"{venv / 'bin'}{os.pathsep}{os.environ['PATH']}"}
+    # the venv is not on PATH (a pipx-style install, a script calling venv/bin/scamp-station),
+    # and whatever scamp-sim is first there is not this installation's, and broken
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    broken = elsewhere / "scamp-sim"
+    broken.write_text("#!/bin/sh\necho 'Traceback: not this scamp-sim' >&2\nexit 1\n")
+    broken.chmod(0o755)
+    env = os.environ | {"PATH": f"{elsewhere}{os.pathsep}{os.environ['PATH']}"}
     where = subprocess.run(
         [str(venv / "bin" / "python"), "-c", "import station; print(station.__file__)"],
         cwd=empty, env=env, capture_output=True, text=True, check=True,

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 from typing import Any
 
-from scamp_cli import positive_int, writable_folder
+from scamp_cli import STOP_SIGNALS, positive_int, stop_signal, stop_words, writable_folder
 
 from ..session.config import SessionError
 from ..sessions import resolve
@@ -88,9 +89,9 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         table = assemble(out)
         done = 0 if table is None else table.num_rows
-        print(f"scamp-station campaign: interrupted; {done} finished runs kept in {out} "
+        print(f"scamp-station campaign: {stop_words()}; {done} finished runs kept in {out} "
               "(--resume goes on)", file=sys.stderr)  # fmt: skip
-        return 130
+        return STOP_SIGNALS[signal.Signals(stop_signal())]
     except (OSError, RuntimeError) as err:  # distributed's own: the cluster failed
         print(f"scamp-station campaign: the cluster failed: {err}", file=sys.stderr)
         return 3

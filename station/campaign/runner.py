@@ -17,13 +17,15 @@ import json
 import logging
 import os
 import shutil
+import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Coroutine, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..session.result import SessionResult
 from .metrics import row_of
 from .spec import Campaign, Run
 
@@ -32,6 +34,12 @@ SESSIONS = "sessions"
 RESULTS = "results.parquet"
 
 _planner: ThreadPoolExecutor | None = None
+#: the runs this worker process is flying now: each one's loop and session task, so that a
+#: campaign stopped by a signal can end them as a session ends on Ctrl-C
+_flying: dict[int, tuple[asyncio.AbstractEventLoop, asyncio.Task[Any]]] = {}
+_flying_lock = threading.Lock()
+_stopping = threading.Event()  # set in a worker once its campaign is stopped: no new runs
+STOP_WAIT_S = 60.0  # wall seconds a stopped campaign waits for its runs in flight to end
 
 
 def _worker_planner() -> ThreadPoolExecutor:
@@ -54,6 +62,8 @@ def fly(base: str, values: tuple[tuple[str, Any], ...], seed: int, folder: str,
 
     started = time.perf_counter()
     row: dict[str, Any]
+    if _stopping.is_set():  # the campaign was stopped: this run is for --resume
+        return failed_row(RuntimeError("not flown: the campaign was stopped"))
     try:
         session = load(Path(base), values)
         runner = SessionRunner(
@@ -67,11 +77,36 @@ def fly(base: str, values: tuple[tuple[str, Any], ...], seed: int, folder: str,
             record=False,  # the rerun command flies it again, session.mcap and all
         )
         with asyncio.Runner(loop_factory=lockstep_loop_factory) as loop:
-            result = loop.run(runner.run())
+            result = loop.run(_flown_here(runner.run()))
         row = row_of(result, metrics) | {"folder": str(result.folder)}
     except Exception as err:  # a run that fails is a row with its reason
         row = failed_row(err)
     return row | {"wall_s": time.perf_counter() - started}
+
+
+async def _flown_here(session: Coroutine[Any, Any, SessionResult]) -> SessionResult:
+    """A run's session, known to `_stop_flying` while it flies."""
+    task = asyncio.ensure_future(session)
+    key = threading.get_ident()
+    with _flying_lock:
+        _flying[key] = (asyncio.get_running_loop(), task)
+    try:
+        return await task
+    finally:
+        with _flying_lock:
+            _flying.pop(key, None)
+
+
+def _stop_flying() -> int:
+    """In each worker, when the campaign is stopped (Ctrl-C, SIGTERM, SIGHUP): cancel every
+    run in flight, as Ctrl-C cancels a session, so that each zeroes its props, disarms its
+    vehicle and writes its folder; the runs queued here are not started. How many were."""
+    _stopping.set()
+    with _flying_lock:
+        flying = list(_flying.values())
+    for loop, task in flying:
+        loop.call_soon_threadsafe(task.cancel)
+    return len(flying)
 
 
 def failed_row(err: BaseException) -> dict[str, Any]:
@@ -139,14 +174,16 @@ class Outcome:
     wall_s: float
 
 
-def _ignore_ctrl_c() -> None:
-    """In each worker: Ctrl-C at a terminal reaches the whole process group, and is the
-    campaign's to handle (it keeps what finished and shuts the cluster down)."""
-    import signal
+def _ignore_stop_signals() -> None:
+    """In each worker: Ctrl-C at a terminal, SIGTERM or SIGHUP reach the whole process
+    group, and are the campaign's to handle (it ends the runs in flight, each disarming its
+    vehicle, keeps what finished and shuts the cluster down)."""
     import threading
 
+    from ..lifetime import ignore_stop_signals
+
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        ignore_stop_signals()
 
 
 @contextlib.contextmanager
@@ -168,7 +205,7 @@ def _client(workers: int, scheduler: str | None) -> Iterator[Any]:
         ) as cluster,
         Client(cluster) as client,
     ):
-        client.run(_ignore_ctrl_c)
+        client.run(_ignore_stop_signals)
         yield client
 
 
@@ -208,17 +245,33 @@ def run_campaign(
             ): run
             for run in todo
         }
-        for future in as_completed(futures):
-            run = futures[future]
-            try:
-                row = future.result()
-            except Exception as err:  # the run's task itself was lost (its workers died)
-                row = failed_row(err)
-            write_row(out, run, row, kinds)
-            failed += not row["passed"]
-            if on_row is not None:
-                on_row(run, row)
+        try:
+            for future in as_completed(futures):
+                run = futures[future]
+                try:
+                    row = future.result()
+                except Exception as err:  # the run's task itself was lost (its workers died)
+                    row = failed_row(err)
+                write_row(out, run, row, kinds)
+                failed += not row["passed"]
+                if on_row is not None:
+                    on_row(run, row)
+        except KeyboardInterrupt:  # a stop signal: the runs in flight end as sessions do
+            _end_runs_in_flight(client, list(futures))
+            raise
     return Outcome(len(campaign.runs), len(todo), failed, len(done), time.perf_counter() - started)
+
+
+def _end_runs_in_flight(client: Any, futures: list[Any]) -> None:
+    """End the runs in flight on every worker as Ctrl-C ends a session, start no more, and
+    wait for them (a bounded wait: a worker that does not answer is shut down with the
+    cluster). What they leave is not a finished run: --resume flies it."""
+    from distributed import wait
+
+    with contextlib.suppress(Exception):  # a worker that is gone has nothing to end
+        client.run(_stop_flying)
+    with contextlib.suppress(Exception):
+        wait([f for f in futures if f.status == "pending"], timeout=STOP_WAIT_S)
 
 
 def prune_folders(out: Path, keep: set[int]) -> None:

@@ -1,11 +1,12 @@
 """The station's link to the vehicle, on asyncio and pyserial-asyncio-fast.
 
-Opens any pyserial port name (device, pty, socket://), says HELLO and adopts what HELLO_ACK
-reports (version checked; tick rate, calibration, watchdog and time scale adopted), arms and
-disarms with ACK and timeout, and runs a reader task that feeds the protocol decoder and
-hands every typed message to its listeners. A vehicle that stays silent too long, a port
-that closes, or a wrong protocol version is a LinkError; closing commands the motors to
-zero while the link still allows it, and closes the frame log cleanly.
+Opens any pyserial port name (device, pty, spy://, socket://, rfc2217://: `ports.py`), says
+HELLO and adopts what HELLO_ACK reports (version checked; tick rate, calibration, watchdog
+and time scale adopted), arms and disarms with ACK and timeout, and runs a reader task that
+feeds the protocol decoder and hands every typed message to its listeners. A vehicle that
+stays silent too long, a port that closes, or a wrong protocol version is a LinkError;
+closing commands the motors to zero while the link still allows it, and closes the frame
+log cleanly.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import serial
-import serial_asyncio_fast
 
 import protocol as p
 from protocol.out_of_band import OutOfBandSplitter
@@ -28,6 +28,7 @@ from scamp_cli.ports import open_error_reason
 from .clock import LockstepClock, VehicleClock
 from .frame_log import FrameLog
 from .lockstep import Stepper, running_lockstep_loop
+from .ports import open_port
 
 Listener = Callable[[p.Message, float], None]
 Received = p.Message | p.Undecodable  # what a waiter may be handed
@@ -142,9 +143,7 @@ class VehicleLink:
     # opening -------------------------------------------------------------------------
     async def open(self) -> None:
         try:
-            self._reader, self._writer = await serial_asyncio_fast.open_serial_connection(
-                url=self.port, baudrate=self.baud
-            )
+            self._reader, self._writer = await open_port(self.port, self.baud)
         except (serial.SerialException, OSError, ValueError) as err:
             raise p.LinkError(f"cannot open {self.port}: {open_error_reason(err)}") from err
         with contextlib.suppress(Exception):

@@ -1,5 +1,7 @@
 """The session file's faults, injected at their times as SIM_FAULT, counted from the start of
-the first leg (vehicle time); on a vehicle that is not a simulator each is skipped and said."""
+the first leg (vehicle time). Whether the vehicle is a simulator is what its HELLO_ACK says
+(flags bit 0, SPEC), not whether the station started it: on one that is not, each fault is
+skipped and said."""
 
 from __future__ import annotations
 
@@ -32,7 +34,8 @@ class FaultInjector:
         self, first_leg: asyncio.Event, t_start: Callable[[], float], simulator: bool
     ) -> None:
         """Inject each fault at its time after the first leg starts (`first_leg` is set
-        then, and `t_start` gives its vehicle time); cancelled when the maneuvers end."""
+        then, and `t_start` gives its vehicle time); cancelled when the maneuvers end.
+        `simulator`: the vehicle's HELLO_ACK announces one (it takes SIM_FAULT)."""
         await first_leg.wait()
         started = t_start()
         clock = self.link.clock

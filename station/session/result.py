@@ -18,7 +18,7 @@ class Ending(StrEnum):
     NOT_STARTED = "not-started"  # no vehicle answered, or not as asked
     LINK_FAILED = "link-failed"  # the link to the vehicle failed
     FOLDER_FAILED = "folder-failed"  # the session folder stopped taking the record
-    INTERRUPTED = "interrupted"  # Ctrl-C
+    INTERRUPTED = "interrupted"  # Ctrl-C, SIGTERM or SIGHUP
 
 
 @dataclass(frozen=True, slots=True)

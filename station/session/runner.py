@@ -11,6 +11,7 @@ import json
 import multiprocessing as mp
 import os
 import shutil
+import signal
 import time
 import traceback
 from concurrent.futures import Executor, ProcessPoolExecutor
@@ -22,10 +23,10 @@ from typing import Any
 import numpy as np
 
 import protocol as p
-from scamp_cli import package_version
+from scamp_cli import package_version, stop_signal, stop_words
 
 from ..identify.props_seen import props_seen, props_seen_each
-from ..lifetime import planning_worker_init
+from ..lifetime import planning_worker_init, stop_signals_blocked
 from ..planning.errors import PlanningError
 from ..planning.prop_specs import VehicleProfile
 from ..runtime.frame_log import FrameLog
@@ -47,21 +48,34 @@ from .poses import errors, relative_gamma
 from .result import Ending, FinalPose, SessionResult
 from .view import SessionView
 
-__all__ = ["INTERRUPTED", "SessionAbort", "SessionRunner", "new_planning_pool"]
+__all__ = ["SessionAbort", "SessionRunner", "interrupted_why", "new_planning_pool"]
 
 FINAL_HELLO_TIMEOUT_S = 0.3  # wall seconds a try of the closing handshake waits
-INTERRUPTED = "interrupted by the operator (Ctrl-C)"
+
+
+def interrupted_why() -> str:
+    """Why a session cancelled by a stop signal stopped, naming the signal."""
+    sig = stop_signal()
+    return (
+        "interrupted by the operator (Ctrl-C)"
+        if sig == signal.SIGINT
+        else f"{stop_words(sig)} (props zeroed, vehicle disarmed)"
+    )
 
 
 def new_planning_pool() -> ProcessPoolExecutor:
-    """One planning worker process. Planning bursts must not take the CPU from the stream
-    (or the emulator): it runs at a lower priority, and ends with the station."""
-    return ProcessPoolExecutor(
-        max_workers=1,
-        mp_context=mp.get_context("spawn"),
-        initializer=planning_worker_init,
-        initargs=(os.getpid(), 10),
-    )
+    """One planning worker process, started now. Planning bursts must not take the CPU from
+    the stream (or the emulator): it runs at a lower priority, ends with the station, and
+    leaves stop signals to it."""
+    with stop_signals_blocked():
+        pool = ProcessPoolExecutor(
+            max_workers=1,
+            mp_context=mp.get_context("spawn"),
+            initializer=planning_worker_init,
+            initargs=(os.getpid(), 10),
+        )
+        pool.submit(int)  # the worker process starts here, with the signals blocked
+    return pool
 
 
 class SessionRunner:
@@ -152,7 +166,7 @@ class SessionRunner:
             try:
                 async with vehicle:
                     try:
-                        fields = await self._fly(link, outputs, simulator=sim is not None)
+                        fields = await self._fly(link, outputs)
                     finally:
                         self.phases.go(Phase.FINISHING, link.clock.now())
             except (p.ScampError, PlanningError) as err:
@@ -166,7 +180,7 @@ class SessionRunner:
                 )
                 fields = self._stopped(why, Ending.STOPPED)
             except asyncio.CancelledError as err:  # Ctrl-C: asyncio.run cancels the session
-                fields = self._stopped(INTERRUPTED, Ending.INTERRUPTED)
+                fields = self._stopped(interrupted_why(), Ending.INTERRUPTED)
                 interrupted = err
             result = await self._result(link, sim, fields)
             result = replace(result, summary_lines=outputs.close(result))
@@ -175,9 +189,7 @@ class SessionRunner:
             raise interrupted
         return result
 
-    async def _fly(
-        self, link: VehicleLink, outputs: SessionOutputs, simulator: bool
-    ) -> dict[str, Any]:
+    async def _fly(self, link: VehicleLink, outputs: SessionOutputs) -> dict[str, Any]:
         """Meet the vehicle, arm, fly every maneuver, hold and measure the final pose."""
         self.phases.go(Phase.MEETING)
         if self.live is not None:
@@ -222,7 +234,7 @@ class SessionRunner:
             pilot.t_start = link.clock.now()  # until the first leg starts
             self.start_pose, _ = await pilot.measure()
             faults = asyncio.create_task(
-                pilot.faults.run(pilot.first_leg, lambda: pilot.t_start, simulator)
+                pilot.faults.run(pilot.first_leg, lambda: pilot.t_start, info.simulator)
             )
             try:
                 for i, maneuver in enumerate(self.session.maneuvers, 1):

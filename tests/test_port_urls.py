@@ -1,0 +1,58 @@
+"""Every way a user reaches a vehicle on a port: the pty itself, `spy://` (with a hex dump
+of the line), `socket://` behind a raw TCP bridge, and `rfc2217://` behind a real RFC 2217
+server (ser2net, a lab's serial-over-network box). Each flies the same session to its end,
+on a `scamp-sim --lockstep` started apart, and moves the vehicle the same way: the station
+meets a vehicle on a port in real time before it engages lockstep, so the vehicle's clock
+stands elsewhere at arming on each run, but every tick armed is the same."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from station.sim_process import SimProcess
+from tests.rfc2217_server import rfc2217_server
+from tests.session_helpers import ROOT
+
+
+def _fly(port: str, out: Path) -> tuple[subprocess.CompletedProcess[str], Path]:
+    run = subprocess.run(
+        [sys.executable, "-m", "station", "run", "park", "--port", port, "--out", str(out)],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    return run, next(out.iterdir())
+
+
+def _flown(way: str, tmp_path: Path) -> list[dict]:
+    """park flown over `way` on a vehicle of its own; that vehicle's ticks while armed,
+    without their times."""
+    base = tmp_path / way
+    base.mkdir()
+    truth = base / "truth.jsonl"
+    with SimProcess("--lockstep", "--truth-log", str(truth)) as sim:
+        if way in ("socket", "rfc2217"):
+            with rfc2217_server(sim.port, telnet=way == "rfc2217") as server:
+                run, folder = _fly(server.url, base / "out")
+        elif way == "spy":
+            dump = base / "hex.txt"
+            run, folder = _fly(f"spy://{sim.port}?file={dump}", base / "out")
+            assert dump.stat().st_size > 10_000, way  # the line, dumped
+        else:
+            run, folder = _fly(sim.port, base / "out")
+    text = run.stdout + run.stderr
+    assert run.returncode == 0, f"{way}: {text}"
+    assert "Traceback" not in text and "internal error" not in text, way
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["passed"] and summary["clock"]["kind"] == "lockstep", way
+    ticks = [json.loads(line) for line in truth.read_text().splitlines()[1:]]
+    assert ticks[-1]["mode"] == "DISARMED" and ticks[-1]["cmd"] == [0] * 6, way
+    return [{k: v for k, v in t.items() if k != "t"} for t in ticks if t["mode"] == "ARMED"]
+
+
+def test_each_port_url_flies_a_session_to_its_end_the_same_way(tmp_path) -> None:
+    armed = {way: _flown(way, tmp_path) for way in ("pty", "spy", "socket", "rfc2217")}
+    # lockstep: the vehicle moved the same way whatever carried its bytes
+    assert len(armed["pty"]) > 500
+    assert all(ticks == armed["pty"] for ticks in armed.values())
