@@ -13,7 +13,7 @@ import time
 
 
 class ScaledClock:
-    """Real time times K: the vehicle's clock of SPEC.md's time_scale."""
+    """Real time times K: the vehicle's clock of docs/protocol.md's time_scale."""
 
     def __init__(self, time_scale: float = 1.0) -> None:
         if time_scale <= 0:

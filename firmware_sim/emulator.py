@@ -1,4 +1,4 @@
-"""The emulated vehicle: SPEC.md's firmware loop on vehicle time, with no IO of its own.
+"""The emulated vehicle: docs/protocol.md's firmware loop on vehicle time, with no IO of its own.
 
 Feed it the bytes the station sends (`receive`), advance it (`run_until` / `tick`), and
 collect what it sends back (`take_output`). The pty server does exactly that in real time;

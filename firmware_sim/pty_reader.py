@@ -44,7 +44,7 @@ class WriterPace:
         return min(self.line_rate, carried / span)
 
 
-SYNC = bytes((0xA5, 0x5A))  # SPEC.md: every frame starts so
+SYNC = bytes((0xA5, 0x5A))  # docs/protocol.md: every frame starts so
 
 
 def read_what_came(fd: int, size: int = 4096) -> bytes | None:

@@ -1,4 +1,4 @@
-"""The vehicle's serial port as SPEC.md's physical layer describes it.
+"""The vehicle's serial port as docs/protocol.md's physical layer describes it.
 
 Each byte takes 10 bit times on the line (baud/10 bytes per second of vehicle time), back to
 back from when it was written: a frame the station writes is whole at the vehicle only its

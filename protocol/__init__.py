@@ -1,4 +1,4 @@
-"""The SCAMP link protocol (SPEC.md, version 1): an IO-free codec and shared vehicle facts.
+"""The SCAMP link protocol (docs/protocol.md, version 1): an IO-free codec and shared vehicle facts.
 
 >>> from protocol import Decoder, Hello, decode
 >>> wire = Hello().to_frame(seq=0)

@@ -1,4 +1,4 @@
-"""CRC-16/CCITT-FALSE as SPEC.md fixes it, computed by crcmod's C extension."""
+"""CRC-16/CCITT-FALSE as docs/protocol.md fixes it, computed by crcmod's C extension."""
 
 from __future__ import annotations
 

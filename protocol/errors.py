@@ -17,7 +17,7 @@ class ScampError(Exception):
 
 
 class ProtocolError(ScampError):
-    """A message or frame that does not follow SPEC.md."""
+    """A message or frame that does not follow docs/protocol.md."""
 
 
 class PayloadLengthError(ProtocolError, ValueError):

@@ -1,7 +1,7 @@
 """Frames on the wire: `encode` builds one, `Decoder` finds them in a byte stream.
 
 Nothing here touches a port (bytes in, frames out), in the manner of h11. The
-receiving rules are SPEC.md's "Receiving" steps, to the letter:
+receiving rules are docs/protocol.md's "Receiving" steps, to the letter:
 
 1. scan for SYNC1 SYNC2, counting the bytes before it as dropped;
 2. LEN > 48: discard only SYNC1, scan again;
@@ -99,7 +99,7 @@ def encode(seq: int, type: int, payload: bytes = b"") -> bytes:
 
 @dataclass(slots=True)
 class LinkCounters:
-    """What a receiver counts, per SPEC.md: dropped bytes, CRC errors, frames lost by SEQ."""
+    """What a receiver counts (docs/protocol.md): dropped bytes, CRC errors, frames lost by SEQ."""
 
     frames: int = 0
     dropped: int = 0

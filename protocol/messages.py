@@ -1,4 +1,4 @@
-"""Typed messages: one frozen, slotted dataclass per TYPE in SPEC.md.
+"""Typed messages: one frozen, slotted dataclass per TYPE in docs/protocol.md.
 
 Each validates its fields on construction (FieldValueError names the field),
 `pack()` gives its payload, `unpack(payload)` builds it from one (PayloadLengthError

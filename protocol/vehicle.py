@@ -1,4 +1,4 @@
-"""The vehicle geometry and units that SPEC.md fixes for both ends of the link.
+"""The vehicle geometry and units that docs/protocol.md fixes for both ends of the link.
 
 Body axes b1 (roll), b2 (pitch), b3 (yaw). Pair k = (prop 2k-1 "a", prop 2k "b"):
 run opposed it rotates about b_k, run together it translates along TRANSLATION_AXIS[k].

@@ -171,7 +171,7 @@ def _whole_number(text: str) -> int:
 
 
 def time_scale(text: str) -> int:
-    """A --time-scale value: the vehicle's clock speed-up, a u8 in HELLO_ACK (SPEC)."""
+    """A --time-scale value: the vehicle's clock speed-up, a u8 in HELLO_ACK (docs/protocol.md)."""
     value = _whole_number(text)
     if not 1 <= value <= 255:
         raise argparse.ArgumentTypeError(f"{value} must be 1..255 (a u8 in HELLO_ACK)")

@@ -200,9 +200,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
     passed = [name for name in DEMO_SESSIONS if results.get(name) == 0]
     for name in DEMO_SESSIONS:
         print(f"{'PASS' if name in passed else 'FAIL'} {name}")
+    out = Path(args.out).resolve()
     print(
         f"demo: {len(passed)} of {len(DEMO_SESSIONS)} sessions passed in "
-        f"{time.monotonic() - started:.0f} s, {args.jobs} at a time; results in "
-        f"{Path(args.out).resolve()}"
+        f"{time.monotonic() - started:.0f} s, {args.jobs} at a time; results in {out}"
+    )
+    print(
+        "where to look: each session folder has session.png (the flight against time) and "
+        "path.png (its path); `scamp-station show FOLDER` prints its summary again and "
+        "redraws them; open its session.mcap in Foxglove (docs/foxglove.md), or watch a "
+        "session live with `scamp-station run NAME --foxglove`"
     )
     return 0 if len(passed) == len(DEMO_SESSIONS) else 1

@@ -185,9 +185,76 @@ def test_a_bad_campaign_file_is_one_line_before_anything_runs(tmp_path, extra, m
 def test_the_bundled_campaigns_read_and_expand(tmp_path) -> None:
     campaigns = bundled("campaigns")
     assert set(campaigns) == {"level2-robustness", "tank-experiment"}
+    tank = load_campaign(campaigns["tank-experiment"])
+    # the paper's question, decided by the yaw check alone at the paper's 10 degrees
+    assert tank.decide == ("net yaw, open loop and uncompensated",)
+    assert dict(tank.runs[0].values)["check[2].tolerance"] == 10
     robustness = load_campaign(campaigns["level2-robustness"])
     assert len(robustness.runs) == 1000
     assert len(load_campaign(campaigns["tank-experiment"]).runs) == 25
     (tmp_path / "no-base.toml").write_text("runs = 3\n")
     with pytest.raises(CampaignError, match="base: is required"):
         load_campaign(tmp_path / "no-base.toml")
+
+
+def test_a_campaign_decides_on_the_checks_it_names_and_says_which_failed(tmp_path) -> None:
+    """`decide` names the checks that decide a run's pass; report.md names the failing
+    checks of each failed run; the table says how many vehicle seconds each run flew."""
+    base = BASE + '\n[[check]]\nname = "never"\nkind = "switches"\nexpected = 5\ntolerance = 0\n'
+    (tmp_path / "short-park.toml").write_text(base)
+    campaign = tmp_path / "decide.toml"
+    campaign.write_text('name = "decide"\nbase = "short-park.toml"\nseed = 1\nruns = 2\n'
+                        'decide = ["position_error_mm"]\n')  # fmt: skip
+    other = tmp_path / "all.toml"
+    other.write_text('name = "all"\nbase = "short-park.toml"\nseed = 1\nruns = 2\n')
+    text, _ = _station("campaign", str(campaign), "--workers", "1", "--out",
+                       str(tmp_path / "d")).communicate(timeout=300)  # fmt: skip
+    assert "2 passed, 0 failed" in text, text
+    text, _ = _station("campaign", str(other), "--workers", "1", "--out",
+                       str(tmp_path / "a")).communicate(timeout=300)  # fmt: skip
+    assert "0 passed, 2 failed" in text, text
+    rows = pq.read_table(tmp_path / "a" / "results.parquet").to_pylist()
+    assert [r["failed_checks"] for r in rows] == ["never", "never"]
+    assert all(4.0 < r["vehicle_s"] < 30.0 for r in rows), [r["vehicle_s"] for r in rows]
+    report = (tmp_path / "a" / "report.md").read_text()
+    assert report.count("; failed: never") == 2
+    assert "every check of the base session passed" in report
+    assert "these checks passed: `position_error_mm`" in (tmp_path / "d" / "report.md").read_text()
+
+
+def test_a_decide_that_names_no_check_is_one_line(tmp_path) -> None:
+    (tmp_path / "short-park.toml").write_text(BASE)
+    campaign = tmp_path / "nope.toml"
+    campaign.write_text('base = "short-park.toml"\ndecide = ["nope"]\n')
+    station = _station("campaign", str(campaign), "--out", str(tmp_path / "out"))
+    text, _ = station.communicate(timeout=120)
+    assert station.returncode == 2, text
+    assert "decide: 'nope' is not a check of short-park.toml" in text
+    assert len(text.strip().splitlines()) == 1, text
+
+
+def test_no_dashboard_unless_asked_and_its_address_when_asked(tmp_path) -> None:
+    """Dask's default dashboard port taken (another cluster): no warning about it; with
+    --dashboard, the address is printed."""
+    import socket
+
+    try:
+        taken = socket.create_server(("127.0.0.1", 8787))
+    except OSError:
+        taken = None  # someone holds it already: the case itself
+    try:
+        base = tmp_path / "short-park.toml"
+        base.write_text(BASE)
+        one = tmp_path / "one.toml"
+        one.write_text('name = "one"\nbase = "short-park.toml"\nruns = 1\n')
+        text, _ = _station("campaign", str(one), "--workers", "1", "--out",
+                           str(tmp_path / "a")).communicate(timeout=300)  # fmt: skip
+        assert "Port 8787" not in text and "Dask dashboard" not in text, text
+        text, _ = _station("campaign", str(one), "--workers", "1", "--out", str(tmp_path / "b"),
+                           "--dashboard").communicate(timeout=300)  # fmt: skip
+        assert "Port 8787" not in text, text
+        assert any(ln.startswith("Dask dashboard: http://127.0.0.1:")
+                   for ln in text.splitlines()), text  # fmt: skip
+    finally:
+        if taken is not None:
+            taken.close()

@@ -43,6 +43,29 @@ async def test_props_that_differ_are_said_in_one_line_with_both_figures(
     assert "not the lag 0.3 s and delay 0.1 s the session declares" in line
 
 
+async def test_props_with_no_lag_are_said_though_the_lag_has_no_uncertainty(tmp_path) -> None:
+    """A lag fitted at its bound (0) has no uncertainty the fit can give (its slope there is
+    flat: sigma of 10^5 s), which hid a vehicle with no lag under a session declaring 0.3 s."""
+    result = await run_session("park", tmp_path, extra_sim_args=("--lag", "0"))
+    seen = result["props_seen"]
+    assert seen["lag_s"] < 0.005
+    assert "not the lag 0.3 s" in seen["warning"]
+
+
+def test_a_fit_that_cannot_tell_says_so_and_why() -> None:
+    from station.identify.props_seen import PropsSeen
+
+    unbounded = PropsSeen(0.1, float("inf"), 0.3, float("inf"), 1.0, 300)
+    text = unbounded.cannot_tell()
+    assert text is not None
+    assert "cannot tell the delay (0.10 s, unbounded) or the lag (0.30 s, unbounded)" in text
+    assert "hold too steady" in text
+    wide = PropsSeen(0.1, 0.01, 0.3, 0.9, 1.0, 300)
+    assert "the lag (0.30 s, +- 0.9 s)" in (wide.cannot_tell() or "")
+    assert PropsSeen(0.1, 0.01, 0.0002, 1e5, 0.0, 300).cannot_tell() is None  # at its bound
+    assert PropsSeen(0.1, 0.01, 0.3, 0.01, 0.2, 300).cannot_tell() is None
+
+
 async def test_a_vehicle_profile_is_checked_prop_by_prop(tmp_path) -> None:
     """With a vehicle profile each prop is fitted alone, through its declared curve, and
     held against its own line: prop 3 of this vehicle lags 0.8 s where the profile says 0.3,

@@ -100,6 +100,13 @@ async def test_large_maneuver_lands_under_the_current_through_level_1(tmp_path) 
     print(f"\nlarge maneuver: {error_mm:.2f} mm, yaw {yaw:.3f} deg (truth at the final POSE)")
     assert error_mm <= 5.0
     assert abs(yaw - 90.0) <= 0.2
+    # Level 1 met its 1 mm, and the current carried the vehicle off while the props were
+    # held at zero for the final measurement: every end outside the tolerance says why
+    if result["final"]["position_error_mm"] > 1.0:
+        (stop,) = result["level1_stops"]
+        assert "met the tolerance" in stop["why"] and "current" in stop["why"], stop
+        text = (Path(result["folder"]) / "summary.txt").read_text()
+        assert f"Level 1 ended outside its tolerance at t={stop['t']:.2f} s" in text
 
 
 async def test_park_under_tracking_noise_parks_with_averaged_poses(tmp_path) -> None:

@@ -1,4 +1,4 @@
-"""Checks any vehicle on a serial port against SPEC.md's "Vehicle behaviour" section."""
+"""Checks any vehicle on a serial port against docs/protocol.md's "Vehicle behaviour" section."""
 
 from .checks import CHECKS, CheckResult, run_suite
 

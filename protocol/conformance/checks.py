@@ -1,4 +1,5 @@
-"""The conformance checks: each drives the vehicle through one rule of SPEC.md and says what it saw.
+"""The conformance checks: each drives the vehicle through one rule of docs/protocol.md and
+says what it saw.
 
 They rely on the spec alone (no knowledge of our emulator). Durations are measured on the
 vehicle's own clock (STATUS and POSE time_ms); wall-clock waits only bound how long we

@@ -1,4 +1,5 @@
-"""scamp-conformance PORT: check a vehicle against SPEC.md; exit 0 only if every check passes."""
+"""scamp-conformance PORT: check a vehicle against the protocol (docs/protocol.md); exit 0
+only if every check passes."""
 
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = OneLineParser(
         version=True,
         prog="scamp-conformance",
-        description="Run SPEC.md's vehicle-behaviour checks against a vehicle on a serial port.",
+        description="Check a vehicle on a serial port against the SCAMP protocol's vehicle "
+        "behaviour (docs/protocol.md in the project).",
     )
     ap.add_argument(
         "port",

@@ -40,10 +40,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--resume without --limit flies the rest",
     )
     p.add_argument(
+        "--dashboard",
+        action="store_true",
+        help="serve Dask's dashboard (on a free port of loopback for the local cluster) and "
+        "print its address",
+    )
+    p.add_argument(
         "--keep-all",
         action="store_true",
         help="keep every run's session folder (by default those of the failed and the worst runs)",
     )
+
+
+def _say_dashboard(address: str) -> None:
+    print(f"Dask dashboard: {address}", flush=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -82,7 +92,15 @@ def run(args: argparse.Namespace) -> int:
     progress, on_row = _progress(total)
     try:
         with progress:
-            outcome = run_campaign(campaign, out, args.workers, args.scheduler, args.resume, on_row)
+            outcome = run_campaign(
+                campaign,
+                out,
+                args.workers,
+                args.scheduler,
+                args.resume,
+                on_row,
+                dashboard=_say_dashboard if args.dashboard else None,
+            )
     except FileExistsError as err:
         print(f"scamp-station campaign: {err}", file=sys.stderr)
         return 2

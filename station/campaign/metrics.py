@@ -27,8 +27,20 @@ def _number(value: Any) -> float:
     return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else math.nan
 
 
-def row_of(result: SessionResult, wanted: tuple[str, ...] = ()) -> dict[str, Any]:
-    """The run's metrics (all of them, or those `wanted`), `passed` and `error`."""
+def decided(result: SessionResult, decide: tuple[str, ...] = ()) -> tuple[bool, str]:
+    """Whether the run passed as its campaign decides (the checks named in `decide`, by name
+    or kind; all of them when empty), and the names of those of them that failed, one
+    string ("; " between). A run that stopped short of its end passed nothing."""
+    deciding = [c for c in result.checks if not decide or c.name in decide or c.kind in decide]
+    failing = "; ".join(c.name or c.kind for c in deciding if not c.passed)
+    return result.ok and not failing, failing
+
+
+def row_of(
+    result: SessionResult, wanted: tuple[str, ...] = (), decide: tuple[str, ...] = ()
+) -> dict[str, Any]:
+    """The run's metrics (all of them, or those `wanted`), the vehicle seconds it flew,
+    `passed` as `decide` says (`decided`), the checks that failed it, and `error`."""
     final, link = result.final, result.link
     values: dict[str, Any] = {
         "position_error_mm": _number(final and final.position_error_mm),
@@ -50,4 +62,10 @@ def row_of(result: SessionResult, wanted: tuple[str, ...] = ()) -> dict[str, Any
             for k, v in values.items()
             if k in wanted or any(k == w or k.startswith(w + ".") for w in wanted)
         }
-    return values | {"passed": result.passed, "error": result.error or ""}
+    passed, failing = decided(result, decide)
+    return values | {
+        "vehicle_s": _number(result.clock.get("vehicle_s")),
+        "passed": passed,
+        "failed_checks": failing,
+        "error": result.error or "",
+    }

@@ -179,6 +179,14 @@ def write_report(campaign: Campaign, out: Path, table: Any) -> Path:
         f"Base session `{campaign.base_name}`, seed {campaign.seed}: **{passed} of "
         f"{len(rows)} runs passed** ({100 * passed / max(1, len(rows)):.1f}%).",
         "",
+        "A run passes when it flew to its end and "
+        + (
+            "these checks passed: " + ", ".join(f"`{name}`" for name in campaign.decide)
+            if campaign.decide
+            else "every check of the base session passed"
+        )
+        + ".",
+        "",
     ]
     if not plots:
         lines += ["(No plots: matplotlib is not installed; `pip install '.[plot]'`.)", ""]
@@ -207,9 +215,11 @@ def write_report(campaign: Campaign, out: Path, table: Any) -> Path:
         err = r.get("position_error_mm")
         miss = f"{err:.3f} mm" if isinstance(err, float) and math.isfinite(err) else "no end pose"
         values = ", ".join(f"{k} = {r[k]!r}" for k in campaign.keys)
+        failing = r.get("failed_checks") or ""
         lines += [
             f"- run {r['index']} ({'PASS' if r['passed'] else 'FAIL'}, {miss}; {values})"
-            + (f": {r['error']}" if r["error"] else ""),
+            + (f": {r['error']}" if r["error"] else "")
+            + (f"; failed: {failing}" if failing else ""),
             f"  - rerun alone: `{rerun_command(campaign, r)}`",
             f"  - session folder: `{r['folder']}`" if r["folder"] else "  - no session folder",
         ]

@@ -53,8 +53,9 @@ def _worker_planner() -> ThreadPoolExecutor:
 
 
 def fly(base: str, values: tuple[tuple[str, Any], ...], seed: int, folder: str,
-        metrics: tuple[str, ...]) -> dict[str, Any]:  # fmt: skip
-    """One run, on a worker: the base session with `values` set, lockstep, vehicle `seed`."""
+        metrics: tuple[str, ...], decide: tuple[str, ...] = ()) -> dict[str, Any]:  # fmt: skip
+    """One run, on a worker: the base session with `values` set, lockstep, vehicle `seed`;
+    its row, passed as the checks in `decide` say (all, if empty)."""
     from ..runtime.lockstep import lockstep_loop_factory
     from ..session.config import load
     from ..session.runner import SessionRunner
@@ -78,7 +79,7 @@ def fly(base: str, values: tuple[tuple[str, Any], ...], seed: int, folder: str,
         )
         with asyncio.Runner(loop_factory=lockstep_loop_factory) as loop:
             result = loop.run(_flown_here(runner.run()))
-        row = row_of(result, metrics) | {"folder": str(result.folder)}
+        row = row_of(result, metrics, decide) | {"folder": str(result.folder)}
     except Exception as err:  # a run that fails is a row with its reason
         row = failed_row(err)
     return row | {"wall_s": time.perf_counter() - started}
@@ -111,7 +112,12 @@ def _stop_flying() -> int:
 
 def failed_row(err: BaseException) -> dict[str, Any]:
     """A run that did not fly to its end: its reason."""
-    return {"passed": False, "error": f"{type(err).__name__}: {err}", "folder": ""}
+    return {
+        "passed": False,
+        "failed_checks": "",
+        "error": f"{type(err).__name__}: {err}",
+        "folder": "",
+    }
 
 
 def _column(values: list[Any]) -> Callable[[Any], Any]:
@@ -187,11 +193,19 @@ def _ignore_stop_signals() -> None:
 
 
 @contextlib.contextmanager
-def _client(workers: int, scheduler: str | None) -> Iterator[Any]:
+def _client(
+    workers: int, scheduler: str | None, dashboard: Callable[[str], None] | None = None
+) -> Iterator[Any]:
+    """A client of the cluster at `scheduler`, or of a LocalCluster of `workers` processes.
+    The scheduler's web server listens on a free port of loopback, with no dashboard unless
+    `dashboard` is given (it is handed the dashboard's address): Dask's default port 8787,
+    taken by another cluster, printed a warning on every campaign."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
         with Client(scheduler, timeout="10s") as client:
+            if dashboard is not None:
+                dashboard(str(client.dashboard_link))
             yield client
         return
     with (
@@ -199,13 +213,18 @@ def _client(workers: int, scheduler: str | None) -> Iterator[Any]:
             n_workers=workers,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address="127.0.0.1:0" if dashboard is not None else None,
+            # without a dashboard the scheduler still serves /health and the like: on a
+            # free port, not on 8787
+            scheduler_kwargs=None if dashboard is not None else {"dashboard_address": ":0"},
             silence_logs=logging.CRITICAL,  # a worker that dies is retried, and said so here
             host="127.0.0.1",
         ) as cluster,
         Client(cluster) as client,
     ):
         client.run(_ignore_stop_signals)
+        if dashboard is not None:
+            dashboard(str(client.dashboard_link))
         yield client
 
 
@@ -216,8 +235,10 @@ def run_campaign(
     scheduler: str | None = None,
     resume: bool = False,
     on_row: Callable[[Run, dict[str, Any]], None] | None = None,
+    dashboard: Callable[[str], None] | None = None,
 ) -> Outcome:
-    """Fly every run not yet finished in `out`, writing each as it finishes."""
+    """Fly every run not yet finished in `out`, writing each as it finishes; `dashboard`,
+    if given, is handed the cluster's dashboard address (and there is one)."""
     from distributed import as_completed
 
     started = time.perf_counter()
@@ -231,7 +252,7 @@ def run_campaign(
     todo = [r for r in campaign.runs if r.index not in done]
     kinds = column_kinds(campaign)
     failed = 0
-    with _client(workers or os.cpu_count() or 1, scheduler) as client:
+    with _client(workers or os.cpu_count() or 1, scheduler, dashboard) as client:
         futures = {
             client.submit(
                 fly,
@@ -240,6 +261,7 @@ def run_campaign(
                 run.seed,
                 str(out / SESSIONS / f"run-{run.index:05d}"),
                 campaign.metrics,
+                campaign.decide,
                 key=f"{campaign.name}-run-{run.index}-{campaign.seed}",
                 pure=False,
             ): run

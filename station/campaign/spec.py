@@ -14,6 +14,8 @@
                                # choice = [...], and round = true for whole numbers
 
     plot = ["net_yaw_deg"]     # metrics drawn against each varied key in the report
+    decide = ["net yaw"]       # the checks (by name, or kind) that decide whether a run
+                               # passed; by default all of the base session's
 
 Run i (0, 1, ...) draws from numpy's generator seeded with (seed, i) and flies with the
 vehicle seed drawn there too, so any run can be repeated alone. Every run's session is read
@@ -86,6 +88,7 @@ class Campaign:
     metrics: tuple[str, ...] = ()
     description: str = ""
     plot: tuple[str, ...] = ()  # metrics drawn against each varied key in the report
+    decide: tuple[str, ...] = ()  # the checks that decide a run's pass (empty: all)
     _runs: tuple[Run, ...] = field(default=(), repr=False)
 
     @property
@@ -184,7 +187,7 @@ def load_campaign(path: str | Path) -> Campaign:
         raise CampaignError(f"{path}: cannot read: {err.strerror}") from err
     except tomllib.TOMLDecodeError as err:
         raise CampaignError(f"{file}: not valid TOML: {err}") from err
-    known = {"name", "description", "base", "seed", "runs", "param", "metrics", "plot"}
+    known = {"name", "description", "base", "seed", "runs", "param", "metrics", "plot", "decide"}
     unknown = sorted(set(data) - known)
     if unknown:
         raise _fail(file, unknown[0], "is not a key a campaign file knows")
@@ -205,9 +208,11 @@ def load_campaign(path: str | Path) -> Campaign:
         raise _fail(file, "param", "must be [[param]] tables")
     metrics = data.get("metrics", [])
     plot = data.get("plot", [])
-    for key, names in (("metrics", metrics), ("plot", plot)):
+    decide = data.get("decide", [])
+    for key, names in (("metrics", metrics), ("plot", plot), ("decide", decide)):
         if not isinstance(names, list) or not all(isinstance(m, str) for m in names):
-            raise _fail(file, key, "must be a list of metric names")
+            what = "check names" if key == "decide" else "metric names"
+            raise _fail(file, key, f"must be a list of {what}")
     campaign = Campaign(
         name=str(data.get("name", path.stem)),
         path=path,
@@ -219,6 +224,7 @@ def load_campaign(path: str | Path) -> Campaign:
         metrics=tuple(metrics),
         description=str(data.get("description", "")),
         plot=tuple(plot),
+        decide=tuple(decide),
     )
     keys = campaign.keys
     if len(set(keys)) != len(keys):
@@ -230,6 +236,12 @@ def load_campaign(path: str | Path) -> Campaign:
         for m in names:
             if m not in METRICS and not m.startswith("check."):
                 raise _fail(file, key, f"unknown metric {m!r}; one of {', '.join(METRICS)}")
+    checks = load(base).checks
+    named = {c.name for c in checks} | {c.kind for c in checks}
+    for name in campaign.decide:
+        if name not in named:
+            raise _fail(file, "decide", f"{name!r} is not a check of {base_name} (its checks: "
+                        f"{', '.join(repr(c.name) for c in checks) or 'none'})")  # fmt: skip
     all_runs = expand(campaign)
     for run in all_runs:  # every session it will fly, read now: a bad value is named first
         try:

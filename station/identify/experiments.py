@@ -1,5 +1,5 @@
 """The experiments `scamp-station identify` flies, through the link and nothing else of the
-vehicle's (SPEC.md's messages; SIM_RESET where the vehicle offers it, to put it back where
+vehicle's (docs/protocol.md's messages; SIM_RESET where the vehicle offers it, to put it back where
 it started between experiments, as an operator in a tank would):
 
 1. each prop alone: a step to +c, a reversal to -c, a step back to 0, read off STATUS

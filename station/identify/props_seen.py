@@ -18,6 +18,9 @@ from ..planning.lag_filter import first_order_lag
 
 GRID_S = 0.005  # the simulation's step
 MIN_MOVING = 5.0  # command units: a flight that never commanded more has nothing to fit
+LAG_AT_BOUND_S = 0.005  # a lag fitted this small sits at its bound (0): the props follow
+#: at once, and the lag's uncertainty (the fit's slope there is flat) means nothing
+MAX_SIGMA_S = {"delay": 0.1, "lag": 0.5}  # past these a fit cannot tell the figure
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,13 +39,37 @@ class PropsSeen:
         (lag_s forward, lag_high_s the other way, either order) shows one lag in between:
         off is outside that range."""
         low, high = sorted((lag_s, lag_s if lag_high_s is None else lag_high_s))
-        lag_reach = 3 * self.lag_sigma if math.isfinite(self.lag_sigma) else 0.0
+        at_bound = self.lag_s < LAG_AT_BOUND_S
+        lag_reach = 0.0 if at_bound or not math.isfinite(self.lag_sigma) else 3 * self.lag_sigma
         delay_reach = 3 * self.delay_sigma if math.isfinite(self.delay_sigma) else 0.0
         lag_off = self.lag_s < low - max(0.05, 0.2 * low, lag_reach) or self.lag_s > high + max(
             0.05, 0.2 * high, lag_reach
         )
         delay_off = abs(self.delay_s - delay_s) > max(0.04, 0.2 * delay_s, delay_reach)
         return lag_off or delay_off
+
+    def cannot_tell(self) -> str | None:
+        """Why this fit cannot tell the delay or the lag (its uncertainty unbounded, or
+        larger than the figure could matter by), or None where it can. A lag at its bound
+        (0) is told: the props follow at once."""
+        why = []
+        for name, value, sigma in (
+            ("delay", self.delay_s, self.delay_sigma),
+            ("lag", self.lag_s, self.lag_sigma),
+        ):
+            if name == "lag" and value < LAG_AT_BOUND_S:
+                continue
+            if not math.isfinite(sigma) or sigma > MAX_SIGMA_S[name]:
+                spread = "unbounded" if not math.isfinite(sigma) else f"+- {sigma:.2g} s"
+                why.append(f"the {name} ({value:.2f} s, {spread})")
+        if not why:
+            return None
+        return (
+            f"the props' fit to {self.statuses} STATUS cannot tell {' or '.join(why)}: the "
+            "commands this session sent hold too steady, or change too slowly against the "
+            "STATUS period, to separate a delay from a lag; scamp-station identify measures "
+            "them with steps"
+        )
 
     def prop_line(self, prop: int, delay_s: float, lag_s: float, lag_reverse_s: float) -> str:
         """What one prop showed against its line in the vehicle profile (prop 1-based)."""

@@ -4,7 +4,7 @@ Two uses: pre-compensating a script's commands so that the prop speeds follow th
 (c(t) = s(t) + tau s'(t), the inverse of the lag; the delay only shifts the whole motion
 later, which leaves the end pose as it is, so the station just waits it out), and predicting
 the motion that uncompensated commands give (to check a run against what the planner
-expects). Written from SPEC.md's description; it does not borrow the emulator's code.
+expects). Written from docs/protocol.md's description; it does not borrow the emulator's code.
 """
 
 from __future__ import annotations

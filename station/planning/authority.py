@@ -2,7 +2,8 @@
 
 An authority is a set of se(3) directions the vehicle can push independently: standard
 basis elements (A1..A6), combinations (the paper's B1 = A1 + A2), or what the healthy props
-give under SPEC.md's geometry (a lone prop of a pair pushes rotation and translation at once).
+give under docs/protocol.md's geometry (a lone prop of a pair pushes rotation and translation
+at once).
 """
 
 from __future__ import annotations

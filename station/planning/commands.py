@@ -1,6 +1,6 @@
 """From a script to the vehicle's 8-bit prop commands, and what the 8 bits cost.
 
-Prop speeds are sum_j u_j(t) * speeds_per_unit[j] (the pair mixing of SPEC.md, or a lone
+Prop speeds are sum_j u_j(t) * speeds_per_unit[j] (the pair mixing of docs/protocol.md, or a lone
 prop's own thrust). A script that needs more than -128..127 is refused, naming the prop,
 the time and the command, or stretched: for a drift-free system, running the same path
 c times slower (u(t/c)/c on [0, c t_f]) reaches exactly the same X(t_f).

@@ -3,7 +3,7 @@ delay, a first-order lag forward and in reverse, a gain each way beyond a deadba
 curve that saturates. `scamp-station identify` measures these; a session reads them from
 its `[vehicle] profile` (vehicle.toml, in the keys of a scamp-sim prop profile).
 
-Written from what identify measures and SPEC.md's prop model; the emulator's own code is
+Written from what identify measures and docs/protocol.md's prop model; the emulator's own code is
 not borrowed (the station may not import it)."""
 
 from __future__ import annotations

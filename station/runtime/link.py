@@ -347,8 +347,8 @@ class VehicleLink:
         attempts: int = REQUEST_ATTEMPTS,
     ) -> p.Ack:
         """Send a frame that is answered by ACK and return the ACK (any result). A lost frame
-        or a lost ACK (a noisy line) is sent again, with a new SEQ: every request of SPEC.md
-        can be repeated without harm."""
+        or a lost ACK (a noisy line) is sent again, with a new SEQ: every request of
+        docs/protocol.md can be repeated without harm."""
         type_ = int(message.TYPE)
         for attempt in range(1, attempts + 1):
             seq_next = self.seq.next_seq

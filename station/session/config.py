@@ -478,7 +478,7 @@ def _fault(file: str, i: int, t: object) -> Fault:
 
 
 def _fault_value(r: _Reader, kind: FaultKind) -> int:
-    """What the vehicle will take (SPEC.md's SIM_FAULT): WEAK a thrust of 0..100%, STUCK a
+    """What the vehicle will take (docs/protocol.md's SIM_FAULT): WEAK a thrust of 0..100%, STUCK a
     speed that fits an i8; DEAD and RECOVER take none. A fault that the vehicle would refuse,
     or that would mean something else than it says, is refused here, before anything runs."""
     value = r.get("value", (int, float))

@@ -1,7 +1,7 @@
 """The session file's faults, injected at their times as SIM_FAULT, counted from the start of
 the first leg (vehicle time). Whether the vehicle is a simulator is what its HELLO_ACK says
-(flags bit 0, SPEC), not whether the station started it: on one that is not, each fault is
-skipped and said."""
+(flags bit 0, docs/protocol.md), not whether the station started it: on one that is not,
+each fault is skipped and said."""
 
 from __future__ import annotations
 

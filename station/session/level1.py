@@ -115,6 +115,8 @@ class Level1:
         self.legs_done = 0  # in all maneuvers so far
         self.corrections = 0
         self.stops: list[Level1Stop] = []
+        # the last time Level 1 met its tolerance: vehicle time, mm and degrees off, or None
+        self.met: tuple[float, float, float] | None = None
 
     async def measure(self) -> np.ndarray:
         here, t = await self.pilot.measure()
@@ -182,9 +184,13 @@ class Level1:
         if not attitude_only:
             self.warn_of_tracking_noise()
         history: list[float] = []  # the error before each correction: mm (degrees, attitude)
+        self.met = None
         for n in range(lv.max_corrections + 1):
             dp, da = errors(here, target)
             if (attitude_only or dp <= lv.tolerance_mm) and da <= lv.tolerance_deg:
+                self.met = (round(self.aim.pose_t, 3), dp, da)
+                if n:
+                    self.pilot.say(f"Level 1: within tolerance, {dp:.2f} mm, {da:.3f} deg off")
                 return
             history.append(da if attitude_only else dp)
             if n == lv.max_corrections:
@@ -276,6 +282,34 @@ class Level1:
                 round(da, 4),
                 text,
             )
+        )
+
+    def held(self, final: np.ndarray, target: np.ndarray, final_t: float) -> None:
+        """The session's final pose, measured after the hold: where it is outside the
+        tolerance Level 1 met, say why (the vehicle drifted while the props were held at
+        zero), so that every end outside the tolerance has its reason."""
+        lv = self.settings
+        if not lv.enabled or self.met is None:
+            return
+        dp, da = errors(final, target)
+        attitude_only = self.pilot.attitude_only()
+        if (attitude_only or dp <= lv.tolerance_mm) and da <= lv.tolerance_deg:
+            return
+        met_t, met_dp, met_da = self.met
+        drift = float(np.linalg.norm(self.aim.current_mm_s()))
+        why = (
+            f"it met the tolerance at t={met_t:.2f} s ({met_dp:.2f} mm, {met_da:.3f} deg off); "
+            f"then, with the props held at zero for {final_t - met_t:.2f} s until the final "
+            f"measurement, it drifted"
+            + (f" with the current (about {drift:.1f} mm/s)" if drift > 0.05 else "")
+        )
+        self.pilot.say(
+            f"Level 1 ends {dp:.2f} mm, {da:.3f} deg off target (tolerance "
+            f"{lv.tolerance_mm:g} mm, {lv.tolerance_deg:g} deg): {why}",
+            "warning",
+        )
+        self.stops.append(
+            Level1Stop(round(final_t, 3), self.maneuver_index, round(dp, 4), round(da, 4), why)
         )
 
     def measurement_noise_mm(self) -> float:

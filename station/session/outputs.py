@@ -70,14 +70,20 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
     if "warning" in seen:
         lines.append(f"note: {seen['warning']}")
     for stop in result.get("level1_stops", []):
-        lines.append(f"Level 1 stopped short at t={stop['t']:.2f} s: {stop['why']}")
+        lines.append(f"Level 1 ended outside its tolerance at t={stop['t']:.2f} s: {stop['why']}")
     link = result.get("link", {})
     lines.append("link: " + ", ".join(f"{k} {v}" for k, v in link.items()))
     j = result.get("jitter_ms", {})
-    if j:
+    if result.get("clock", {}).get("kind") == "lockstep":
+        # each command goes out on its tick of vehicle time: there is no lateness to measure
         lines.append(
-            f"stream jitter (vehicle time): p50 {j['p50']:.2f} ms, p99 "
-            f"{j['p99']:.2f} ms, max {j['max']:.2f} ms"
+            f"clock: lockstep, {result['clock'].get('vehicle_s', 0):.1f} s of vehicle time; "
+            "every command sent on its tick (no stream jitter in lockstep)"
+        )
+    elif j:
+        lines.append(
+            f"stream jitter (vehicle time, real time x{result.get('clock', {}).get('time_scale')}"
+            f"): p50 {j['p50']:.2f} ms, p99 {j['p99']:.2f} ms, max {j['max']:.2f} ms"
         )
     return lines
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import math
 import multiprocessing as mp
 import os
 import shutil
@@ -126,6 +127,7 @@ class SessionRunner:
         self.start_pose: np.ndarray | None = None  # measured once armed
         self._hello_lost = 0  # frames lost (by SEQ) before the first handshake's answer
         self._lost_between_hellos = 0  # ... from it to the closing handshake's
+        self._vehicle_s: float | None = None  # the vehicle's time at the session's end
 
     # ----------------------------------------------------------------------- the session
     async def run(self) -> SessionResult:
@@ -195,9 +197,14 @@ class SessionRunner:
         if self.live is not None:
             self._say(f"Foxglove live view: connect to {self.live.url}", timed=False)
         info = await link.meet(self.port is None, self.clock_choice, self.session.plan_s)
+        pace = (
+            "lockstep (its clock moves only as the station grants it time)"
+            if link.engaged
+            else f"real time x{info.time_scale}"
+        )
         self._say(
             f"vehicle {info.firmware_id!r} on {link.port}: tick {info.tick_hz} Hz, "
-            f"watchdog {info.watchdog_ms} ms, time scale {info.time_scale}",
+            f"watchdog {info.watchdog_ms} ms, {pace}",
             timed=False,
         )
         self._hello_lost = link.stream.decoder.lost
@@ -246,6 +253,8 @@ class SessionRunner:
             self.phases.go(Phase.HOLDING, link.clock.now())
             pilot.activity = "holding"
             final, pose_t = await pilot.measure()
+            if pilot.maneuver_target is not None:
+                pilot.level1.held(final, pilot.maneuver_target, pose_t)
             return {"ok": True, "final": self._final(final, pose_t)}
         finally:
             pilot.flight.hold()
@@ -440,7 +449,9 @@ class SessionRunner:
                 # again well before it fires (0.9 s of wall time in all)
                 await link.handshake(timeout_s=FINAL_HELLO_TIMEOUT_S)
         self._lost_between_hellos = link.stream.decoder.lost - self._hello_lost
-        # a disarmed vehicle takes no MOTOR_CMD (SPEC: NOT_ARMED); zero it only if need be,
+        if link.clock.synced:  # vehicle seconds flown, read before the link lets go
+            self._vehicle_s = round(link.clock.now(), 3)
+        # a disarmed vehicle takes no MOTOR_CMD (NOT_ARMED); zero it only if need be,
         # also when the link failed: a vehicle that fell silent may still hear. The embedded
         # vehicle is left standing still where the session ended (it is stopped next); one
         # on a port goes back to real time
@@ -466,7 +477,7 @@ class SessionRunner:
                 "station": package_version(),
                 "vehicle": info.firmware_id if info is not None else None,
             },
-            clock=link.clock.describe() | link.lockstep_stats(),
+            clock=link.clock.describe() | link.lockstep_stats() | {"vehicle_s": self._vehicle_s},
             seed=self.seed if self.port is None else None,
             link=link_stats,
             vehicle=self._vehicle_summary(sim),
@@ -506,13 +517,17 @@ class SessionRunner:
             return None
         out: dict[str, object] = {
             "delay_s": round(seen.delay_s, 4),
-            "delay_sigma": round(seen.delay_sigma, 4),
+            "delay_sigma": _finite(seen.delay_sigma),
             "lag_s": round(seen.lag_s, 4),
-            "lag_sigma": round(seen.lag_sigma, 4),
+            "lag_sigma": _finite(seen.lag_sigma),
             "residual_rms": round(seen.residual_rms, 3),
             "statuses": seen.statuses,
         }
         believed = pilot.props
+        untold = seen.cannot_tell()
+        if untold is not None:  # nothing to hold against what the session declares
+            out["warning"] = untold
+            return out
         if believed.props is None:  # one lag and one delay, as declared
             if seen.disagrees(believed.delay_s, believed.lag_s):
                 out["warning"] = seen.line(believed.delay_s, believed.lag_s)
@@ -583,6 +598,11 @@ def _prop_model(pilot: LinkPilot) -> dict[str, Any]:
     else:
         out["source"] = "declared ([vehicle] lag and delay)"
     return out
+
+
+def _finite(sigma: float) -> float | None:
+    """An uncertainty for summary.json: None where the fit gives none (JSON has no inf)."""
+    return round(sigma, 4) if math.isfinite(sigma) else None
 
 
 async def _settled(work: asyncio.Future[Any]) -> None:

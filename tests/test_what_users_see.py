@@ -1,0 +1,49 @@
+"""What a session prints says what is so: a check's name says what it checks and its limit
+is printed beside it from the one figure the file gives; in lockstep there is no stream
+jitter or time scale to report, and the lines say what there is instead."""
+
+from __future__ import annotations
+
+import re
+
+from station.session.config import load
+from station.session.outputs import summary_lines
+from station.sessions import bundled
+
+
+def test_no_bundled_check_name_quotes_a_figure() -> None:
+    """A figure in a name ("about 180 (the paper: +-10)") is a second copy of the limit,
+    free to disagree with it: the limit is printed beside the name from the check itself."""
+    for name, path in bundled("sessions").items():
+        for check in load(path).checks:
+            assert not re.search(r"\d", check.name), f"{name}: {check.name!r}"
+
+
+def test_a_check_line_prints_the_limit_the_file_gives() -> None:
+    session = load(bundled("sessions")["tank-experiment"])
+    yaw = next(c for c in session.checks if c.kind == "yaw_deg")
+    summary = {
+        "session": "tank-experiment",
+        "passed": True,
+        "checks": [{"name": yaw.name, "observed": 164.1, "limit": "180 +- 20", "passed": True}],
+    }
+    (line,) = [ln for ln in summary_lines(summary) if ln.startswith("PASS ")]
+    assert line == f"PASS {yaw.name}: 164.1 (limit {yaw.expected:g} +- {yaw.tolerance:g})"
+
+
+def test_lockstep_says_its_clock_and_no_jitter() -> None:
+    base = {"session": "park", "passed": True, "jitter_ms": {"p50": 0.0, "p99": 0.0, "max": 0.0}}
+    lockstep = summary_lines(base | {"clock": {"kind": "lockstep", "vehicle_s": 19.46}})
+    assert not any("jitter (" in ln and "ms" in ln for ln in lockstep), lockstep
+    assert (
+        "clock: lockstep, 19.5 s of vehicle time; every command sent on its tick (no stream "
+        "jitter in lockstep)"
+    ) in lockstep
+    paced = summary_lines(
+        base
+        | {"clock": {"kind": "real-time", "time_scale": 4}, "jitter_ms": {"p50": 0.1, "p99": 2.5,
+                                                                         "max": 9.0}}
+    )  # fmt: skip
+    assert "stream jitter (vehicle time, real time x4): p50 0.10 ms, p99 2.50 ms, max 9.00 ms" in (
+        paced
+    )
