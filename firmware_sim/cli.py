@@ -11,7 +11,15 @@ from pathlib import Path
 from typing import TextIO
 
 from protocol.vehicle import DEFAULT_BAUD, DEFAULT_TICK_HZ, DEFAULT_WATCHDOG_MS
-from scamp_cli import OneLineParser, exit_status_of
+from scamp_cli import (
+    OneLineParser,
+    exit_status_of,
+    new_path,
+    number,
+    output_file,
+    seed,
+    text_file,
+)
 
 from .emulator import Emulator, EmulatorConfig
 from .prop_profile import ProfileError, PropProfile
@@ -60,6 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--prop-profile",
         metavar="FILE",
+        type=text_file,
         help="each prop's own delay, lag and gain forward and reverse, deadband and "
         "saturating curve (TOML; docs/emulator.md); --lag and --delay are its defaults",
     )
@@ -96,19 +105,25 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--drop", type=float, default=0.0, help="probability that a byte is lost, both directions"
     )
-    ap.add_argument("--seed", type=int, default=0, help="seed of every random source")
+    ap.add_argument("--seed", type=seed, default=0, help="seed of every random source")
     ap.add_argument(
         "--truth-log",
         metavar="FILE",
+        type=output_file,
         help="write ground truth (pose, prop speeds, faults) every tick, JSON lines",
     )
     ap.add_argument(
         "--summary-json",
         metavar="FILE",
+        type=output_file,
         help="write the exit summary (counters, violations, tick jitter, late ticks) as JSON",
     )
-    ap.add_argument("--log", metavar="FILE", help="violation log (default: stderr)")
-    ap.add_argument("--link", metavar="PATH", help="also make PATH a symlink to the pty")
+    ap.add_argument(
+        "--log", metavar="FILE", type=output_file, help="violation log (default: stderr)"
+    )
+    ap.add_argument(
+        "--link", metavar="PATH", type=new_path, help="also make PATH a symlink to the pty"
+    )
     ap.add_argument(
         "--no-sim-control",
         action="store_true",
@@ -123,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument(
         "--spin-ms",
-        type=float,
+        type=number(0, 1000),
         default=None,
         help="poll instead of sleeping for the last MS of wall time before each tick: a "
         "sleeping process can wake tens of ms late. Default: the whole tick at time scale 1 "

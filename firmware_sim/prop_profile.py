@@ -148,9 +148,11 @@ class PropProfile:
     @classmethod
     def load(cls, path: Path, base: PropResponse) -> PropProfile:
         try:
-            data = tomllib.loads(path.read_text())
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
         except OSError as err:
             raise ProfileError(f"cannot read {path}: {err.strerror}") from None
+        except UnicodeDecodeError:
+            raise ProfileError(f"{path}: is not a text file (a profile is TOML)") from None
         except tomllib.TOMLDecodeError as err:
             raise ProfileError(f"{path}: not TOML ({err})") from None
         try:

@@ -5,6 +5,7 @@ the argument types, and the package's version."""
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 import tempfile
@@ -183,6 +184,120 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"{value} must be 1 or more")
     return value
+
+
+def number(
+    low: float | None = None,
+    high: float | None = None,
+    *,
+    above: bool = False,
+    whole: bool = False,
+) -> Callable[[str], float]:
+    """An argparse type for a number a user gives: finite, at least `low` (more than it,
+    with `above`), at most `high`, a whole number with `whole`; argparse names the option
+    in the one line it prints."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(int(text)) if whole else float(text)
+        except ValueError:
+            kind = "a whole number" if whole else "a number"
+            raise argparse.ArgumentTypeError(f"{text!r} is not {kind}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text} is not a finite number")
+        too_low = low is not None and (value <= low if above else value < low)
+        if too_low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"{text} must be {_range(low, high, above)}")
+        return value
+
+    return parse
+
+
+def _range(low: float | None, high: float | None, above: bool) -> str:
+    if low is not None and high is not None:
+        return f"{'above ' if above else ''}{low:g}{' and up to ' if above else '..'}{high:g}"
+    if low is not None:
+        return f"{'above' if above else 'at least'} {low:g}"
+    return f"at most {high:g}"
+
+
+def whole_number(low: int | None = None, high: int | None = None) -> Callable[[str], int]:
+    """number(), for a whole number."""
+    parse = number(low, high, whole=True)
+    return lambda text: int(parse(text))
+
+
+#: a seed of every random draw: what numpy's generators take
+seed = whole_number(0, 2**32 - 1)
+#: a TCP port to listen on (0: any free one)
+tcp_port = whole_number(0, 65535)
+
+
+def output_file(text: str) -> str:
+    """A file a command will write: not a folder, in a folder that exists and takes files.
+    Checked before anything starts, not after a flight."""
+    import os
+
+    path = os.path.abspath(text)
+    if os.path.isdir(path):
+        raise argparse.ArgumentTypeError(f"{text}: is a folder, not a file")
+    folder = os.path.dirname(path)
+    if not os.path.isdir(folder):
+        raise argparse.ArgumentTypeError(f"{text}: no folder {folder}")
+    existed = os.path.exists(path)
+    try:  # opened to append, so nothing it holds is lost; made and removed if it was not there
+        with open(path, "a"):
+            pass
+    except OSError as err:
+        raise argparse.ArgumentTypeError(f"{text}: cannot write there: {err.strerror}") from None
+    if not existed:
+        os.remove(path)
+    return text
+
+
+def new_path(text: str) -> str:
+    """A path a command will make (a symlink, say): not a folder, in a folder that exists
+    and takes files. What is there now is replaced, and not opened."""
+    import os
+
+    path = os.path.abspath(text)
+    folder = os.path.dirname(path)
+    if os.path.isdir(path) and not os.path.islink(path):
+        raise argparse.ArgumentTypeError(f"{text}: is a folder")
+    if not os.path.isdir(folder):
+        raise argparse.ArgumentTypeError(f"{text}: no folder {folder}")
+    if not os.access(folder, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{text}: cannot write in {folder}")
+    return text
+
+
+def text_file(text: str) -> str:
+    """A file a command will read: there, a file, readable, and text (UTF-8)."""
+    import os
+
+    if not os.path.exists(text):
+        raise argparse.ArgumentTypeError(f"{text}: no such file")
+    if os.path.isdir(text):
+        raise argparse.ArgumentTypeError(f"{text}: is a folder, not a file")
+    try:
+        with open(text, encoding="utf-8") as f:
+            f.read()
+    except OSError as err:
+        raise argparse.ArgumentTypeError(f"{text}: cannot read it: {err.strerror}") from None
+    except UnicodeDecodeError:
+        raise argparse.ArgumentTypeError(f"{text}: is not a text file") from None
+    return text
+
+
+def existing_folder(text: str) -> str:
+    """A folder a command will read: there, and a folder."""
+    import os
+
+    if not os.path.exists(text):
+        raise argparse.ArgumentTypeError(f"{text}: no such folder")
+    if not os.path.isdir(text):
+        raise argparse.ArgumentTypeError(f"{text}: is a file, not a folder")
+    return text
 
 
 def positive_float(text: str) -> float:

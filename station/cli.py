@@ -15,7 +15,14 @@ import sys
 from typing import Protocol
 
 from protocol.conformance import CheckResult, run_suite
-from scamp_cli import OneLineParser, exit_status_of, positive_int, time_scale
+from scamp_cli import (
+    OneLineParser,
+    exit_status_of,
+    output_file,
+    positive_int,
+    time_scale,
+    writable_folder,
+)
 
 from . import identify_cli, plan_cli, run_cli, show_cli, watch_cli
 from .campaign import cli as campaign_cli
@@ -106,10 +113,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     command("plan", "plan a motion script and report its exact end point", plan_cli)
     figs = sub.add_parser("figures", help="regenerate the paper's Figures 3-8 as PNG files")
-    figs.add_argument("folder", help="where to write figure3.png .. figure8.png")
+    figs.add_argument(
+        "folder",
+        type=lambda text: writable_folder(text, "folder"),
+        help="where to write figure3.png .. figure8.png (made if need be)",
+    )
     figs.set_defaults(func=cmd_figures)
     acc = sub.add_parser("accuracy", help="terminal error of scripts (a) and (b) against eps")
-    acc.add_argument("--plot", metavar="PNG", help="also write the log-log plot")
+    acc.add_argument("--plot", metavar="PNG", type=output_file, help="also write the log-log plot")
     acc.set_defaults(func=cmd_accuracy)
     sessions = sub.add_parser(
         "sessions",

@@ -9,21 +9,31 @@ import shlex
 import sys
 from pathlib import Path
 
-from scamp_cli import EXIT_BAD_INPUT, EXIT_PASSED, add_port_argument
+from scamp_cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_PASSED, add_port_argument, output_file
 
 from .runtime.lockstep import lockstep_loop_factory
+
+
+def _sim_options(text: str) -> str:
+    """--sim's string, which must split as a shell would split it."""
+    try:
+        shlex.split(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"{text!r} does not split into options: {err}") from None
+    return text
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     add_port_argument(ap, "identifies")
     ap.add_argument(
         "--out",
-        type=Path,
+        type=lambda text: Path(output_file(text)),
         default=Path("vehicle.toml"),
         help="the vehicle profile to write (default vehicle.toml; its plot beside it, .png)",
     )
     ap.add_argument(
         "--sim",
+        type=_sim_options,
         default="",
         metavar="ARGS",
         help="options for the embedded scamp-sim, as one string: --sim '--prop-profile "
@@ -58,4 +68,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"scamp-station identify: cannot write {args.out}: {err.strerror}", file=sys.stderr)
         return EXIT_BAD_INPUT
     print("wrote " + ", ".join(str(p) for p in written))
+    flagged = result.flagged()
+    if flagged:  # said last, where a script reading the output looks
+        print(
+            f"identify: {'; '.join(flagged)} (see the points in {args.out}): the profile is "
+            "written, and its calibration is in doubt"
+        )
+        return EXIT_FAILED
     return EXIT_PASSED

@@ -5,13 +5,19 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import sys
 from typing import cast
 
 import numpy as np
 
+from scamp_cli import number, output_file, whole_number
+
 from .planning.errors import PlanningError
 from .planning.planner import SCRIPT_NAMES, Plan, plan
+
+EPS = number(0, 1, above=True)
+TF_S = number(0, 3600, above=True)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -26,9 +32,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=_gamma,
         help="target Wei-Norman coordinates g1..g6, comma separated (default: the paper's example)",
     )
-    p.add_argument("--eps", type=float, help="the small parameter eps")
-    p.add_argument("--tf", type=float, help="maneuver time t_f in seconds")
-    p.add_argument("--M", type=float, dest="m", help="number of periods (>= 1/(pi eps))")
+    p.add_argument("--eps", type=EPS, help="the small parameter eps (above 0, at most 1)")
+    p.add_argument("--tf", type=TF_S, help="maneuver time t_f in seconds (up to an hour)")
+    p.add_argument(
+        "--M", type=number(0, 10_000, above=True), dest="m",
+        help="number of periods (>= 1/(pi eps))",
+    )  # fmt: skip
     p.add_argument("--authority", help="for general: A1,A2,A4 or B1=A1+A2,B2=A2+A5 or a/b/c")
     p.add_argument(
         "--refine",
@@ -47,7 +56,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--legs",
-        type=int,
+        type=whole_number(1, 100),
         default=1,
         metavar="N",
         help="go through N-1 intermediate target points on the geodesic to gamma: "
@@ -55,17 +64,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--rate",
-        type=float,
+        type=number(0, 1000, above=True),
         default=50.0,
         help="command stream rate for --samples and the quantization error (Hz)",
     )
     p.add_argument(
         "--samples",
         metavar="FILE",
+        type=output_file,
         help="write the controls eps*u_i as CSV "
         "(t,u1..u6: body velocities in rad/s and m/s) sampled at --rate",
     )
-    p.add_argument("--plot", metavar="PNG", help="plot controls and gamma(t) against targets")
+    p.add_argument(
+        "--plot", metavar="PNG", type=output_file, help="plot controls and gamma(t) against targets"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -74,6 +86,8 @@ def _gamma(text: str) -> tuple[float, ...]:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"gamma must be 6 numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"gamma must be 6 finite numbers, got {text!r}")
     if len(values) != 6:
         raise argparse.ArgumentTypeError(f"gamma must be 6 numbers, got {len(values)}")
     return values

@@ -18,6 +18,7 @@ from scamp_cli import (
     EXIT_LINK_FAILED,
     EXIT_PASSED,
     add_port_argument,
+    seed,
     stop_signal,
     time_scale,
     writable_folder,
@@ -63,7 +64,7 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--seed",
-        type=int,
+        type=seed,
         help="seed of every random draw of the embedded vehicle (default: the session's "
         "[sim] seed, else 0)",
     )

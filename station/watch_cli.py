@@ -12,7 +12,14 @@ import sys
 
 import protocol as p
 from protocol.vehicle import DEFAULT_BAUD
-from scamp_cli import EXIT_BAD_INPUT, add_port_argument, positive_float, positive_int, time_scale
+from scamp_cli import (
+    EXIT_BAD_INPUT,
+    add_port_argument,
+    positive_float,
+    positive_int,
+    time_scale,
+    whole_number,
+)
 
 from .runtime.link import VehicleLink
 from .session.config import SessionError
@@ -20,6 +27,8 @@ from .session.foxglove_record import FoxgloveRecord
 from .session.live_view import LiveView, add_foxglove_argument
 from .session.view import health_text, props_text
 from .sim_process import SimProcess
+
+PERIOD_MS = whole_number(0, 65535)  # SET_RATE's period, a u16
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
@@ -42,8 +51,8 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
         default=1.0,
         help="vehicle seconds between lines (default 1)",
     )
-    ap.add_argument("--status-ms", type=int, help="ask for STATUS every MS (0 turns it off)")
-    ap.add_argument("--pose-ms", type=int, help="ask for POSE every MS (0 turns it off)")
+    ap.add_argument("--status-ms", type=PERIOD_MS, help="ask for STATUS every MS (0 turns it off)")
+    ap.add_argument("--pose-ms", type=PERIOD_MS, help="ask for POSE every MS (0 turns it off)")
     ap.add_argument(
         "--time-scale", type=time_scale, default=1, help="for the embedded scamp-sim (default 1)"
     )

@@ -19,12 +19,13 @@ STALL_S = 0.3
 
 def _without_wall_clock(value: object) -> object:
     """A summary with what the wall clock decides taken out: fields named for it, the folder
-    (named for the second it started) and the vehicle's real-time tick lateness."""
+    (named for the second it started), the vehicle's real-time tick lateness, and the pty the
+    operating system gave the vehicle (the next free one)."""
     if isinstance(value, dict):
         return {
             k: _without_wall_clock(v)
             for k, v in value.items()
-            if "wall" not in k and k not in {"folder", "tick_jitter_ms", "late_ticks"}
+            if "wall" not in k and k not in {"folder", "tick_jitter_ms", "late_ticks", "port"}
         }
     if isinstance(value, list):
         return [_without_wall_clock(v) for v in value]

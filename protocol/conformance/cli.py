@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 
-from scamp_cli import OneLineParser, exit_status_of
+from scamp_cli import OneLineParser, exit_status_of, positive_int
 
 from ..vehicle import DEFAULT_BAUD
 from .checks import CheckResult, run_suite
@@ -24,7 +24,10 @@ def main(argv: list[str] | None = None) -> int:
         "socket://host:port, spy:///dev/pts/3)",
     )
     ap.add_argument(
-        "--baud", type=int, default=DEFAULT_BAUD, help=f"line rate (default {DEFAULT_BAUD})"
+        "--baud",
+        type=positive_int,
+        default=DEFAULT_BAUD,
+        help=f"line rate (default {DEFAULT_BAUD})",
     )
     args = ap.parse_args(argv)
 

@@ -13,6 +13,19 @@ from scamp_cli import STOP_SIGNALS, positive_int, stop_signal, stop_words, writa
 from ..session.config import SessionError
 from ..sessions import resolve
 
+SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")  # Dask's comms
+
+
+def _scheduler(text: str) -> str:
+    """A Dask scheduler's address: SCHEME://HOST:PORT (tcp:// and the like)."""
+    scheme, sep, rest = text.partition("://")
+    if not sep or scheme not in SCHEMES or not rest:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a scheduler address (tcp://HOST:PORT, tls://HOST:PORT, or "
+            f"another of Dask's {', '.join(SCHEMES)})"
+        )
+    return text
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("campaign", help="a campaign file (TOML), or the name of a bundled one")
@@ -25,6 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS",
+        type=_scheduler,
         help="submit to the Dask cluster of this scheduler (tcp://host:8786), whose "
         "workers have this project installed",
     )

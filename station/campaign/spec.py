@@ -182,9 +182,11 @@ def load_campaign(path: str | Path) -> Campaign:
     path = Path(path)
     file = path.name
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as err:
         raise CampaignError(f"{path}: cannot read: {err.strerror}") from err
+    except UnicodeDecodeError:
+        raise CampaignError(f"{path}: is not a text file (a campaign file is TOML)") from None
     except tomllib.TOMLDecodeError as err:
         raise CampaignError(f"{file}: not valid TOML: {err}") from err
     known = {"name", "description", "base", "seed", "runs", "param", "metrics", "plot", "decide"}

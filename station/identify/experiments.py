@@ -118,6 +118,21 @@ def rate_over(
     return float(twist[ROTATION_AXIS[pair]] if rotation else twist[3 + TRANSLATION_AXIS[pair]])
 
 
+def tilt_over(poses: Sequence[tuple[float, np.ndarray]], t0: float, t1: float, pair: int) -> float:
+    """The mean, over the POSEs stamped in [t0, t1] (trapezoids, the same stretch as
+    `rate_over`), of the term a pendulum rights the pair's rotation by: the pendulum turns
+    the body at (-g_y, g_x, 0)/tau with g world up in body axes, so about b1 (roll) -g_y,
+    about b2 (pitch) g_x, and nothing about b3 (yaw)."""
+    axis = ROTATION_AXIS[pair]
+    inside = [(t, x) for t, x in poses if t0 <= t <= t1]
+    if axis == 2 or len(inside) < 2:
+        return 0.0
+    times = np.array([t for t, _ in inside])
+    ups = np.array([x[:3, :3].T @ np.array([0.0, 0.0, 1.0]) for _, x in inside])
+    term = -ups[:, 1] if axis == 0 else ups[:, 0]
+    return float(np.trapezoid(term, times) / (times[-1] - times[0]))
+
+
 class Experimenter:
     """Plays schedules through the command stream on an armed vehicle and keeps what the
     vehicle says meanwhile. Between experiments it puts the vehicle back where it started:

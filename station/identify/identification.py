@@ -14,15 +14,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 import protocol as p
-from protocol.vehicle import COMMAND_MAX, N_PAIRS, N_PROPS
+from protocol.vehicle import COMMAND_MAX, N_PAIRS, N_PROPS, ROTATION_AXIS
 from scamp_cli import package_version
 
 from ..planning.prop_specs import PropSpec
 from ..runtime.link import VehicleLink
 from ..runtime.streamer import CommandStreamer
 from ..sim_process import SimProcess
-from .calibration_fit import LineFit, fit_line
+from .calibration_fit import MODEL_SHARE, LineFit, effective_commands, fit_line
 from .experiments import (
     CALIBRATION_COMMANDS,
     POSE_MS_CALIBRATION,
@@ -38,6 +40,7 @@ from .experiments import (
     rate_over,
     resting,
     settle_time,
+    tilt_over,
 )
 from .homing import TOLERANCE_DEG, TOLERANCE_MM, Homecoming, Homing
 from .step_fit import Figure, deadband, fit_step, gain
@@ -110,6 +113,16 @@ class Identification:
             "calibration": calibration,
         }
 
+    def flagged(self) -> list[str]:
+        """The fits this identification flags, one phrase each (a calibration line that is
+        not straight): a profile written from them is in doubt."""
+        return [
+            f"pair {k + 1}'s {kind} calibration is not straight"
+            for k in range(N_PAIRS)
+            for kind, line in (("rotation", self.rotation[k]), ("translation", self.translation[k]))
+            if not line.straight
+        ]
+
     def lines(self) -> list[str]:
         out = [f"identified {self.vehicle!r} in {self.vehicle_s:.0f} s of vehicle time"]
         for n, f in enumerate(self.props, 1):
@@ -181,14 +194,30 @@ def analyse_prop(prop: int, readings: Readings, times: list[float]) -> PropFigur
 
 
 def analyse_pair(
-    pair: int, rotation: bool, readings: Readings, times: list[float], settle_s: float = SETTLE_S
+    pair: int,
+    rotation: bool,
+    readings: Readings,
+    times: list[float],
+    settle_s: float = SETTLE_S,
+    props: Sequence[PropFigures] = (),
 ) -> LineFit:
-    commands, rates = [], []
-    for i, c in enumerate(c * s for c in CALIBRATION_COMMANDS for s in (1, -1)):
-        start, end = times[1 + i], times[2 + i]
-        commands.append(float(c))
-        rates.append(rate_over(readings.poses, start + settle_s, end, pair, rotation))
-    return fit_line(commands, rates)
+    """The pair's Figure-11 line. Each point's command is where the pair's props stood on
+    average over its window, through their delay and lag as measured (`props`, all six;
+    none: as commanded), and a roll or pitch pair's points carry the tilt's pendulum term
+    (`tilt_over`), fitted alongside: both bias the rates (calibration_fit)."""
+    signed = [float(c * s) for c in CALIBRATION_COMMANDS for s in (1, -1)]
+    windows = [(times[1 + i] + settle_s, times[2 + i]) for i in range(len(signed))]
+    rates = [rate_over(readings.poses, t0, t1, pair, rotation) for t0, t1 in windows]
+    tilts = [tilt_over(readings.poses, t0, t1, pair) for t0, t1 in windows]
+    commands, sigmas = signed, None
+    own = [f for n, f in enumerate(props) if n // 2 == pair]
+    if own:
+        delay = float(np.mean([f.delay.value for f in own]))
+        lag = float(np.mean([v for f in own for v in (f.lag_forward.value, f.lag_reverse.value)]))
+        commands = effective_commands(times[:-1], [0.0, *signed, 0.0], windows, delay, lag)
+        sigmas = [MODEL_SHARE * abs(e - c) for e, c in zip(commands, signed, strict=True)]
+    rights = rotation and ROTATION_AXIS[pair] != 2
+    return fit_line(commands, rates, tilts if rights else None, sigmas)
 
 
 def settle_of(props: Sequence[PropFigures]) -> float:
@@ -234,7 +263,7 @@ async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identificati
             for pair in range(N_PAIRS):
                 schedule = calibration_schedule(pair, rotating, settle_s)
                 readings, times = await experimenter.play(schedule)
-                out.append(analyse_pair(pair, rotating, readings, times, settle_s))
+                out.append(analyse_pair(pair, rotating, readings, times, settle_s, props))
                 await experimenter.put_back(settle_s)
     finally:
         streamer.stop()

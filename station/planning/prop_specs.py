@@ -126,9 +126,11 @@ class VehicleProfile:
     @classmethod
     def load(cls, path: Path) -> VehicleProfile:
         try:
-            data = tomllib.loads(path.read_text())
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
         except OSError as err:
             raise VehicleProfileError(f"cannot read {path}: {err.strerror or err}") from None
+        except UnicodeDecodeError:
+            raise VehicleProfileError(f"{path}: is not a text file (a profile is TOML)") from None
         except tomllib.TOMLDecodeError as err:
             raise VehicleProfileError(f"{path}: not TOML ({err})") from None
         return cls.from_tables(data, str(path.resolve()))

@@ -159,6 +159,8 @@ class _Reader:
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
         ):
             raise self._fail(key, f"must be a list of {n} numbers, got {value!r}")
+        if not all(math.isfinite(v) for v in value):
+            raise self._fail(key, f"must be a list of {n} finite numbers, got {value!r}")
         return tuple(float(v) for v in value)
 
     def done(self) -> None:
@@ -332,9 +334,11 @@ def load(path: str | Path, overrides: Sequence[tuple[str, Any]] = ()) -> Session
     """The session in `path`, with each (key, value) of `overrides` set first (--set)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as err:
         raise SessionError(f"{path}: cannot read: {err.strerror}") from err
+    except UnicodeDecodeError:
+        raise SessionError(f"{path}: is not a text file (a session file is TOML)") from None
     return loads(text, path, overrides)
 
 
@@ -444,7 +448,7 @@ def _maneuver(file: str, i: int, t: object) -> Maneuver:
         gamma=gamma,
         target=target,  # type: ignore[arg-type]
         tf=_tf(r),
-        eps=r.number("eps", None, positive=True),
+        eps=r.number("eps", None, positive=True, most=1.0),
         m=r.number("M", None, positive=True),
         refine=r.get("refine", bool, True),
         legs=int(r.number("legs", 1, positive=True) or 1),

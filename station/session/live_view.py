@@ -10,6 +10,8 @@ from dataclasses import dataclass
 import foxglove
 from foxglove.websocket import WebSocketServer
 
+from scamp_cli import tcp_port
+
 from .config import SessionError
 
 HOST = "127.0.0.1"
@@ -54,7 +56,7 @@ class LiveView:
 def add_foxglove_argument(ap: argparse.ArgumentParser) -> None:
     ap.add_argument(
         "--foxglove",
-        type=int,
+        type=tcp_port,
         nargs="?",
         const=DEFAULT_PORT,
         metavar="PORT",

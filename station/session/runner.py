@@ -16,6 +16,7 @@ import signal
 import time
 import traceback
 from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import AsyncExitStack
 from dataclasses import replace
 from pathlib import Path
@@ -150,10 +151,12 @@ class SessionRunner:
                 ) from None
             # the planning worker starts with the runner: it imports the planner while the
             # station starts and meets its vehicle, not when the first leg needs it
-            warm = asyncio.get_running_loop().run_in_executor(
-                self.pool, preferred_script, authority_left(self.session.authority)
-            )
-            station.push_async_callback(_settled, warm)
+            with contextlib.suppress(BrokenProcessPool):  # the worker died already: the
+                # first plan says so, as it would of a worker that died later
+                warm = asyncio.get_running_loop().run_in_executor(
+                    self.pool, preferred_script, authority_left(self.session.authority)
+                )
+                station.push_async_callback(_settled, warm)
             vehicle = AsyncExitStack()
             sim, link = await self._connect(vehicle)
             try:
