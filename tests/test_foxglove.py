@@ -34,6 +34,13 @@ def read_mcap(path: Path) -> dict[str, list[Message]]:
     return out
 
 
+def start_ns(path: Path) -> int:
+    """Where vehicle time 0 falls in session.mcap's log times (its `session` metadata)."""
+    with open(path, "rb") as f:
+        (session,) = [m for m in make_reader(f).iter_metadata() if m.name == "session"]
+    return int(session.metadata["start_unix_ns"])
+
+
 def frames(folder: Path) -> list[dict]:
     return [json.loads(line) for line in (folder / "frames.jsonl").read_text().splitlines()]
 
@@ -45,6 +52,7 @@ async def test_session_mcap_has_every_frame_pose_and_event_at_its_vehicle_time(t
     by_topic = read_mcap(folder / "session.mcap")
     assert set(by_topic) == set(TOPICS)
     logged = frames(folder)
+    zero = start_ns(folder / "session.mcap")
 
     # every frame on the wire, in order, at the frame log's vehicle time, with its bytes
     wire = by_topic["/wire"]
@@ -53,7 +61,8 @@ async def test_session_mcap_has_every_frame_pose_and_event_at_its_vehicle_time(t
         record = json.loads(message.data)
         assert (record["dir"], record["type"]) == (line["dir"], line["msg"])
         assert record["seq"] == line["seq"]
-        assert message.log_time / 1e9 == pytest.approx(line["vehicle_t"], abs=6e-5)
+        assert (message.log_time - zero) / 1e9 == pytest.approx(line["vehicle_t"], abs=6e-5)
+        assert record["vehicle_t"] == pytest.approx(line["vehicle_t"], abs=6e-5)  # its 4 places
         (frame,) = p.Decoder().feed(bytes.fromhex(_hex(record["data"])))
         assert p.MsgType(frame.type).name == line["msg"]
 
@@ -66,7 +75,7 @@ async def test_session_mcap_has_every_frame_pose_and_event_at_its_vehicle_time(t
     assert len(by_topic["/pose/measured"]) == len(poses) == len(by_topic["/scene"])
     # a POSE is logged at the vehicle's own stamp
     stamps = sorted(m.log_time for m in by_topic["/pose/measured"])
-    assert stamps == sorted(round(line["time_ms"] * 1e6) for line in poses)
+    assert stamps == sorted(zero + round(line["time_ms"] * 1e6) for line in poses)
     # the commands as sent
     sent = [line["commands"] for line in logged if line["msg"] == "MOTOR_CMD"]
     got = [json.loads(m.data)["cmd"] for m in by_topic["/commands"]]
@@ -74,7 +83,7 @@ async def test_session_mcap_has_every_frame_pose_and_event_at_its_vehicle_time(t
 
     # the true pose from the truth log, over the vehicle's whole run
     records = truth(result)
-    true_times = [m.log_time / 1e9 for m in by_topic["/pose/true"]]
+    true_times = [(m.log_time - zero) / 1e9 for m in by_topic["/pose/true"]]
     assert len(true_times) > len(poses)
     assert true_times[-1] == pytest.approx(records[-1]["t"], abs=1e-6)
     tf_children = {_child(m.data) for m in by_topic["/tf"]}
@@ -85,8 +94,35 @@ async def test_session_mcap_has_every_frame_pose_and_event_at_its_vehicle_time(t
     assert any(b"injecting" in e for e in events)
     (switch,) = result["switches"]
     level2 = next(m for m in by_topic["/log"] if b"Level 2" in m.data)
-    assert level2.log_time / 1e9 == pytest.approx(switch["time_s"], abs=1e-3)
+    assert (level2.log_time - zero) / 1e9 == pytest.approx(switch["time_s"], abs=1e-3)
     assert f"t={switch['time_s']:7.2f}s Level 2".encode() in level2.data
+
+
+@pytest.mark.asyncio
+async def test_session_mcap_says_when_what_and_on_what_it_was_flown(tmp_path) -> None:
+    """Log times are the day it was flown (not 1970): the session's wall-clock start plus
+    its vehicle time; the metadata names the session, its file, seed and versions and the
+    vehicle's HELLO_ACK; session.toml as flown is attached."""
+    import time
+
+    before = time.time_ns()
+    result = await run_session("park", tmp_path)
+    folder = Path(result["folder"])
+    path = folder / "session.mcap"
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        attachments = {a.name: a for a in reader.iter_attachments()}
+        first = min(m.log_time for _, _, m in reader.iter_messages(log_time_order=False))
+    session, vehicle = metadata["session"], metadata["vehicle"]
+    assert session["name"] == "park" and session["seed"] == "0"
+    assert session["file"].endswith("park.toml") and session["scamp_station"]
+    assert before <= int(session["start_unix_ns"]) <= first <= time.time_ns()
+    assert vehicle["firmware_id"] == "SCAMPSIM" and vehicle["lockstep"] == "True"
+    assert vehicle["rot_units_per_rad_s"] == "163" and vehicle["tick_hz"] == "50"
+    kept = attachments["session.toml"]
+    assert kept.media_type == "application/toml"
+    assert kept.data == (folder / "session.toml").read_bytes()
 
 
 def _hex(b64: str) -> str:

@@ -1,6 +1,9 @@
 """The session as Foxglove shows it: typed channels in one foxglove Context, written to
 session.mcap as the session runs and, with a live server on the same Context, served to
-a Foxglove app while it runs. Log time is vehicle time, in nanoseconds.
+a Foxglove app while it runs. Log time is the session's wall-clock start plus its vehicle
+time, in nanoseconds (Foxglove shows the day it was flown, not 1970); each JSON message also
+carries its vehicle time (`vehicle_t`), and the file's metadata `session` says where vehicle
+time 0 falls (`start_unix_ns`).
 
 Most channels follow from the wire (each frame sent or received, with its bytes): MOTOR_CMD
 gives the commands and the props' arrows, POSE the measured transform and the path, STATUS
@@ -14,6 +17,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -93,7 +97,12 @@ _LEVELS = {"info": LogLevel.Info, "warning": LogLevel.Warning, "error": LogLevel
 
 def _schema(name: str, properties: dict[str, Any]) -> foxglove.Schema:
     """A JSON schema named scamp.NAME (Foxglove shows schema names)."""
-    schema = {"type": "object", "title": f"scamp.{name}", "properties": properties}
+    vehicle_t = {"type": "number", "description": "vehicle time (s)"}
+    schema = {
+        "type": "object",
+        "title": f"scamp.{name}",
+        "properties": {"vehicle_t": vehicle_t, **properties},
+    }
     return foxglove.Schema(
         name=f"scamp.{name}", encoding="jsonschema", data=json.dumps(schema).encode()
     )
@@ -111,13 +120,13 @@ _WIRE_SCHEMA = _schema(
 )
 
 
-def nanoseconds(vehicle_t: float) -> int:
-    """Vehicle seconds as an MCAP log time (never before 0)."""
-    return max(0, round(vehicle_t * 1e9))
+def nanoseconds(vehicle_t: float, start_ns: int = 0) -> int:
+    """Vehicle seconds as an MCAP log time: `start_ns` (the wall clock at vehicle time 0, ns
+    since the epoch) plus the vehicle time, never before the start."""
+    return start_ns + max(0, round(vehicle_t * 1e9))
 
 
-def _stamp(vehicle_t: float) -> Timestamp:
-    ns = nanoseconds(vehicle_t)
+def _timestamp(ns: int) -> Timestamp:
     return Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
 
 
@@ -189,7 +198,10 @@ class FoxgloveRecord:
         path: Path | None,
         context: foxglove.Context | None = None,
         truth_log: Path | None = None,
+        start_ns: int | None = None,
     ) -> None:
+        """`start_ns`: the wall clock at vehicle time 0, ns since the epoch (default now)."""
+        self.start_ns = time.time_ns() if start_ns is None else start_ns
         # held for the record's life: a Context no one holds is collected, and closes its
         # channels with it
         self._context = ctx = context or foxglove.Context()
@@ -243,6 +255,25 @@ class FoxgloveRecord:
         self._target_gamma: list[float] = []
         self._points: list[tuple[np.ndarray, bool]] = []  # (position, final?)
 
+    def _ns(self, vehicle_t: float) -> int:
+        return nanoseconds(vehicle_t, self.start_ns)
+
+    def _stamp(self, vehicle_t: float) -> Timestamp:
+        return _timestamp(self._ns(vehicle_t))
+
+    def describe(self, name: str, fields: dict[str, object]) -> None:
+        """MCAP metadata `name`: each field as text (nothing without a file)."""
+        if self._writer is not None:
+            self._writer.write_metadata(name, {k: str(v) for k, v in fields.items()})
+
+    def attach(self, name: str, media_type: str, data: bytes) -> None:
+        """A file kept in session.mcap beside the messages (the session file, say)."""
+        if self._writer is not None:
+            now = time.time_ns()
+            self._writer.attach(
+                log_time=now, create_time=now, name=name, media_type=media_type, data=data
+            )
+
     # ------------------------------------------------------------------- from the wire
     def wire(
         self,
@@ -253,7 +284,7 @@ class FoxgloveRecord:
         raw: bytes,
     ) -> None:
         """One frame on the wire (a VehicleLink wire listener)."""
-        ns = nanoseconds(vehicle_t)
+        ns = self._ns(vehicle_t)
         name = (
             message.TYPE.name
             if isinstance(message, p.Message)
@@ -262,19 +293,25 @@ class FoxgloveRecord:
         # written out by hand, not json.dumps of a dict: the recording runs on the stream's
         # loop, twice for every frame (the names and base64 need no escaping)
         data = base64.b64encode(raw).decode()
+        t = f"{vehicle_t:.6f}"
         self._wire.log(
-            f'{{"dir": "{direction}", "seq": {seq}, "type": "{name}", "data": "{data}"}}',
+            f'{{"vehicle_t": {t}, "dir": "{direction}", "seq": {seq}, "type": "{name}", '
+            f'"data": "{data}"}}',
             log_time=ns,
         )
         if isinstance(message, p.MotorCmd):
             self._commanded = message.commands
-            self._commands.log(f'{{"cmd": [{", ".join(map(str, message.commands))}]}}', log_time=ns)
+            self._commands.log(
+                f'{{"vehicle_t": {t}, "cmd": [{", ".join(map(str, message.commands))}]}}',
+                log_time=ns,
+            )
         elif isinstance(message, p.Pose):
             self._pose(message)
         elif isinstance(message, p.Status):
             self._healthy = message.prop_ok
             self._status.log(
                 {
+                    "vehicle_t": vehicle_t,
                     "speeds": list(message.prop_speeds),
                     "healthy": [bool(message.prop_ok >> i & 1) for i in range(N_PROPS)],
                     "mode": message.mode.name,
@@ -287,12 +324,12 @@ class FoxgloveRecord:
 
     def _pose(self, msg: p.Pose) -> None:
         t = msg.time_ms / 1000.0  # the vehicle's own stamp
-        ns = nanoseconds(t)
-        stamp = _stamp(t)
+        ns = self._ns(t)
+        stamp = self._stamp(t)
         position, attitude = msg.position_m, msg.attitude
         self._pose_out(VEHICLE, self._measured, position, attitude, stamp, ns)
         measured = [float(v) for v in se3.gamma(pose_matrix(msg))]
-        gamma: dict[str, object] = {"measured": measured}
+        gamma: dict[str, object] = {"vehicle_t": t, "measured": measured}
         if self._target is not None:
             target = self._target_gamma
             gamma["target"] = target
@@ -311,16 +348,18 @@ class FoxgloveRecord:
         self._target = ([float(v) for v in target[:3, 3]], _matrix_quaternion(target[:3, :3]))
         self._target_gamma = [float(v) for v in se3.gamma(target)]
         self._points.append((target[:3, 3].copy(), True))
-        self._target_out(_stamp(vehicle_t), nanoseconds(vehicle_t))
+        self._target_out(self._stamp(vehicle_t), self._ns(vehicle_t))
 
     def target_point(self, vehicle_t: float, point: np.ndarray) -> None:
         """An intermediate target point (Level 1's next leg goal, a world pose)."""
         self._points.append((point[:3, 3].copy(), False))
 
     def event(self, vehicle_t: float, text: str, level: str = "info") -> None:
-        ns = nanoseconds(vehicle_t)
+        ns = self._ns(vehicle_t)
         self._log.log(
-            Log(timestamp=_stamp(vehicle_t), level=_LEVELS[level], message=text, name="station"),
+            Log(
+                timestamp=self._stamp(vehicle_t), level=_LEVELS[level], message=text, name="station"
+            ),
             log_time=ns,
         )
 
@@ -328,11 +367,12 @@ class FoxgloveRecord:
         self, vehicle_t: float, counters: dict[str, object], lateness_s: Sequence[float]
     ) -> None:
         """The link's counters and the stream's lateness since the last call."""
-        ns = nanoseconds(vehicle_t)
-        self._link.log(dict(counters), log_time=ns)
+        ns = self._ns(vehicle_t)
+        self._link.log({"vehicle_t": vehicle_t, **counters}, log_time=ns)
         if lateness_s:  # plain Python: numpy's percentile costs more than the whole record
             late_ms = [1000.0 * v for v in lateness_s]
             stream = {
+                "vehicle_t": vehicle_t,
                 "late_ms_mean": sum(late_ms) / len(late_ms),
                 "late_ms_max": max(late_ms),
                 "commands": len(late_ms),
@@ -377,7 +417,7 @@ class FoxgloveRecord:
     def _truth_out(self, record: dict[str, Any]) -> None:
         t = float(record["t"])
         self._truth_t = t
-        stamp, ns = _stamp(t), nanoseconds(t)
+        stamp, ns = self._stamp(t), self._ns(t)
         self._pose_out(VEHICLE_TRUE, self._true, record["p"], record["q"], stamp, ns)
 
     # ------------------------------------------------------------------- writing

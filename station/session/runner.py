@@ -211,6 +211,8 @@ class SessionRunner:
             timed=False,
         )
         self._hello_lost = link.stream.decoder.lost
+        if self.record is not None:
+            self.record.describe("vehicle", _hello_fields(info))
         profile = self.session.profile
         if self.session.identify:
             profile = await self._identify(link)
@@ -384,7 +386,28 @@ class SessionRunner:
             self.writes.fail("session.mcap", err)
         else:
             link.add_wire_listener(self.record.wire)
+            self._describe_session(self.record)
         return sim, link
+
+    def _describe_session(self, record: FoxgloveRecord) -> None:
+        """session.mcap's metadata (what was flown, from where, by what) and the session
+        file as flown, attached: a recording that says what it is without its folder."""
+        record.describe(
+            "session",
+            {
+                "name": self.session.name,
+                "file": self.session.path,
+                "seed": self.seed if self.port is None else "the vehicle's own",
+                "port": self.port or "embedded scamp-sim",
+                "start_unix_ns": record.start_ns,
+                "scamp_station": package_version(),
+                "protocol_version": p.PROTOCOL_VERSION,
+            },
+        )
+        with contextlib.suppress(OSError):
+            record.attach(
+                "session.toml", "application/toml", (self.folder / "session.toml").read_bytes()
+            )
 
     async def _close_link(self, link: VehicleLink) -> None:
         """A link the session did not get as far as flying on is closed here, the props
@@ -601,6 +624,22 @@ def _prop_model(pilot: LinkPilot) -> dict[str, Any]:
     else:
         out["source"] = "declared ([vehicle] lag and delay)"
     return out
+
+
+def _hello_fields(info: p.HelloAck) -> dict[str, object]:
+    """What the vehicle's HELLO_ACK said of it, for session.mcap's metadata."""
+    return {
+        "firmware_id": info.firmware_id,
+        "protocol_version": info.protocol_version,
+        "props": info.n_props,
+        "tick_hz": info.tick_hz,
+        "watchdog_ms": info.watchdog_ms,
+        "rot_units_per_rad_s": info.rot_units_per_rad_s,
+        "trans_units_per_m_s": info.trans_units_per_m_s,
+        "time_scale": info.time_scale,
+        "simulator": info.simulator,
+        "lockstep": info.lockstep,
+    }
 
 
 def _finite(sigma: float) -> float | None:
