@@ -95,6 +95,7 @@ class TankPilot:
         self.props = props
         self.said: list[str] = []
         self.targets: list[np.ndarray] = []
+        self.legs: list[np.ndarray] = []  # each leg's goal
         self.flights: list[str] = []
 
     def now(self) -> float:
@@ -105,6 +106,9 @@ class TankPilot:
 
     def target(self, target: np.ndarray, intermediate: bool) -> None:
         self.targets.append(target)
+
+    def leg_goal(self, goal: np.ndarray) -> None:
+        self.legs.append(goal)
 
     def attitude_only(self) -> bool:
         return attitude_only(self.authority)

@@ -91,3 +91,81 @@ def test_show_draws_a_folder_whose_telemetry_has_no_target_columns(park_folder, 
     assert main(["show", str(folder)]) == 0
     assert "note:" not in capsys.readouterr().out
     assert (folder / "session.png").read_bytes().startswith(b"\x89PNG")
+
+
+def _legend(ax) -> list[str]:
+    legend = ax.get_legend()
+    return [t.get_text() for t in legend.get_texts()] if legend is not None else []
+
+
+def test_path_png_draws_what_the_session_is_about(park_folder) -> None:
+    """The large maneuver from above, in mm: measured on top of the truth, start and end
+    with their headings, every target with Level 1's 1 mm circle, the current's arrow."""
+    from matplotlib.patches import Circle
+
+    from station.session.folder import SessionFolder, with_session_file
+    from station.session.plots import marks_from, path_drawing
+
+    folder = SessionFolder.read(park_folder)
+    marks = with_session_file(
+        marks_from(folder.summary, folder.name, folder.telemetry), park_folder / "session.toml"
+    )
+    assert marks.tolerance_mm == 1.0 and marks.current_mm_s is not None
+    (ax,) = path_drawing(folder.telemetry, folder.truth, marks).axes
+    assert ax.get_xlabel() == "x (mm, world)" and ax.get_ylabel() == "y (mm, world)"
+    labels = _legend(ax)
+    for label in ("measured (POSE)", "true (truth log)", "start, its heading",
+                  "end, its heading", "target", "intermediate targets"):  # fmt: skip
+        assert label in labels, labels
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    assert lines["measured (POSE)"].get_zorder() > lines["true (truth log)"].get_zorder()
+    circles = [p for p in ax.patches if isinstance(p, Circle)]
+    assert len(circles) == 6 and all(c.get_radius() == 1.0 for c in circles)  # six legs
+    texts = [t.get_text() for t in ax.texts]
+    assert "current 20.0 mm/s" in texts, texts
+    # the axes hold the path and no more than a margin of blank around it
+    x0, x1 = ax.get_xlim()
+    assert x0 < 0 < 1000 < x1 and x1 - x0 < 1.5 * 1000
+
+
+def test_session_png_marks_each_correction_and_switch(park_folder) -> None:
+    from station.session.folder import SessionFolder
+    from station.session.plots import Marks, marks_from, session_drawing
+
+    folder = SessionFolder.read(park_folder)
+    marks = marks_from(folder.summary, folder.name, folder.telemetry)
+    assert marks.corrections == folder.summary["correction_times"] and marks.corrections
+    two = Marks([{"time_s": 10.0}, {"time_s": 12.0}], corrections=marks.corrections)
+    fig = session_drawing(folder.telemetry, two)
+    assert [ax.get_ylabel() for ax in fig.axes[:3]] == [
+        f"pair {k}\n(8-bit units)" for k in (1, 2, 3)
+    ]
+    top = [t.get_text() for t in fig.axes[0].texts]
+    assert {"L2 #1", "L2 #2", "L1 #1"} <= set(top), top
+    assert _legend(fig.axes[0]) == ["prop 1", "prop 2", "Level 2", "Level 1 correction"]
+
+
+def test_a_session_of_rotations_only_draws_its_attitude() -> None:
+    import numpy as np
+
+    from station.session.plots import Marks, Telemetry, path_drawing
+
+    n = 50
+    t = np.linspace(0, 58, n)
+    yaw = np.linspace(0, 164, n)
+    telemetry = Telemetry(
+        t=t,
+        position=np.zeros((n, 3)),
+        attitude_deg=np.column_stack([np.zeros(n), np.zeros(n), yaw]),
+        commands=np.zeros((n, 6)),
+        target_position=np.zeros((n, 3)),
+        target_attitude_deg=np.tile([0.0, 0.0, 180.0], (n, 1)),
+        maneuver=np.ones(n),
+    )
+    fig = path_drawing(telemetry, None, Marks(title="tank", tolerance_deg=0.5))
+    assert [ax.get_ylabel() for ax in fig.axes] == [
+        "yaw (deg, world)",
+        "roll (deg, world)",
+        "pitch (deg, world)",
+    ]
+    assert "+-0.5 deg (Level 1)" in _legend(fig.axes[0])

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .plots import Telemetry, marks_from, path_figure, session_figure, telemetry_from
+from .plots import Marks, Telemetry, marks_from, path_figure, session_figure, telemetry_from
 
 #: the files a session folder may hold; one of the first three makes a folder a session's
 SESSION_FILES = ("frames.jsonl", "telemetry.csv", "summary.json", "session.toml")
@@ -60,11 +60,37 @@ class SessionFolder:
 
     def draw(self) -> list[Path]:
         """session.png and path.png in the folder, from its files (needs matplotlib)."""
-        marks = marks_from(self.summary, self.name, self.telemetry)
+        marks = with_session_file(
+            marks_from(self.summary, self.name, self.telemetry), self.path / "session.toml"
+        )
         session_png, path_png = self.path / "session.png", self.path / "path.png"
         session_figure(self.telemetry, marks, session_png)
         path_figure(self.telemetry, self.truth, marks, path_png)
         return [session_png, path_png]
+
+
+def with_session_file(marks: Marks, path: Path) -> Marks:
+    """The pictures' marks with what the folder's session.toml says: Level 1's tolerances
+    (where it corrects), and the water current where the summary measured none. A file
+    that cannot be read adds nothing (the pictures are drawn without it)."""
+    from dataclasses import replace
+
+    from .config import SessionError, load
+
+    try:
+        session = load(path)
+    except (SessionError, OSError):
+        return marks
+    level1 = session.level1
+    current = marks.current_mm_s
+    if current is None and any(session.current_mm_s):
+        current = tuple(float(v) for v in session.current_mm_s)  # type: ignore[assignment]
+    return replace(
+        marks,
+        tolerance_mm=level1.tolerance_mm if level1.enabled else None,
+        tolerance_deg=level1.tolerance_deg if level1.enabled else None,
+        current_mm_s=current,
+    )
 
 
 def _summary(path: Path, notes: list[str]) -> dict[str, Any] | None:

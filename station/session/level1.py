@@ -92,6 +92,10 @@ class Pilot(Protocol):
         """The maneuver's target (or an intermediate target point) from now on."""
         ...
 
+    def leg_goal(self, goal: np.ndarray) -> None:
+        """The goal of the leg about to be flown."""
+        ...
+
     def say(self, text: str, level: str = "info") -> None: ...
 
     def attitude_only(self) -> bool:
@@ -114,6 +118,7 @@ class Level1:
         self.maneuver_index = 0
         self.legs_done = 0  # in all maneuvers so far
         self.corrections = 0
+        self.correction_times: list[float] = []  # vehicle time each correction was decided
         self.stops: list[Level1Stop] = []
         # the last time Level 1 met its tolerance: vehicle time, mm and degrees off, or None
         self.met: tuple[float, float, float] | None = None
@@ -138,6 +143,7 @@ class Level1:
             goal = here @ se3.from_gamma(leg_target(relative_gamma(here, target), legs_left))
             if legs_left > 1:
                 self.pilot.target(goal, intermediate=True)
+            self.pilot.leg_goal(goal)
             script = m.script if first and m.gamma is not None and m.legs == 1 else "general"
             tf = m.tf / m.legs
             self.aim.schedule()
@@ -205,6 +211,7 @@ class Level1:
             )
             self.pilot.say(f"Level 1: {what}: correction {n + 1}")
             self.corrections += 1
+            self.correction_times.append(round(self.pilot.now(), 3))
             self.aim.schedule()
             # several durations, each aimed upstream of the current for its own length
             durations = [share * lv.correction_tf for share in CORRECTION_DURATIONS]

@@ -42,6 +42,10 @@ TELEMETRY_COLUMNS = (
     "target_gamma1",
     "target_gamma2",
     "target_gamma3",
+    # the leg's goal: an intermediate target point, or the maneuver's target on its last leg
+    "leg_x",
+    "leg_y",
+    "leg_z",
 )
 
 
@@ -103,10 +107,15 @@ class SessionOutputs:
         self._csv.writerow(TELEMETRY_COLUMNS)
         self.poses = 0
         self._target: list[float | str] = [""] * 6
+        self._leg: list[float | str] = [""] * 3
 
     def target(self, x: np.ndarray) -> None:
         """The maneuver's target (a world pose), written beside each POSE from now on."""
         self._target = [*(float(v) for v in x[:3, 3]), *(float(v) for v in se3.gamma(x)[:3])]
+
+    def leg(self, x: np.ndarray) -> None:
+        """The leg's goal (a world pose), written beside each POSE from now on."""
+        self._leg = [float(v) for v in x[:3, 3]]
 
     def pose(self, msg: p.Pose, state: SessionProgress, command: tuple[int, ...]) -> None:
         g = se3.gamma(pose_matrix(msg))
@@ -119,6 +128,7 @@ class SessionOutputs:
             *command,
             state.prop_ok,
             *self._target,
+            *self._leg,
         ]
         self.poses += 1
         if self._csv_file is None:

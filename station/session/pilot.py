@@ -131,6 +131,10 @@ class LinkPilot:
         if self.record is not None:
             self.record.target(self.now(), target)
 
+    def leg_goal(self, goal: np.ndarray) -> None:
+        """The goal of the leg about to be flown (telemetry.csv's leg columns)."""
+        self.outputs.leg(goal)
+
     async def measure(self) -> tuple[np.ndarray, float]:
         """The first POSE stamped after now or, with Level 1's pose_samples above 1 (a noisy
         tracking system), the mean of that many in a row, taken as measured at their mean

@@ -114,6 +114,7 @@ class SessionResult:
     switches: tuple[Switch, ...] = ()
     watchdog_trips: tuple[float, ...] = ()
     corrections: int = 0
+    correction_times: tuple[float, ...] = ()  # vehicle time each Level 1 correction began
     level1_stops: tuple[Level1Stop, ...] = ()
     faults_not_injected: tuple[FaultNotInjected, ...] = ()
     faults: tuple[FaultRecord, ...] = ()
@@ -159,6 +160,7 @@ class SessionResult:
             "switches": [asdict(s) for s in self.switches],
             "watchdog_trips": list(self.watchdog_trips),
             "corrections": self.corrections,
+            "correction_times": list(self.correction_times),
             "level1_stops": [asdict(s) for s in self.level1_stops],
             "faults_not_injected": [asdict(f) for f in self.faults_not_injected],
             "faults": [asdict(f) for f in self.faults],

@@ -600,6 +600,7 @@ def _with_pilot(
         switches=tuple(pilot.level2.switches),
         watchdog_trips=tuple(round(t, 3) for t in pilot.watchdog_trips),
         corrections=pilot.level1.corrections,
+        correction_times=tuple(pilot.level1.correction_times),
         level1_stops=tuple(pilot.level1.stops),
         faults_not_injected=tuple(pilot.faults.not_injected),
         faults=tuple(pilot.faults.injected),
