@@ -48,9 +48,11 @@ async def test_park_with_a_yaw_failure_parks_and_switches_within_200_ms(tmp_path
         f"\npark-yaw-failure: {error_mm:.3f} mm, {error_deg:.4f} deg from the target (truth); "
         f"Level 2 zeroed the props {1000 * (t_zero - t_fault):.0f} ms after the fault"
     )
-    assert error_mm <= 2.0
-    assert error_deg <= 0.5
-    assert t_zero - t_fault <= 0.2
+    # docs/station.md: 0.19 mm, 0.016 degree, the props zeroed 100 ms after the fault (in
+    # lockstep, the same on every run); held to Level 1's 0.5 mm, 0.1 degree and 120 ms
+    assert error_mm <= 0.5
+    assert error_deg <= 0.1
+    assert 0.03 <= t_zero - t_fault <= 0.12
     assert len(result["switches"]) == 1
     assert result["switches"][0]["new"] == "{A1, A2, A4}"  # Example (b) authority
     # and the emulator's referee saw the station break no rule of the spec, end to end
@@ -111,8 +113,11 @@ async def test_large_maneuver_lands_under_the_current_through_level_1(tmp_path) 
 
 async def test_park_under_tracking_noise_parks_with_averaged_poses(tmp_path) -> None:
     """The tank's tracking system with 0.5 mm and 0.05 degree of normal error on each axis
-    of every POSE; Level 1 averages 10 POSEs for each measurement. It parks within the
-    yaw-failure test's 2 mm and 0.5 degree (truth), and takes the still water for still:
+    of every POSE; Level 1 averages 10 POSEs for each measurement. Its measurement is then
+    about 0.28 mm off (the station says so), so the truth can end outside the 0.5 mm that
+    Level 1 met as measured: 0.51 mm and 0.05 degree (docs/station.md), held to the
+    tolerance and twice that measurement error, 1.1 mm, and 0.1 degree. It takes the still
+    water for still:
     the drift from one noisy POSE to another read as a current of a few tenths of a mm/s,
     which a correction aimed millimetres upstream of."""
     noise = ("--pose-noise-mm", "0.5", "--pose-noise-deg", "0.05")
@@ -126,8 +131,8 @@ async def test_park_under_tracking_noise_parks_with_averaged_poses(tmp_path) -> 
     p, r = final_pose(truth(result))
     error_mm = 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0])))
     print(f"\npark under tracking noise: {error_mm:.3f} mm, {angle_deg(r):.4f} deg (truth)")
-    assert error_mm <= 2.0
-    assert angle_deg(r) <= 0.5
+    assert error_mm <= 1.1
+    assert angle_deg(r) <= 0.1
     assert result["final"]["current_mm_s"] == [0.0, 0.0, 0.0]
     assert result["final"]["tracking_noise_mm"] == pytest.approx(0.5, rel=0.25)
 
@@ -154,15 +159,17 @@ async def test_park_with_a_yaw_failure_and_recovery_switches_back_and_parks(tmp_
         f"\npark-yaw-recovery: {error_mm:.3f} mm, {angle_deg(r):.4f} deg from the target "
         f"(truth); Level 2 zeroed the props {1000 * (t_zero - t_back):.0f} ms after the recovery"
     )
-    assert t_zero - t_back <= 0.2
-    assert error_mm <= 2.0
-    assert angle_deg(r) <= 0.5
+    # docs/station.md: 0.005 mm and 0.005 degree; held to Level 1's 0.5 mm and 0.1 degree
+    assert 0.03 <= t_zero - t_back <= 0.12
+    assert error_mm <= 0.5
+    assert angle_deg(r) <= 0.1
 
 
 async def test_a_silent_weak_prop_is_corrected_by_level_1(tmp_path) -> None:
     """Prop 3 gives 60% of its thrust from 2 s on (WEAK: its health bit stays set, so Level 2
     never hears of it). The open-loop script lands millimetres off (8.6 mm and 1.5 degrees,
-    once); Level 1's corrections, planned from the measured pose, bring it in."""
+    once); Level 1's corrections, planned from the measured pose, bring it in: 0.38 mm and
+    0.06 degree (docs/station.md), held to Level 1's 0.5 mm and 0.1 degree."""
     weak = Fault(2.0, 3, FaultKind.WEAK, 60)
     result = await run_session("park", tmp_path, edit=lambda s: replace(s, faults=(weak,)))
     assert result["switches"] == []
@@ -172,8 +179,8 @@ async def test_a_silent_weak_prop_is_corrected_by_level_1(tmp_path) -> None:
     error_mm = 1000 * float(np.linalg.norm(p - np.array([0.0, 0.05, 0.0])))
     print(f"\npark with prop 3 WEAK: {error_mm:.3f} mm, {angle_deg(r):.4f} deg (truth)")
     assert 1000 * float(np.linalg.norm(aim[3:])) > 2.0
-    assert error_mm <= 2.0
-    assert angle_deg(r) <= 0.5
+    assert error_mm <= 0.5
+    assert angle_deg(r) <= 0.1
 
 
 async def test_a_fault_timed_after_the_session_ends_is_reported_not_injected(tmp_path) -> None:

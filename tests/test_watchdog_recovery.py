@@ -55,7 +55,8 @@ def _after_the_script(script_s: float) -> Callable[[Path], None]:
     def wait(folder: Path) -> None:
         log = folder / "frames.jsonl"
         first = None
-        while True:
+        deadline = time.monotonic() + 120  # a bound on waiting, not a timing claim
+        while time.monotonic() < deadline:
             whole = log.read_text().rpartition("\n")[0]  # not a line still being written
             for line in whole.splitlines():
                 r = json.loads(line)
@@ -66,6 +67,7 @@ def _after_the_script(script_s: float) -> Callable[[Path], None]:
                 if first is not None and r["vehicle_t"] >= first + script_s + 0.1:
                     return
             time.sleep(0.01)
+        raise AssertionError(f"the station never streamed {script_s} s past its first command")
 
     return wait
 
