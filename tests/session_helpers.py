@@ -129,19 +129,37 @@ def station_process(*args: str, own_group: bool = False) -> subprocess.Popen[str
     return station
 
 
+def station_to(
+    mark: Callable[[str], bool], *args: str, own_group: bool = False
+) -> tuple[subprocess.Popen[str], list[str]]:
+    """`scamp-station ARGS` as its own process, and its output up to the first line `mark`
+    picks out."""
+    station = station_process(*args, own_group=own_group)
+    assert station.stdout is not None
+    lines = []
+    for line in station.stdout:
+        lines.append(line)
+        if mark(line):
+            break
+    return station, lines
+
+
+def first_leg(line: str) -> bool:
+    """The line that starts a session's first leg (the station is then streaming)."""
+    return " leg: " in line
+
+
+def first_check(line: str) -> bool:
+    """The line of conformance-demo's first check (the suite is then under way)."""
+    return line.startswith(("  PASS", "  FAIL"))
+
+
 def station_run_to_first_leg(
     *args: str, own_group: bool = False
 ) -> tuple[subprocess.Popen[str], list[str]]:
     """`scamp-station run ARGS` as its own process, and its output up to the line that
     starts the first leg (the station is then streaming)."""
-    station = station_process("run", *args, own_group=own_group)
-    assert station.stdout is not None
-    lines = []
-    for line in station.stdout:
-        lines.append(line)
-        if " leg: " in line:
-            break
-    return station, lines
+    return station_to(first_leg, "run", *args, own_group=own_group)
 
 
 def session_folder(lines: list[str]) -> Path:

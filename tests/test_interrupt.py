@@ -64,15 +64,10 @@ def test_ctrl_c_to_conformance_demo_is_interrupted_not_a_read_failure() -> None:
     [Errno 5]' and exited 2)."""
     import os
 
-    from tests.session_helpers import station_process
+    from tests.session_helpers import first_check, station_to
 
-    station = station_process("conformance-demo", own_group=True)
+    station, lines = station_to(first_check, "conformance-demo", own_group=True)
     assert station.stdout is not None
-    lines = []
-    for line in station.stdout:
-        lines.append(line)
-        if line.startswith("  PASS") or line.startswith("  FAIL"):  # a check has run
-            break
     os.killpg(station.pid, signal.SIGINT)
     lines += station.stdout.readlines()
     code = station.wait(60)

@@ -13,7 +13,14 @@ from pathlib import Path
 
 import pytest
 
-from tests.session_helpers import session_folder, station_process, station_run_to_first_leg
+from tests.session_helpers import (
+    first_check,
+    first_leg,
+    session_folder,
+    station_process,
+    station_run_to_first_leg,
+    station_to,
+)
 
 STATUS = {signal.SIGTERM: 143, signal.SIGHUP: 129}
 
@@ -48,13 +55,8 @@ def test_a_stop_signal_to_the_group_of_a_session_disarms_and_keeps_the_folder(
 
 def test_sigterm_to_the_demo_alone_stops_each_session_it_runs(tmp_path) -> None:
     """Only the demo's own pid is signalled (kill PID): it stops its sessions the same way."""
-    demo = station_process("demo", "--out", str(tmp_path), own_group=True)
+    demo, lines = station_to(first_leg, "demo", "--out", str(tmp_path), own_group=True)
     assert demo.stdout is not None
-    lines = []
-    for line in demo.stdout:
-        lines.append(line)
-        if " leg: " in line:
-            break
     demo.send_signal(signal.SIGTERM)
     lines += demo.stdout.readlines()
     code = demo.wait(120)
@@ -103,13 +105,8 @@ def test_sigterm_to_watch_ends_it_as_ctrl_c_does() -> None:
 
 
 def test_sigterm_to_conformance_demo_is_143_in_one_line() -> None:
-    station = station_process("conformance-demo", own_group=True)
+    station, lines = station_to(first_check, "conformance-demo", own_group=True)
     assert station.stdout is not None
-    lines = []
-    for line in station.stdout:
-        lines.append(line)
-        if line.startswith("  PASS") or line.startswith("  FAIL"):  # a check has run
-            break
     os.killpg(station.pid, signal.SIGTERM)
     lines += station.stdout.readlines()
     code = station.wait(60)
