@@ -2,6 +2,7 @@
 loopback, its runs each repeatable alone, a table that survives Ctrl-C and a worker killed
 mid-run, and a bad campaign file named before anything runs."""
 
+import contextlib
 import json
 import os
 import shlex
@@ -9,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -18,7 +20,7 @@ from station.campaign.report import rerun_command
 from station.campaign.spec import CampaignError, load_campaign
 from station.sessions import bundled
 from tests.processes import children
-from tests.session_helpers import station_process
+from tests.session_helpers import ROOT, station_process
 
 # a short park: 4 s of maneuver and no Level 1, so that a run takes about a second
 BASE = """
@@ -97,17 +99,49 @@ def test_a_campaign_on_a_local_cluster_and_two_of_its_runs_alone(tmp_path) -> No
         assert (folder / "session.mcap").stat().st_size > 0
 
 
-def test_the_same_seed_gives_the_same_table_with_one_worker(tmp_path) -> None:
-    tables = []
-    for workers in ("1", "2"):
-        out = tmp_path / workers
-        station = _station("campaign", str(_campaign(tmp_path, runs=2)), "--workers", workers,
-                           "--out", str(out))  # fmt: skip
-        station.communicate(timeout=600)
-        rows = pq.read_table(out / "results.parquet").to_pylist()
-        tables.append([{k: "nan" if v != v else v for k, v in r.items()  # NaN as itself
-                        if k not in ("wall_s", "folder")} for r in rows])  # fmt: skip
-    assert tables[0] == tables[1]
+@contextlib.contextmanager
+def _dask_cluster(tmp_path: Path) -> Iterator[str]:
+    """`dask scheduler` and `dask worker --nworkers 2` on loopback, as a cluster elsewhere is
+    started; the scheduler's address."""
+    address_file = tmp_path / "scheduler.json"
+    scheduler = [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1"]
+    scheduler += ["--port", "0", "--no-dashboard", "--scheduler-file", str(address_file)]
+    started = [subprocess.Popen(scheduler, cwd=ROOT, stderr=subprocess.DEVNULL)]
+    try:
+        deadline = time.monotonic() + 60  # a bound on waiting, not a timing claim
+        while not address_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(address_file.read_text())["address"]
+        worker = [sys.executable, "-m", "distributed.cli.dask_worker", address,
+                  "--nworkers", "2", "--nthreads", "1", "--no-dashboard"]  # fmt: skip
+        started.append(subprocess.Popen(worker, cwd=ROOT, stderr=subprocess.DEVNULL))
+        yield address
+    finally:
+        for process in reversed(started):
+            process.terminate()
+            process.wait(timeout=30)
+
+
+def test_the_same_seed_gives_the_same_table_however_the_runs_are_spread(tmp_path) -> None:
+    """On 1 worker, on 2, and through a scheduler's address (workers started apart): the same
+    table, errors and passes included, and the same exit status. The runs do not all fail
+    alike, so the tables say something."""
+    tables, codes = [], []
+    with _dask_cluster(tmp_path) as address:
+        for way in (("--workers", "1"), ("--workers", "2"), ("--scheduler", address)):
+            out = tmp_path / way[0].strip("-") / way[1].replace(":", "_").replace("/", "_")
+            station = _station("campaign", str(_campaign(tmp_path, runs=2)), *way,
+                               "--out", str(out))  # fmt: skip
+            text, _ = station.communicate(timeout=600)
+            codes.append(station.returncode)
+            assert "Traceback" not in text, text
+            rows = pq.read_table(out / "results.parquet").to_pylist()
+            tables.append([{k: "nan" if v != v else v for k, v in r.items()  # NaN as itself
+                            if k not in ("wall_s", "folder")} for r in rows])  # fmt: skip
+    assert tables[0] == tables[1] == tables[2]
+    assert codes[0] == codes[1] == codes[2] in (0, 1)
+    assert all(r["error"] == "" for r in tables[0])
+    assert any(r["passed"] for r in tables[0]), tables[0]
 
 
 def _parts(out: Path) -> int:
@@ -258,3 +292,35 @@ def test_no_dashboard_unless_asked_and_its_address_when_asked(tmp_path) -> None:
     finally:
         if taken is not None:
             taken.close()
+
+
+def test_the_report_draws_what_a_campaign_asks(tmp_path, monkeypatch) -> None:
+    """The tank-experiment campaign's report, from a table of runs that all failed: no
+    pass-rate bar is empty (passed and failed stacked, each bar with its count), net yaw is
+    drawn against the paper's 180 +- 10 band, the axes say what the keys and metrics are,
+    and no position error is drawn for a campaign of rotations only."""
+    import pyarrow as pa
+
+    from station.campaign import report
+
+    figures: dict[str, object] = {}
+    monkeypatch.setattr(report, "_save", lambda fig, path: figures.__setitem__(path.name, fig))
+    campaign = load_campaign(bundled("campaigns")["tank-experiment"])
+    rows = [dict(r.values) | {"index": r.index, "seed": r.seed, "passed": False,
+                              "net_yaw_deg": 150.0 + i, "position_error_mm": 0.0,
+                              "attitude_error_deg": 20.0, "error": "", "folder": "",
+                              "failed_checks": "net yaw, open loop and uncompensated"}
+            for i, r in enumerate(campaign.runs)]  # fmt: skip
+    report.write_report(campaign, tmp_path, pa.Table.from_pylist(rows))
+    lag = figures["pass-rate-sim.lag.png"].axes[0]
+    bars = [b for b in lag.patches if b.get_height() > 0]
+    assert len(bars) == 5 and all(b.get_facecolor()[0] > 0.5 for b in bars)  # red, not empty
+    assert [t.get_text() for t in lag.texts] == ["0/5"] * 5
+    assert lag.get_xlabel() == "the vehicle's prop lag, sim.lag (s)"
+    yaw = figures["net_yaw_deg-against-sim.lag.png"].axes[0]
+    (band,) = yaw.patches
+    low = band.get_y()  # the band spans the axes' width, from 180 - 10 to 180 + 10
+    assert (low, low + band.get_height()) == (170.0, 190.0)  # the paper's 10, as the run has it
+    assert yaw.get_ylabel() == "net yaw from start to end (measured) (deg)"
+    (errors,) = figures["errors.png"].axes  # the attitude's alone
+    assert errors.get_xlabel().startswith("final attitude error")

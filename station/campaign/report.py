@@ -11,11 +11,47 @@ from typing import Any
 
 import numpy as np
 
+from ..session.config import Session
 from ..session.overrides import assignment
-from .spec import Campaign
+from .spec import Campaign, session_of
 
 WORST = 10
 BINS = 8
+
+#: what a varied key is, for the plots' axes (a key not here is shown as it is written)
+KEY_WORDS = {
+    "sim.lag": "the vehicle's prop lag, sim.lag (s)",
+    "sim.delay": "the vehicle's prop delay, sim.delay (s)",
+    "vehicle.lag": "the lag the station believes, vehicle.lag (s)",
+    "vehicle.delay": "the delay the station believes, vehicle.delay (s)",
+    "current.speed_mm_s": "water current, current.speed_mm_s (mm/s)",
+    "current.heading_deg": "current's heading, current.heading_deg (deg)",
+    "sim.pose_noise_mm": "tracking noise, sim.pose_noise_mm (mm)",
+    "sim.ber": "bit error rate, sim.ber",
+}
+#: each metric's unit, for its axis (its words are metrics.METRICS')
+UNITS = {
+    "position_error_mm": "mm",
+    "attitude_error_deg": "deg",
+    "net_yaw_deg": "deg",
+}
+
+
+def key_words(key: str) -> str:
+    if key in KEY_WORDS:
+        return KEY_WORDS[key]
+    fault = re.fullmatch(r"fault\[(\d+)\]\.(at|props?)", key)
+    if fault:
+        what = "time after the first leg (s)" if fault.group(2) == "at" else "prop(s)"
+        return f"fault {fault.group(1)}'s {what}, {key}"
+    return key
+
+
+def metric_words(metric: str) -> str:
+    from .metrics import METRICS
+
+    words = METRICS.get(metric, metric)
+    return f"{words} ({UNITS[metric]})" if metric in UNITS else words
 
 
 def _rows(table: Any) -> list[dict[str, Any]]:
@@ -49,47 +85,59 @@ def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_")
 
 
-def _pass_rate_plot(rows: list[dict[str, Any]], key: str, path: Path) -> None:
+def _save(fig: Any, path: Path) -> None:
+    """Each of the report's plots is written, and closed, here."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 3.6))
-    if _numeric(rows, key) and len({r[key] for r in rows}) > BINS:
-        x = np.array([r[key] for r in rows])
-        edges = np.linspace(x.min(), x.max(), BINS + 1)
-        which = np.clip(np.digitize(x, edges) - 1, 0, BINS - 1)
-        centres = (edges[:-1] + edges[1:]) / 2
-        rates = [np.mean([rows[i]["passed"] for i in np.flatnonzero(which == b)] or [np.nan])
-                 for b in range(BINS)]  # fmt: skip
-        counts = [int(np.sum(which == b)) for b in range(BINS)]
-        ax.bar(centres, rates, width=0.9 * (edges[1] - edges[0]), color="C0")
-        labels = [f"{c}" for c in counts]
-    else:
-        values = sorted({str(r[key]) for r in rows})
-        rates = [np.mean([r["passed"] for r in rows if str(r[key]) == v]) for v in values]
-        counts = [sum(str(r[key]) == v for r in rows) for v in values]
-        centres = np.arange(len(values), dtype=float)
-        ax.bar(centres, rates, color="C0")
-        ax.set_xticks(centres, values, rotation=30 if len(values) > 6 else 0)
-        labels = [f"{c}" for c in counts]
-    for x, rate, label in zip(centres, rates, labels, strict=True):
-        if not math.isnan(rate):
-            ax.annotate(f"n={label}", (x, rate), ha="center", va="bottom", fontsize="small")
-    ax.set_ylim(0, 1.15)
-    ax.set_xlabel(key)
-    ax.set_ylabel("share of runs that passed")
-    ax.set_title(f"pass rate against {key}")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
-def _error_plot(rows: list[dict[str, Any]], path: Path) -> None:
+def _pass_rate_plot(rows: list[dict[str, Any]], key: str, path: Path) -> None:
+    """Runs passed (green) and failed (red) in each bin or value of `key`: a bar is never
+    empty where there were runs, even when none of them passed."""
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
-    for ax, key, unit in zip(
-        axes, ("position_error_mm", "attitude_error_deg"), ("mm", "degrees"), strict=True
-    ):
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    if _numeric(rows, key) and len({r[key] for r in rows}) > BINS:
+        x = np.array([r[key] for r in rows])
+        edges = np.linspace(x.min(), x.max(), BINS + 1)
+        which = np.clip(np.digitize(x, edges) - 1, 0, BINS - 1)
+        centres = (edges[:-1] + edges[1:]) / 2
+        groups = [[rows[i] for i in np.flatnonzero(which == b)] for b in range(BINS)]
+        width = 0.9 * (edges[1] - edges[0])
+    else:
+        values = sorted({str(r[key]) for r in rows})
+        groups = [[r for r in rows if str(r[key]) == v] for v in values]
+        centres = np.arange(len(values), dtype=float)
+        width = 0.8
+        ax.set_xticks(centres, values, rotation=30 if len(values) > 6 else 0)
+    passed = np.array([sum(r["passed"] for r in g) for g in groups], dtype=float)
+    failed = np.array([len(g) for g in groups], dtype=float) - passed
+    ax.bar(centres, passed, width=width, color="tab:green", label="passed")
+    ax.bar(centres, failed, width=width, bottom=passed, color="tab:red", label="failed")
+    for x, p, f in zip(centres, passed, failed, strict=True):
+        if p + f:
+            ax.annotate(f"{int(p)}/{int(p + f)}", (x, p + f), ha="center", va="bottom",
+                        fontsize="small")  # fmt: skip
+    ax.set_ylim(0, max(1.0, float((passed + failed).max())) * 1.18)
+    ax.set_xlabel(key_words(key))
+    ax.set_ylabel("runs")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+    ax.set_title(f"runs passed against {key}")
+    _save(fig, path)
+
+
+def _error_plot(rows: list[dict[str, Any]], path: Path, rotation_only: bool = False) -> None:
+    """Histograms of the final errors; the attitude's alone for a campaign of rotations only
+    (its vehicle does not move, so no position is aimed for)."""
+    import matplotlib.pyplot as plt
+
+    keys = (("attitude_error_deg", "degrees"),) if rotation_only else (
+        ("position_error_mm", "mm"), ("attitude_error_deg", "degrees"))  # fmt: skip
+    fig, axes = plt.subplots(1, len(keys), figsize=(4.5 * len(keys), 3.6), squeeze=False)
+    for ax, (key, unit) in zip(axes[0], keys, strict=True):
         x = np.array([r.get(key, math.nan) for r in rows], dtype=float)
         x = x[np.isfinite(x)]
         if len(x):
@@ -97,25 +145,36 @@ def _error_plot(rows: list[dict[str, Any]], path: Path) -> None:
         ax.set_xlabel(f"final {key.split('_')[0]} error ({unit})")
         ax.set_ylabel("runs")
     fig.suptitle("final errors against the target, every run that reached its end")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path)
 
 
-def _metric_plot(rows: list[dict[str, Any]], key: str, metric: str, path: Path) -> None:
-    """A metric against a varied key, a point a run (coloured by another grid key, if any)."""
+def _metric_plot(
+    rows: list[dict[str, Any]],
+    key: str,
+    metric: str,
+    path: Path,
+    goal: tuple[float, float, str] | None = None,
+) -> None:
+    """A metric against a varied key, a point a run, green where it passed; `goal`: the
+    check the metric is judged by (expected, tolerance, its name), drawn as a line and a
+    band."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 3.6))
+    fig, ax = plt.subplots(figsize=(7, 3.8))
     xs = [r[key] for r in rows]
     ys = [r.get(metric, math.nan) for r in rows]
+    if goal is not None:
+        expected, tolerance, name = goal
+        ax.axhspan(expected - tolerance, expected + tolerance, color="tab:green", alpha=0.12,
+                   label=f"{name}: {expected:g} +- {tolerance:g}")  # fmt: skip
+        ax.axhline(expected, color="tab:green", linewidth=1.0)
     ax.scatter(xs, ys, c=["C2" if r["passed"] else "C3" for r in rows], s=16)
-    ax.set_xlabel(key)
-    ax.set_ylabel(metric)
+    ax.set_xlabel(key_words(key))
+    ax.set_ylabel(metric_words(metric))
+    if goal is not None:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
     ax.set_title(f"{metric} against {key} (green: passed, red: failed)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _fault_map(rows: list[dict[str, Any]], at: str, prop: str, path: Path) -> None:
@@ -136,9 +195,30 @@ def _fault_map(rows: list[dict[str, Any]], at: str, prop: str, path: Path) -> No
     ax.set_ylabel(f"{prop}: what fails")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")  # off the data
     ax.set_title("Level 2: fault time against prop")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path)
+
+
+#: the check kind each metric is judged by, where one is
+METRIC_CHECKS = {"net_yaw_deg": "yaw_deg"}
+
+
+def _goal(session: Session | None, metric: str) -> tuple[float, float, str] | None:
+    """The base session's check of `metric` (as a campaign's first run has it): its
+    expected value, tolerance and name."""
+    kind = METRIC_CHECKS.get(metric)
+    if session is None or kind is None:
+        return None
+    for check in session.checks:
+        if check.kind == kind and check.expected is not None:
+            return check.expected, check.tolerance or 0.0, check.name or kind
+    return None
+
+
+def _rotation_only(session: Session) -> bool:
+    """Every maneuver a rotation, with no translation aimed for (the tank experiments)."""
+    return all(
+        m.target is None and m.gamma is not None and not any(m.gamma[3:]) for m in session.maneuvers
+    )
 
 
 def write_report(campaign: Campaign, out: Path, table: Any) -> Path:
@@ -155,13 +235,14 @@ def write_report(campaign: Campaign, out: Path, table: Any) -> Path:
             name = f"pass-rate-{_safe(key)}.png"
             _pass_rate_plot(rows, key, folder / name)
             plots.append(name)
+        base = session_of(campaign, campaign.runs[0]) if campaign.runs else None
         for metric in campaign.plot:
             for key in campaign.keys:
                 if _numeric(rows, key):
                     name = f"{_safe(metric)}-against-{_safe(key)}.png"
-                    _metric_plot(rows, key, metric, folder / name)
+                    _metric_plot(rows, key, metric, folder / name, _goal(base, metric))
                     plots.append(name)
-        _error_plot(rows, folder / "errors.png")
+        _error_plot(rows, folder / "errors.png", base is not None and _rotation_only(base))
         plots.append("errors.png")
         ats = [k for k in campaign.keys if re.fullmatch(r"fault\[\d+\]\.at", k)]
         props = [k for k in campaign.keys if re.fullmatch(r"fault\[\d+\]\.props?", k)]

@@ -30,14 +30,40 @@ def _times(script: MotionScript, n: int = 800) -> np.ndarray:
     return np.linspace(0.0, script.t_f, n)
 
 
+#: line styles, one a direction: where two directions' controls coincide (A1 and A4 in
+#: Example (b)), the later one's dashes show over the earlier one's wider line
+STYLES = (
+    ("-", 2.6),
+    ("--", 1.6),
+    (":", 2.0),
+    ("-.", 1.4),
+    ((0, (5, 1, 1, 1)), 1.2),
+    ((0, (1, 1)), 1.2),
+)
+
+
+def _legend_outside(ax: Any) -> None:
+    """The legend to the right of the axes, off the data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+
+
+def _unit(name: str) -> str:
+    """rad/s for a rotation (A1..A3), m/s for a translation (A4..A6), both for a mix."""
+    rot = any(f"A{k}" in name for k in (1, 2, 3))
+    trans = any(f"A{k}" in name for k in (4, 5, 6))
+    return "rad/s" if rot and not trans else "m/s" if trans and not rot else "rad/s, m/s"
+
+
 def plot_controls(script: MotionScript, ax) -> None:  # type: ignore[no-untyped-def]
     t = _times(script)
     u = script.controls(t)
     for j, name in enumerate(script.direction_names):
-        ax.plot(t, u[:, j], label=f"$\\epsilon u$ ({name})")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("control (rad/s or m/s)")
-    ax.legend(loc="upper right", fontsize="small")
+        style, width = STYLES[j % len(STYLES)]
+        ax.plot(t, u[:, j], linestyle=style, linewidth=width,
+                label=f"$\\epsilon u_{j + 1}$ along {name} ({_unit(name)})")  # fmt: skip
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("control $\\epsilon u_i(t)$: body rate commanded")
+    _legend_outside(ax)
     ax.grid(alpha=0.3)
 
 
@@ -45,12 +71,13 @@ def plot_gamma(script: MotionScript, ax) -> None:  # type: ignore[no-untyped-def
     t = _times(script, 300)
     g = trajectory(script, t)
     colors = [f"C{i}" for i in range(6)]
+    units = ("rad",) * 3 + ("m",) * 3
     for i in range(6):
-        ax.plot(t, g[:, i], color=colors[i], label=GAMMA_LABELS[i])
+        ax.plot(t, g[:, i], color=colors[i], label=f"{GAMMA_LABELS[i]} ({units[i]})")
         ax.axhline(script.gamma_f[i], color=colors[i], linestyle="--", linewidth=0.8)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("Wei-Norman coordinates")
-    ax.legend(loc="upper left", fontsize="small", ncol=2)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("Wei-Norman coordinates $\\gamma_i(t)$ (dashed: the targets)")
+    _legend_outside(ax)
     ax.grid(alpha=0.3)
 
 
@@ -60,8 +87,7 @@ def plot_script(script: MotionScript, path: str | Path) -> None:
     plot_controls(script, a1)
     plot_gamma(script, a2)
     a1.set_title(f"script {script.name}: controls, and gamma(t) against its targets (dashed)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -102,9 +128,8 @@ def paper_figures(folder: str | Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(8, 4.5))
         (plot_controls if kind == "controls" else plot_gamma)(script, ax)
         ax.set_title(f"Figure {number}: {title}")
-        fig.tight_layout()
         path = out / f"figure{number}.png"
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, bbox_inches="tight")  # the legend beside the axes too
         plt.close(fig)
         paths.append(path)
     return paths
