@@ -28,7 +28,9 @@ def test_bad_option_is_one_clear_line() -> None:
 def test_unwritable_truth_log_is_one_clear_line() -> None:
     run = _sim("--truth-log", "/nonexistent/dir/truth.jsonl")
     assert run.returncode == 2
-    assert "cannot open /nonexistent/dir/truth.jsonl" in run.stderr
+    assert "argument --truth-log: /nonexistent/dir/truth.jsonl: no folder /nonexistent/dir" in (
+        run.stderr
+    )
     assert "Traceback" not in run.stderr
 
 
@@ -64,7 +66,7 @@ def test_strict_referee_passes_a_clean_station() -> None:
 def test_an_unwritable_summary_is_said_before_it_serves() -> None:
     run = _sim("--summary-json", "/nonexistent/dir/summary.json")
     assert run.returncode == 2
-    assert "cannot open /nonexistent/dir/summary.json" in run.stderr
+    assert "argument --summary-json: /nonexistent/dir/summary.json: no folder" in run.stderr
     assert "Traceback" not in run.stderr
 
 
@@ -110,10 +112,10 @@ def test_ctrl_c_or_sigterm_is_scamp_sims_usual_end(sig: int, tmp_path) -> None:
         (["--pose-noise-deg", "-1"], "pose_noise_deg = -1.0"),
         (["--ber", "1"], "ber = 1.0"),
         (["--drop", "-0.5"], "drop = -0.5"),
-        (["--seed", "x"], "--seed: invalid int value"),
-        (["--spin-ms", "x"], "--spin-ms: invalid float value"),
-        (["--log", "/nonexistent/dir/log"], "cannot open /nonexistent/dir/log"),
-        (["--link", "/nonexistent/dir/link"], "cannot make --link /nonexistent/dir/link"),
+        (["--seed", "x"], "argument --seed: 'x' is not a whole number"),
+        (["--spin-ms", "x"], "argument --spin-ms: 'x' is not a number"),
+        (["--log", "/nonexistent/dir/log"], "argument --log: /nonexistent/dir/log: no folder"),
+        (["--link", "/nonexistent/dir/link"], "argument --link: /nonexistent/dir/link: no folder"),
     ],
 )
 def test_every_bad_option_is_one_line_and_exit_2(args: list[str], names: str) -> None:
