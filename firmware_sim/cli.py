@@ -26,7 +26,7 @@ from .prop_profile import ProfileError, PropProfile
 from .pty_server import PtyServer, announce
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> OneLineParser:
     d = EmulatorConfig()
     ap = OneLineParser(
         version=True,

@@ -120,9 +120,19 @@ class OneLineParser(argparse.ArgumentParser):
                 "--version", action="version", version=f"%(prog)s {package_version()}"
             )
 
+    #: raise ArgumentsError instead of printing and exiting (a parser used inside a
+    #: program of its own, as the in-process vehicle reads its URL's options)
+    raising = False
+
     def error(self, message: str) -> NoReturn:
+        if self.raising:
+            raise ArgumentsError(message)
         sys.stderr.write(f"{self.prog}: {message} (see {self.prog} --help)\n")
         sys.exit(2)
+
+
+class ArgumentsError(ValueError):
+    """Arguments a raising OneLineParser refused: the one line it would have printed."""
 
 
 def add_port_argument(ap: argparse.ArgumentParser, does: str) -> None:

@@ -63,6 +63,13 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         "rehearsal for hardware; without it (and without --clock real-time) it runs lockstep",
     )
     p.add_argument(
+        "--sim-pty",
+        action="store_true",
+        help="fly the embedded vehicle as scamp-sim in its own process on a pty, in lockstep, "
+        "the way a vehicle on a port is reached (by default, in lockstep, it is the emulator "
+        "in the station's process: the same truth log, faster)",
+    )
+    p.add_argument(
         "--seed",
         type=seed,
         help="seed of every random draw of the embedded vehicle (default: the session's "
@@ -113,6 +120,8 @@ def run_one(args: argparse.Namespace) -> int:
         raise SessionError("--time-scale runs in real time: it does not go with --clock lockstep")
     if args.port is not None and args.seed is not None:
         raise SessionError("--seed is for the embedded vehicle: one on --port has its own")
+    if args.port is not None and args.sim_pty:
+        raise SessionError("--sim-pty is for the embedded vehicle: one on --port is where it is")
     runner = SessionRunner(
         session,
         args.port,
@@ -121,6 +130,7 @@ def run_one(args: argparse.Namespace) -> int:
         clock=args.clock,
         seed=args.seed,
         foxglove_port=args.foxglove,
+        sim_pty=args.sim_pty,
     )
     try:
         with asyncio.Runner(loop_factory=lockstep_loop_factory) as loop_runner:

@@ -124,8 +124,8 @@ def _dask_cluster(tmp_path: Path) -> Iterator[str]:
 
 def test_the_same_seed_gives_the_same_table_however_the_runs_are_spread(tmp_path) -> None:
     """On 1 worker, on 2, and through a scheduler's address (workers started apart): the same
-    table, errors and passes included, and the same exit status. The runs do not all fail
-    alike, so the tables say something."""
+    table, errors and passes included, and the same exit status. Every run flies to its end
+    and each lands elsewhere, so runs that all failed alike would not pass for a table."""
     tables, codes = [], []
     with _dask_cluster(tmp_path) as address:
         for way in (("--workers", "1"), ("--workers", "2"), ("--scheduler", address)):
@@ -140,8 +140,9 @@ def test_the_same_seed_gives_the_same_table_however_the_runs_are_spread(tmp_path
                             if k not in ("wall_s", "folder")} for r in rows])  # fmt: skip
     assert tables[0] == tables[1] == tables[2]
     assert codes[0] == codes[1] == codes[2] in (0, 1)
+    # every run flew to its end, and they are not all alike: the tables say something
     assert all(r["error"] == "" for r in tables[0])
-    assert any(r["passed"] for r in tables[0]), tables[0]
+    assert len({r["position_error_mm"] for r in tables[0]}) == len(tables[0])
 
 
 def _parts(out: Path) -> int:
@@ -176,18 +177,27 @@ def _cmdline(pid: int) -> str:
         return ""
 
 
+def _is_worker(cmdline: str) -> bool:
+    """A Dask worker process of a LocalCluster (multiprocessing's spawn, not its tracker)."""
+    return "spawn_main" in cmdline and "resource_tracker" not in cmdline
+
+
 def test_a_worker_killed_mid_run_has_its_run_flown_elsewhere(tmp_path) -> None:
     out = tmp_path / "out"
     station = _station("campaign", str(_campaign(tmp_path, runs=4)), "--workers", "2",
                        "--out", str(out))  # fmt: skip
     killed = None
-    deadline = time.monotonic() + 300
+    deadline = time.monotonic() + 300  # a bound on waiting, not a timing claim
     while killed is None and time.monotonic() < deadline:
-        for child in children(station.pid):  # a worker flying a run has a scamp-sim
-            if any("firmware_sim" in _cmdline(c) for c in children(child)):
-                os.kill(child, signal.SIGKILL)
-                killed = child
-                break
+        # each worker flies its run's vehicle in its own process (sim://): once a run is
+        # armed, with two workers on four runs, each worker has one in flight
+        flying = any(
+            '"ARMED"' in t.read_text()[-4000:] for t in out.glob("sessions/*/*/truth.jsonl")
+        )
+        workers = [c for c in children(station.pid) if _is_worker(_cmdline(c))]
+        if flying and workers:
+            os.kill(workers[0], signal.SIGKILL)
+            killed = workers[0]
         time.sleep(0.05)
     assert killed is not None
     text, _ = station.communicate(timeout=600)

@@ -19,13 +19,16 @@ STALL_S = 0.3
 
 def _without_wall_clock(value: object) -> object:
     """A summary with what the wall clock decides taken out: fields named for it, the folder
-    (named for the second it started), the vehicle's real-time tick lateness, and the pty the
-    operating system gave the vehicle (the next free one)."""
+    (named for the second it started), the vehicle's real-time tick lateness, the port the
+    vehicle was on (the pty the operating system gave it, or sim://), and the bytes dropped
+    before the first frame: scamp-sim on a pty runs in real time until the station engages
+    it, and the station's flush at open can cut a STATUS it sent then in two."""
     if isinstance(value, dict):
         return {
             k: _without_wall_clock(v)
             for k, v in value.items()
-            if "wall" not in k and k not in {"folder", "tick_jitter_ms", "late_ticks", "port"}
+            if "wall" not in k
+            and k not in {"folder", "tick_jitter_ms", "late_ticks", "port", "dropped_bytes"}
         }
     if isinstance(value, list):
         return [_without_wall_clock(v) for v in value]
@@ -53,7 +56,10 @@ def _scamp_sim_of(station_pid: int) -> int:
 
 
 def _run(out: Path, stall: bool) -> tuple[int, str, Path]:
-    station, lines = station_run_to_first_leg("park-yaw-failure", "--out", str(out))
+    """park-yaw-failure; stalled, on scamp-sim in its own process (--sim-pty), each side
+    stopped in turn; else on the emulator in the station's process, the default."""
+    pty = ("--sim-pty",) if stall else ()
+    station, lines = station_run_to_first_leg("park-yaw-failure", "--out", str(out), *pty)
     assert station.stdout is not None
     if stall:  # the station streams: stop each side in turn
         stop(station.pid)
@@ -68,6 +74,8 @@ def _run(out: Path, stall: bool) -> tuple[int, str, Path]:
 
 
 def test_lockstep_gives_the_same_truth_and_summary_under_load_and_stalls(tmp_path) -> None:
+    """Quiet and in-process, or beside two CPU hogs on a pty with each side stopped for
+    300 ms: one truth log, one summary (the vehicle's own, in sim-summary.json, aside)."""
     code, text, quiet = _run(tmp_path / "quiet", stall=False)
     assert code == 0, text
     with _cpu_hogs(2):

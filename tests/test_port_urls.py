@@ -56,3 +56,25 @@ def test_each_port_url_flies_a_session_to_its_end_the_same_way(tmp_path) -> None
     # lockstep: the vehicle moved the same way whatever carried its bytes
     assert len(armed["pty"]) > 500
     assert all(ticks == armed["pty"] for ticks in armed.values())
+
+
+def test_sim_url_is_the_emulator_in_process_with_the_same_truth(tmp_path) -> None:
+    """`sim://` (the emulator in the station's process, found through the entry point
+    scamp.port_handlers) flies park to the byte the same truth log as scamp-sim --lockstep
+    on a pty, the station's embedded vehicle."""
+    from firmware_sim.urlhandler.protocol_sim import sim_url
+
+    truth = tmp_path / "in-process.jsonl"
+    url = sim_url(["--lockstep", "--seed", "0", "--truth-log", str(truth), "--pendulum-tau", "0"])
+    run, folder = _fly(url, tmp_path / "in-process")
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "vehicle 'SCAMPSIM' on sim://" in run.stdout
+    embedded = subprocess.run(
+        [sys.executable, "-m", "station", "run", "park", "--out", str(tmp_path / "pty")],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert embedded.returncode == 0, embedded.stdout + embedded.stderr
+    (pty_folder,) = (tmp_path / "pty").iterdir()
+    assert truth.read_bytes() == (pty_folder / "truth.jsonl").read_bytes()
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["passed"] and summary["clock"]["kind"] == "lockstep"

@@ -22,8 +22,8 @@ from scamp_cli import package_version
 
 from ..planning.prop_specs import PropSpec
 from ..runtime.link import VehicleLink
+from ..runtime.ports import in_process_url
 from ..runtime.streamer import CommandStreamer
-from ..sim_process import SimProcess
 from .calibration_fit import MODEL_SHARE, LineFit, effective_commands, fit_line
 from .experiments import (
     CALIBRATION_COMMANDS,
@@ -289,16 +289,16 @@ async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identificati
 async def identify(
     port: str | None, sim_args: Sequence[str] = (), fly_back: bool = False
 ) -> Identification:
-    """On the vehicle on `port`, or on the embedded scamp-sim (lockstep) with `sim_args`."""
-    with contextlib.ExitStack() as stack:
-        sim = stack.enter_context(SimProcess("--lockstep", *sim_args)) if port is None else None
-        link = VehicleLink(sim.port if sim is not None else str(port), lockstep=True)
-        await link.open()
-        try:
-            await link.meet(embedded=sim is not None)
-            return await identify_on(link, fly_back)
-        finally:
-            await link.close(zero_motors=True, leave_lockstep=sim is None)
+    """On the vehicle on `port`, or on the embedded vehicle with scamp-sim's `sim_args`, in
+    lockstep in this process (`sim://`, as a session's)."""
+    url = port if port is not None else in_process_url(["--lockstep", *sim_args])
+    link = VehicleLink(url, lockstep=True)
+    await link.open()
+    try:
+        await link.meet(embedded=port is None)
+        return await identify_on(link, fly_back)
+    finally:
+        await link.close(zero_motors=True, leave_lockstep=port is not None)
 
 
 def write(result: Identification, out: Path) -> list[Path]:

@@ -546,6 +546,10 @@ class VehicleLink:
             with contextlib.suppress(Exception):
                 await self._writer.drain()
             self._writer.close()
+            # the port closed before the link says it is: an in-process vehicle (sim://)
+            # writes its summary as its port closes, and the session reads it next
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(self._writer.wait_closed(), 2.0)
         self.log.close()
         self.closed.set()
 

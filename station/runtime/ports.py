@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import threading
+import urllib.parse
 from typing import Any
 
 import serial
@@ -111,12 +112,34 @@ class ThreadedSerialTransport(asyncio.Transport):
         pass
 
 
+PORT_HANDLERS = "scamp.port_handlers"  # entry points: packages of pyserial URL handlers
+IN_PROCESS = "sim"  # the URL scheme of the emulated vehicle in this process
+
+
+def in_process_url(words: list[str]) -> str:
+    """The URL of the emulated vehicle in this process that `scamp-sim WORDS` would serve
+    on a pty (docs/emulator.md, "In the station's process"): each word an `arg`."""
+    return f"{IN_PROCESS}://?" + urllib.parse.urlencode([("arg", w) for w in words])
+
+
+def register_port_handlers() -> None:
+    """Add the pyserial URL handler packages installed vehicles declare (entry point group
+    `scamp.port_handlers`, as scamp-sim declares `sim://`) to those pyserial searches, once:
+    the station reaches such a vehicle by its URL without naming it in an import."""
+    from importlib.metadata import entry_points
+
+    for point in entry_points(group=PORT_HANDLERS):
+        if point.value not in serial.protocol_handler_packages:
+            serial.protocol_handler_packages.append(point.value)
+
+
 async def open_port(url: str, baudrate: int) -> tuple[asyncio.StreamReader, asyncio.StreamWriter]:
     """The port at `url` (any pyserial URL or device), as a reader and writer. Raises what
     pyserial raises (serial.SerialException, OSError, ValueError) where it cannot be opened."""
     scheme = url.split("://", 1)[0] if "://" in url else ""
     if scheme == "socket":  # pyserial-asyncio-fast opens it as a plain asyncio connection
         return await serial_asyncio_fast.open_serial_connection(url=url, baudrate=baudrate)
+    register_port_handlers()
     loop = asyncio.get_running_loop()
     port = await loop.run_in_executor(None, lambda: serial.serial_for_url(url, baudrate=baudrate))
     reader = asyncio.StreamReader(loop=loop)

@@ -33,6 +33,7 @@ from ..planning.errors import PlanningError
 from ..planning.prop_specs import VehicleProfile
 from ..runtime.frame_log import FrameLog
 from ..runtime.link import CLOCK_CHOICES, VehicleLink
+from ..runtime.ports import in_process_url
 from ..runtime.streamer import CommandStreamer
 from ..sim_process import SimProcess
 from .authority_left import authority_left
@@ -94,12 +95,16 @@ class SessionRunner:
         plot: bool = True,
         foxglove_port: int | None = None,
         record: bool = True,
+        sim_pty: bool = False,
     ) -> None:
         """`planner`: a planning worker pool to use (and leave running), as a campaign does
         for its many sessions; by default the session starts its own. `plot`: draw
         session.png. `foxglove_port`: serve the session live to Foxglove on this localhost
         port (0: any free one) while it runs. `record`: write session.mcap (a campaign's
-        runs do without it: each is flown again exactly by its rerun command)."""
+        runs do without it: each is flown again exactly by its rerun command). `sim_pty`:
+        the embedded vehicle is scamp-sim in its own process on a pty, in lockstep, as a
+        vehicle on a port is reached (by default, in lockstep, it is the emulator in this
+        process: the same truth log, without a second process and the pty between)."""
         if clock not in CLOCK_CHOICES:
             raise ValueError(f"clock must be one of {', '.join(CLOCK_CHOICES)}, got {clock!r}")
         if time_scale is not None and clock == "auto":
@@ -112,6 +117,7 @@ class SessionRunner:
         self._own_pool = planner is None
         self.pool = planner if planner is not None else new_planning_pool()
         self.plot = plot
+        self.sim_pty = sim_pty
         self.record_mcap = record
         self.foxglove_port = foxglove_port
         self.seed = session.seed if seed is None else seed
@@ -329,32 +335,41 @@ class SessionRunner:
                 n += 1
                 self.folder = base.with_name(f"{base.name}-{n}")
 
+    def _vehicle_words(self) -> list[str]:
+        """The embedded vehicle's scamp-sim options: its clock, seed, the folder's truth log
+        and summary, and the session's [sim] args."""
+        clock = (
+            ["--lockstep"]
+            if self.clock_choice != "real-time"
+            else ["--time-scale", str(self.time_scale)]
+        )
+        return [
+            *clock,
+            "--seed",
+            str(self.seed),
+            "--truth-log",
+            str(self.folder / "truth.jsonl"),
+            "--summary-json",
+            str(self.folder / "sim-summary.json"),
+            *self.session.sim_args,
+        ]
+
     async def _connect(self, vehicle: AsyncExitStack) -> tuple[SimProcess | None, VehicleLink]:
-        """The embedded scamp-sim (without --port) and the link, open, each left by
-        `vehicle` when the session ends (the record after the vehicle, so that its truth log
-        is whole). A vehicle that cannot be started or a port that cannot be opened is the
-        operator's error, found before anything is recorded: it is raised as it is, and
-        leaves no session folder."""
+        """The embedded vehicle (without --port) and the link, open, each left by `vehicle`
+        when the session ends (the record after the vehicle, so that its truth log is
+        whole). In lockstep the embedded vehicle is the emulator in this process, reached
+        through its port URL (`sim://`, ports.in_process_url); with `sim_pty`, or in real
+        time, it is scamp-sim in its own process on a pty. A vehicle that cannot be started
+        or a port that cannot be opened is the operator's error, found before anything is
+        recorded: it is raised as it is, and leaves no session folder."""
         sim = None
         vehicle.callback(self._close_record)  # left last: after the vehicle has ended
         try:
             port = self.port
-            if port is None:
-                clock = (
-                    ("--lockstep",)
-                    if self.clock_choice != "real-time"
-                    else ("--time-scale", str(self.time_scale))
-                )
-                sim = SimProcess(
-                    *clock,
-                    "--seed",
-                    str(self.seed),
-                    "--truth-log",
-                    str(self.folder / "truth.jsonl"),
-                    "--summary-json",
-                    str(self.folder / "sim-summary.json"),
-                    *self.session.sim_args,
-                )
+            if port is None and self.clock_choice != "real-time" and not self.sim_pty:
+                port = in_process_url(self._vehicle_words())
+            elif port is None:
+                sim = SimProcess(*self._vehicle_words())
                 vehicle.enter_context(sim)
                 port = sim.port
             link = VehicleLink(
@@ -380,7 +395,7 @@ class SessionRunner:
             self.record = FoxgloveRecord(
                 self.folder / "session.mcap",
                 self.live.context if self.live is not None else None,
-                self.folder / "truth.jsonl" if sim is not None else None,
+                self.folder / "truth.jsonl" if self.port is None else None,
             )
         except Exception as err:  # the SDK's own error type: the folder takes no file
             self.writes.fail("session.mcap", err)
@@ -506,16 +521,16 @@ class SessionRunner:
             clock=link.clock.describe() | link.lockstep_stats() | {"vehicle_s": self._vehicle_s},
             seed=self.seed if self.port is None else None,
             link=link_stats,
-            vehicle=self._vehicle_summary(sim),
+            vehicle=self._vehicle_summary(),
             **fields,
         )
         if pilot is not None:
             result = _with_pilot(result, pilot, await self._props_seen(pilot))
         return result.judged(evaluate(self.session.checks, result))
 
-    def _vehicle_summary(self, sim: SimProcess | None) -> dict[str, Any] | None:
+    def _vehicle_summary(self) -> dict[str, Any] | None:
         path = self.folder / "sim-summary.json"
-        if sim is None or not path.exists():
+        if self.port is not None or not path.exists():
             return None
         try:
             vehicle: dict[str, Any] = json.loads(path.read_text())
