@@ -87,8 +87,11 @@ def test_a_stalled_station_re_arms_after_the_watchdog_and_still_parks(tmp_path) 
 def test_the_tank_experiment_goes_on_from_where_the_watchdog_cut_it(tmp_path) -> None:
     """Roll and pitch pairs reach rotations only: the station cannot plan the cut flight
     again from the measured pose, so it flies the rest of the script from where the trip cut
-    it, and the vehicle still yaws most of the way round (the pause, with the props' lag,
-    costs a little of it)."""
+    it, and the vehicle still yaws most of the way round: 162.1 degrees against the
+    forecast's 164.1 (docs/station.md). The pause is the machine's in real time (1 s of wall
+    time at time scale 2, stopped with SIGSTOP, ends where the process wakes), and with the
+    props' lag it costs a few degrees: held to 15 of the forecast, the margin a late wake-up
+    of this loaded machine needs."""
     summary, records, lines = _run_stalled(tmp_path, "tank-experiment", _into_the_leg(5.0))
     assert len(summary["watchdog_trips"]) == 1, "".join(lines)
     assert any("goes on from where the watchdog cut it" in ln for ln in lines)
