@@ -88,9 +88,10 @@ async def test_session_under_link_faults_counts_what_the_emulator_damaged(tmp_pa
 
 async def test_large_maneuver_lands_under_the_current_through_level_1(tmp_path) -> None:
     """1 m forward, 0.5 m sideways and 90 degrees of yaw in six legs under a 2 cm/s current:
-    the truth at the station's final POSE is within 5 mm and 0.2 degree of the target (the
-    water carries the vehicle 2 mm every tenth of a second it holds still; seen: 2.1 mm at
-    the tests' time scale 2, 1.6 to 2.3 mm at 4)."""
+    the truth at the station's final POSE is 2.0 mm and under 0.03 degree from the target
+    (docs/station.md): Level 1 meets its 1 mm, then the water carries the vehicle 2 mm in
+    the tenth of a second it holds still for the final POSE. Held to those two, 3 mm, and
+    0.2 degree."""
     result = await run_session("large-maneuver", tmp_path)
     records = truth(result)
     at = result["final"]["pose_time_s"]
@@ -100,7 +101,7 @@ async def test_large_maneuver_lands_under_the_current_through_level_1(tmp_path) 
     yaw = np.degrees(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
     error_mm = 1000 * float(np.linalg.norm(p - np.array([1.0, 0.5, 0.0])))
     print(f"\nlarge maneuver: {error_mm:.2f} mm, yaw {yaw:.3f} deg (truth at the final POSE)")
-    assert error_mm <= 5.0
+    assert error_mm <= 3.0
     assert abs(yaw - 90.0) <= 0.2
     # Level 1 met its 1 mm, and the current carried the vehicle off while the props were
     # held at zero for the final measurement: every end outside the tolerance says why
