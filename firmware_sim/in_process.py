@@ -21,7 +21,6 @@ import json
 from collections.abc import Callable
 from typing import TextIO
 
-import protocol as p
 from protocol.out_of_band import OutOfBandSplitter
 
 from .emulator import Emulator, EmulatorConfig
@@ -132,7 +131,7 @@ def lockstep_only(config: EmulatorConfig) -> None:
     """The in-process vehicle is a lockstep one: a configuration asking otherwise is the
     operator's error, said in one line."""
     if not config.lockstep or not config.simulator:
-        raise p.LinkError(
-            "sim:// is the emulator in lockstep in the station's process: give it "
+        raise ValueError(
+            "the emulator in the station's process runs in lockstep only: give it "
             "?arg=--lockstep, and no --no-sim-control (a real-time vehicle is scamp-sim on a pty)"
         )

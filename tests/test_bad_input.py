@@ -61,6 +61,9 @@ STATION = [
     (["demo", "--jobs", "0"], "--jobs"),
     (["conformance-demo", "--time-scale", "300"], "--time-scale"),
     (["show", "/no/such/session"], "/no/such/session"),
+    (["run", "park", "--port", "sim://?arg=--seed&arg=1"], "lockstep only"),
+    (["run", "park", "--port", "sim://?arg=--lockstep&arg=--bogus"], "--bogus"),
+    (["run", "park", "--port", "sim://?warp=1"], "unknown option 'warp'"),
 ]
 
 SIM = [

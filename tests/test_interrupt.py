@@ -56,22 +56,3 @@ def test_ctrl_c_to_the_process_group_still_disarms_the_embedded_vehicle(tmp_path
     ticks = [json.loads(ln) for ln in (folder / "truth.jsonl").read_text().splitlines()[1:]]
     assert ticks[-1]["mode"] == "DISARMED"
     assert ticks[-1]["cmd"] == [0] * 6
-
-
-def test_ctrl_c_to_conformance_demo_is_interrupted_not_a_read_failure() -> None:
-    """conformance-demo's vehicle is out of the terminal's reach too: Ctrl-C to the group
-    interrupts the suite (130, one line), not the vehicle under it (it said 'read failed:
-    [Errno 5]' and exited 2)."""
-    import os
-
-    from tests.session_helpers import first_check, station_to
-
-    station, lines = station_to(first_check, "conformance-demo", own_group=True)
-    assert station.stdout is not None
-    os.killpg(station.pid, signal.SIGINT)
-    lines += station.stdout.readlines()
-    code = station.wait(60)
-    text = "".join(lines)
-    assert code == 130, text
-    assert "Traceback" not in text and "Errno" not in text
-    assert text.rstrip().endswith("scamp-station: interrupted")

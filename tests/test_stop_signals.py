@@ -104,16 +104,24 @@ def test_sigterm_to_watch_ends_it_as_ctrl_c_does() -> None:
     assert "Traceback" not in "".join(lines)
 
 
-def test_sigterm_to_conformance_demo_is_143_in_one_line() -> None:
+@pytest.mark.parametrize(
+    ("sig", "words"),
+    [(signal.SIGINT, "interrupted"), (signal.SIGTERM, "stopped by SIGTERM")],
+    ids=["SIGINT", "SIGTERM"],
+)
+def test_a_stop_signal_to_conformance_demo_is_one_line_not_a_read_failure(sig, words) -> None:
+    """conformance-demo's vehicle is out of the group's reach: a signal to the group stops
+    the suite (one line, the signal's status), not the vehicle under it (it said 'read
+    failed: [Errno 5]' and exited 2)."""
     station, lines = station_to(first_check, "conformance-demo", own_group=True)
     assert station.stdout is not None
-    os.killpg(station.pid, signal.SIGTERM)
+    os.killpg(station.pid, sig)
     lines += station.stdout.readlines()
     code = station.wait(60)
     text = "".join(lines)
-    assert code == 143, text
+    assert code == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], text
     assert "Traceback" not in text and "Errno" not in text, text
-    assert text.rstrip().endswith("scamp-station: stopped by SIGTERM"), text
+    assert text.rstrip().endswith(f"scamp-station: {words}"), text
 
 
 LONG_PARK = """

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import threading
 import urllib.parse
 from typing import Any
@@ -122,9 +123,11 @@ def in_process_url(words: list[str]) -> str:
     return f"{IN_PROCESS}://?" + urllib.parse.urlencode([("arg", w) for w in words])
 
 
+@functools.cache
 def register_port_handlers() -> None:
     """Add the pyserial URL handler packages installed vehicles declare (entry point group
-    `scamp.port_handlers`, as scamp-sim declares `sim://`) to those pyserial searches, once:
+    `scamp.port_handlers`, as scamp-sim declares `sim://`) to those pyserial searches (once
+    a process):
     the station reaches such a vehicle by its URL without naming it in an import."""
     from importlib.metadata import entry_points
 
