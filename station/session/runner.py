@@ -164,7 +164,7 @@ class SessionRunner:
                 )
                 station.push_async_callback(_settled, warm)
             vehicle = AsyncExitStack()
-            sim, link = await self._connect(vehicle)
+            link = await self._connect(vehicle)
             try:
                 outputs = SessionOutputs(self.folder, self.writes, plot=self.plot)
             except OSError as err:  # the folder took session.toml and nothing more
@@ -193,7 +193,7 @@ class SessionRunner:
             except asyncio.CancelledError as err:  # Ctrl-C: asyncio.run cancels the session
                 fields = self._stopped(interrupted_why(), Ending.INTERRUPTED)
                 interrupted = err
-            result = await self._result(link, sim, fields)
+            result = await self._result(link, fields)
             result = replace(result, summary_lines=outputs.close(result))
             self.phases.go(Phase.ENDED, link.clock.now())
         if interrupted is not None:
@@ -354,7 +354,7 @@ class SessionRunner:
             *self.session.sim_args,
         ]
 
-    async def _connect(self, vehicle: AsyncExitStack) -> tuple[SimProcess | None, VehicleLink]:
+    async def _connect(self, vehicle: AsyncExitStack) -> VehicleLink:
         """The embedded vehicle (without --port) and the link, open, each left by `vehicle`
         when the session ends (the record after the vehicle, so that its truth log is
         whole). In lockstep the embedded vehicle is the emulator in this process, reached
@@ -362,16 +362,13 @@ class SessionRunner:
         time, it is scamp-sim in its own process on a pty. A vehicle that cannot be started
         or a port that cannot be opened is the operator's error, found before anything is
         recorded: it is raised as it is, and leaves no session folder."""
-        sim = None
         vehicle.callback(self._close_record)  # left last: after the vehicle has ended
         try:
             port = self.port
             if port is None and self.clock_choice != "real-time" and not self.sim_pty:
                 port = in_process_url(self._vehicle_words())
             elif port is None:
-                sim = SimProcess(*self._vehicle_words())
-                vehicle.enter_context(sim)
-                port = sim.port
+                port = vehicle.enter_context(SimProcess(*self._vehicle_words())).port
             link = VehicleLink(
                 port,
                 self.session.baud,
@@ -390,7 +387,7 @@ class SessionRunner:
             raise
         self.link = link
         if not self.record_mcap and self.live is None:
-            return sim, link
+            return link
         try:
             self.record = FoxgloveRecord(
                 self.folder / "session.mcap",
@@ -402,7 +399,7 @@ class SessionRunner:
         else:
             link.add_wire_listener(self.record.wire)
             self._describe_session(self.record)
-        return sim, link
+        return link
 
     def _describe_session(self, record: FoxgloveRecord) -> None:
         """session.mcap's metadata (what was flown, from where, by what) and the session
@@ -498,9 +495,7 @@ class SessionRunner:
         # on a port goes back to real time
         await link.close(zero_motors=not disarmed, leave_lockstep=self.port is not None)
 
-    async def _result(
-        self, link: VehicleLink, sim: SimProcess | None, fields: dict[str, Any]
-    ) -> SessionResult:
+    async def _result(self, link: VehicleLink, fields: dict[str, Any]) -> SessionResult:
         """The session's result, judged by its checks, once the vehicle and link are closed."""
         pilot = self.pilot
         link_stats: dict[str, Any] = link.counters() | {
