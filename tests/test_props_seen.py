@@ -52,7 +52,7 @@ async def test_props_with_no_lag_are_said_though_the_lag_has_no_uncertainty(tmp_
     assert "not the lag 0.3 s" in seen["warning"]
 
 
-def test_a_fit_that_cannot_tell_says_so_and_why() -> None:
+async def test_a_fit_that_cannot_tell_says_so_and_why() -> None:
     from station.identify.props_seen import PropsSeen
 
     unbounded = PropsSeen(0.1, float("inf"), 0.3, float("inf"), 1.0, 300)
