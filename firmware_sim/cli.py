@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import sys
 from contextlib import ExitStack
 from pathlib import Path
-from typing import TextIO
 
 from protocol.vehicle import DEFAULT_BAUD, DEFAULT_TICK_HZ, DEFAULT_WATCHDOG_MS
 from scamp_cli import (
@@ -21,9 +19,10 @@ from scamp_cli import (
     text_file,
 )
 
-from .emulator import Emulator, EmulatorConfig
+from .emulator import EmulatorConfig
 from .prop_profile import ProfileError, PropProfile
 from .pty_server import PtyServer, announce
+from .vehicle_files import VehicleFiles
 
 
 def build_parser() -> OneLineParser:
@@ -196,22 +195,6 @@ def config_from_args(args: argparse.Namespace) -> EmulatorConfig:
     )
 
 
-def _open_for_writing(stack: ExitStack, path: str | None) -> TextIO | None:
-    """A file to write, opened now so that a path that cannot be written is said before
-    anything is served, and closed with the stack; closed quietly, as its disk may be full
-    (what it could not take is lost, and was said)."""
-    if not path:
-        return None
-    f = open(path, "w")  # noqa: SIM115
-    stack.callback(_quiet_close, f)
-    return f
-
-
-def _quiet_close(f: TextIO) -> None:
-    with contextlib.suppress(OSError):
-        f.close()
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
@@ -226,28 +209,18 @@ def _serve(args: argparse.Namespace, config: EmulatorConfig) -> int:
     """Serve until SIGINT or SIGTERM (its usual end: 0), then write the summaries."""
     with ExitStack() as stack:
         try:
-            truth = _open_for_writing(stack, args.truth_log)
-            log = stack.enter_context(open(args.log, "w")) if args.log else sys.stderr
-            # opened now, written at the end: a path that cannot be written is said at once
-            summary_out = _open_for_writing(stack, args.summary_json)
+            files = stack.enter_context(
+                VehicleFiles(config, args.truth_log, args.log, args.summary_json, sys.stderr)
+            )
         except OSError as err:
             print(f"scamp-sim: cannot open {err.filename}: {err.strerror}", file=sys.stderr)
             return 2
-
-        def new_vehicle() -> Emulator:
-            """The vehicle as at power-on; its truth log begins again with it."""
-            if truth is not None:
-                truth.seek(0)
-                truth.truncate()
-            emulator = Emulator(config, truth_log=truth)
-            emulator.referee.sink = log
-            return emulator
-
+        log, summary_out = files.log or sys.stderr, files.summary_out
         server = PtyServer(
-            new_vehicle(),
+            files.new_vehicle(),
             link_path=args.link,
             spin_s=None if args.spin_ms is None else max(0.0, args.spin_ms) / 1000,
-            reboot=new_vehicle,
+            reboot=files.new_vehicle,
         )
         stack.callback(server.close)
         server.install_signal_handlers()

@@ -15,16 +15,15 @@ it at time 0, so a session is the same whichever way it met the vehicle.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 from collections.abc import Callable
-from typing import TextIO
 
 from protocol.out_of_band import OutOfBandSplitter
 
 from .emulator import Emulator, EmulatorConfig
 from .lockstep import Lockstep
+from .vehicle_files import VehicleFiles
 
 FREE_RUN_S = 0.2  # vehicle seconds a vehicle not engaged runs after each write
 
@@ -81,50 +80,17 @@ class InProcessVehicle:
         return summary | {"late_ticks": []}
 
 
-class VehicleFiles:
-    """The files `scamp-sim` writes beside its vehicle (--truth-log, --summary-json,
-    --log), opened and closed as it opens and closes them."""
-
-    def __init__(self, args: argparse.Namespace, config: EmulatorConfig) -> None:
-        self.args = args
-        self.config = config
-        self._stack = contextlib.ExitStack()
-        self.truth = self._open(args.truth_log)
-        self.log = self._open(args.log)
-        self.summary_out = self._open(args.summary_json)
-
-    def _open(self, path: str | None) -> TextIO | None:
-        if not path:
-            return None
-        f = open(path, "w")  # noqa: SIM115
-        self._stack.callback(_quiet_close, f)
-        return f
-
-    def new_vehicle(self) -> Emulator:
-        """The vehicle as at power-on; its truth log begins again with it."""
-        if self.truth is not None:
-            self.truth.seek(0)
-            self.truth.truncate()
-        emulator = Emulator(self.config, truth_log=self.truth)
-        emulator.referee.sink = self.log
-        return emulator
-
-    def close(self, vehicle: InProcessVehicle) -> None:
-        """The summaries scamp-sim writes at its end, then every file closed."""
-        try:
-            summary = vehicle.summary()
-            if self.log is not None:
-                print(vehicle.emulator.referee.summary(), file=self.log)
-            if self.summary_out is not None:
-                with contextlib.suppress(OSError):
-                    json.dump(summary, self.summary_out, indent=2)
-        finally:
-            self._stack.close()
-
-
-def _quiet_close(f: TextIO) -> None:
-    with contextlib.suppress(OSError):
-        f.close()
+def write_summaries(files: VehicleFiles, vehicle: InProcessVehicle) -> None:
+    """What scamp-sim writes at its end (the referee's summary to the log, the summary to
+    --summary-json), then every file closed: the in-process vehicle's port is closing."""
+    try:
+        if files.log is not None:
+            print(vehicle.emulator.referee.summary(), file=files.log)
+        if files.summary_out is not None:
+            with contextlib.suppress(OSError):
+                json.dump(vehicle.summary(), files.summary_out, indent=2)
+    finally:
+        files.close()
 
 
 def lockstep_only(config: EmulatorConfig) -> None:

@@ -63,11 +63,15 @@ def stop_signal() -> int:
     return _stopped_by[0] if _stopped_by else signal.SIGINT
 
 
+def stop_status() -> int:
+    """The exit status of the signal that stopped this process (130, 143, 129)."""
+    return STOP_SIGNALS[signal.Signals(stop_signal())]
+
+
 def stopped_status(prog: str) -> int:
-    """One line saying which signal stopped `prog`, and its exit status (130, 143, 129)."""
-    sig = signal.Signals(stop_signal())
-    print(f"{prog}: {stop_words(sig)}", file=sys.stderr)
-    return STOP_SIGNALS[sig]
+    """One line saying which signal stopped `prog`, and its exit status."""
+    print(f"{prog}: {stop_words()}", file=sys.stderr)
+    return stop_status()
 
 
 def stop_words(sig: int | None = None) -> str:

@@ -14,6 +14,8 @@ import sys
 import threading
 from collections.abc import Iterator
 
+import scamp_cli
+
 PR_SET_PDEATHSIG = 1
 
 # loaded here, in the parent: a forked child about to exec should only make the call
@@ -43,7 +45,7 @@ def planning_worker_init(parent_pid: int, niceness: int) -> None:
     from .session import leg_planner  # noqa: F401
 
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+STOP_SIGNALS = tuple(scamp_cli.STOP_SIGNALS)  # the signals every console script stops on
 
 
 @contextlib.contextmanager

@@ -21,6 +21,7 @@ from tests.session_helpers import (
     station_run_to_first_leg,
     station_to,
 )
+from tests.test_campaign import BASE
 
 STATUS = {signal.SIGTERM: 143, signal.SIGHUP: 129}
 
@@ -124,18 +125,7 @@ def test_a_stop_signal_to_conformance_demo_is_one_line_not_a_read_failure(sig, w
     assert text.rstrip().endswith(f"scamp-station: {words}"), text
 
 
-LONG_PARK = """
-name = "long-park"
-authority = "a"
-[[maneuver]]
-script = "park-a"
-gamma = [0, 0, 0, 0, 0.01, 0]
-tf = 60
-eps = 0.2
-M = 2
-[level1]
-enabled = false
-"""
+LONG_PARK = BASE.replace("tf = 4\n", "tf = 60\n")  # a park long enough to stop mid-flight
 
 
 def test_sigterm_to_a_campaign_ends_its_runs_in_flight_disarmed(tmp_path) -> None:

@@ -19,7 +19,8 @@ import serial
 from scamp_cli import ArgumentsError
 
 from ..cli import build_parser, config_from_args
-from ..in_process import InProcessVehicle, VehicleFiles, lockstep_only
+from ..in_process import InProcessVehicle, lockstep_only, write_summaries
+from ..vehicle_files import VehicleFiles
 
 
 def vehicle_args(url: str) -> list[str]:
@@ -66,7 +67,7 @@ class Serial(serial.SerialBase):  # type: ignore[misc]  # pyserial has no types
         except (ArgumentsError, ValueError) as err:
             raise serial.SerialException(f"sim://: {err}") from None
         try:
-            self._files = VehicleFiles(args, config)
+            self._files = VehicleFiles(config, args.truth_log, args.log, args.summary_json)
         except OSError as err:
             raise serial.SerialException(
                 f"sim://: cannot open {err.filename}: {err.strerror}"
@@ -83,7 +84,7 @@ class Serial(serial.SerialBase):  # type: ignore[misc]  # pyserial has no types
             return
         self.is_open = False
         if self._files is not None and self._vehicle is not None:
-            self._files.close(self._vehicle)
+            write_summaries(self._files, self._vehicle)
         if self._pipe is not None:
             for fd in self._pipe:
                 os.close(fd)

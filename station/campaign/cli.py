@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 from typing import Any
 
-from scamp_cli import STOP_SIGNALS, positive_int, stop_signal, stop_words, writable_folder
+from scamp_cli import positive_int, stop_status, stop_words, writable_folder
 
 from ..session.config import SessionError
 from ..sessions import resolve
@@ -123,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
         done = 0 if table is None else table.num_rows
         print(f"scamp-station campaign: {stop_words()}; {done} finished runs kept in {out} "
               "(--resume goes on)", file=sys.stderr)  # fmt: skip
-        return STOP_SIGNALS[signal.Signals(stop_signal())]
+        return stop_status()
     except (OSError, RuntimeError) as err:  # distributed's own: the cluster failed
         print(f"scamp-station campaign: the cluster failed: {err}", file=sys.stderr)
         return 3
