@@ -149,8 +149,9 @@ def test_a_port_vehicle_that_offers_lockstep_is_engaged_and_let_go(tmp_path) -> 
 def test_a_fault_is_injected_on_a_simulator_started_apart(tmp_path) -> None:
     """Whether the vehicle is a simulator is what its HELLO_ACK says (flags bit 0), not
     whether the station started it: park-yaw-failure on a `scamp-sim --lockstep` started by
-    hand fails its yaw props on time and Level 2 switches, as on the embedded vehicle."""
-    with SimProcess("--lockstep") as sim:
+    hand fails its yaw props on time and Level 2 switches, as on the embedded vehicle (the
+    session's own [sim] args given to it, so that it flies what the session file says)."""
+    with SimProcess("--lockstep", "--pendulum-tau", "0") as sim:
         station = subprocess.run(
             [sys.executable, "-m", "station", "run", "park-yaw-failure", "--port", sim.port,
              "--out", str(tmp_path)],

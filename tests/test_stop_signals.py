@@ -153,6 +153,9 @@ def test_sigterm_to_a_campaign_ends_its_runs_in_flight_disarmed(tmp_path) -> Non
     assert "stopped by SIGTERM" in text and "(--resume goes on)" in text, text
     for truth in out.glob("sessions/*/*/truth.jsonl"):
         last = _last_tick(truth)
-        assert last["mode"] == "DISARMED" and last["cmd"] == [0] * 6, truth
+        # a run the signal met as its vehicle was being made has its header and no tick:
+        # a vehicle that never ran was never armed
+        if last.get("kind") != "header":
+            assert last["mode"] == "DISARMED" and last["cmd"] == [0] * 6, truth
         summary = json.loads((truth.parent / "summary.json").read_text())
         assert summary["ended"] == "interrupted", truth

@@ -18,7 +18,7 @@ from protocol.vehicle import COMMAND_MAX, COMMAND_MIN, Calibration
 from . import se3
 from .authority import Authority
 from .errors import PlanningError
-from .flow import exact_flow, flow_of_twists
+from .flow import exact_flow
 from .script import MotionScript
 from .se3 import Array
 
@@ -146,9 +146,9 @@ def held_speeds_gamma(speeds: Array, dt: float, calibration: Calibration | None 
     cal = calibration or Calibration()
     mixing = np.array([cal.twist_from_speeds(row.tolist()) for row in np.eye(6)])  # linear
     twist = np.asarray(speeds, dtype=float) @ mixing
-    h = np.full(len(twist), dt)
-    # constant twist per interval: every Gauss point sees the same twist
-    return se3.gamma(flow_of_twists(np.concatenate([twist, twist, twist]), h))
+    # a twist held constant over an interval: its Magnus series is the twist times dt alone
+    # (every bracket is zero), so each interval's motion is exp(dt twist), exactly
+    return se3.gamma(se3.product(se3.exp(dt * twist)))
 
 
 def sample_commands(

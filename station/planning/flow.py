@@ -49,7 +49,7 @@ class FlowGrid:
 def magnus_steps(u: Array, h: Array) -> Array:
     """Each step's Omega (for X' = X U) from the twists at its three Gauss points."""
     n = len(h)
-    a1, a2, a3 = -u[:n], -u[n : 2 * n], -u[2 * n :]
+    a1, a2, a3 = -u[..., :n, :], -u[..., n : 2 * n, :], -u[..., 2 * n :, :]
     hh = h[:, None]
     b1 = hh * a2
     b2 = (np.sqrt(15.0) / 3.0) * hh * (a3 - a1)
@@ -61,7 +61,8 @@ def magnus_steps(u: Array, h: Array) -> Array:
 
 
 def flow_of_twists(u: Array, h: Array) -> Array:
-    """The product of every step's exponential: u holds the twists at all Gauss points."""
+    """The product of every step's exponential: u holds the twists at all Gauss points
+    (shape (3 n, 6), or a stack of such, (..., 3 n, 6), for as many flows at once)."""
     return se3.product(se3.exp(magnus_steps(u, h)))
 
 
@@ -76,6 +77,12 @@ class ScriptFlow:
     def end(self, amplitudes: Array | None = None) -> Array:
         a = self.script.amplitude_vector() if amplitudes is None else amplitudes
         return flow_of_twists(self.basis @ (a[:, None] * self.dirs), self.grid.h)
+
+    def ends(self, amplitudes: Array) -> Array:
+        """X(t_f) for each row of amplitudes, (k, m) -> (k, 4, 4), in one pass: the same
+        arithmetic as `end` row by row (a Jacobian's columns, say), batched."""
+        twists = self.basis @ (amplitudes[:, :, None] * self.dirs)
+        return flow_of_twists(twists, self.grid.h)
 
     def gamma_end(self, amplitudes: Array | None = None) -> Array:
         return se3.gamma(self.end(amplitudes))

@@ -50,12 +50,14 @@ def newton(script: MotionScript, tol: float = TOLERANCE, max_steps: int = MAX_NE
     steps = 0
     while history[-1] >= tol and steps < max_steps:
         steps += 1
+        dps = 1e-7 * np.maximum(1.0, np.abs(p))
+        moved = np.tile(p, (len(p), 1))
+        moved[np.arange(len(p)), np.arange(len(p))] += dps
+        # every column's flow in one batched pass
+        ends = flow.ends(moved)
         jac = np.empty((6, len(p)))
         for k in range(len(p)):
-            dp = 1e-7 * max(1.0, abs(p[k]))
-            q = p.copy()
-            q[k] += dp
-            jac[:, k] = (residual(q) - r) / dp
+            jac[:, k] = (se3.log(x_f_inv @ ends[k]) - r) / dps[k]
         step = np.linalg.lstsq(jac, -r, rcond=None)[0]  # the minimum-norm Newton step
         norm = np.linalg.norm(r)
         for shrink in (1.0, 0.5, 0.25, 0.125, 0.0625):

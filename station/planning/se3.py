@@ -43,7 +43,15 @@ def bracket(x: ArrayLike, y: ArrayLike) -> Array:
     y = np.asarray(y, dtype=float)
     w1, v1 = x[..., :3], x[..., 3:]
     w2, v2 = y[..., :3], y[..., 3:]
-    return np.concatenate([np.cross(w1, w2), np.cross(w1, v2) - np.cross(w2, v1)], axis=-1)
+    return np.concatenate([_cross(w1, w2), _cross(w1, v2) - _cross(w2, v1)], axis=-1)
+
+
+def _cross(a: Array, b: Array) -> Array:
+    """np.cross of stacks of 3-vectors, the same arithmetic in the same order (so the same
+    bits) without its axis handling, which costs more than the products on short stacks."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _skew(w: Array) -> Array:
@@ -173,15 +181,16 @@ def wei_norman_rhs(g: ArrayLike, u: ArrayLike) -> Array:
 
 
 def product(mats: Array) -> Array:
-    """mats[0] @ mats[1] @ ... @ mats[-1], by pairwise reduction (batched matmuls)."""
+    """mats[0] @ mats[1] @ ... @ mats[-1], by pairwise reduction (batched matmuls); for a
+    stack of sequences, (..., n, 4, 4), the product of each."""
     m = np.asarray(mats)
-    if len(m) == 0:
-        return np.eye(4)
-    while len(m) > 1:
-        if len(m) % 2:
-            tail = m[-1:]
-            m = np.concatenate([m[:-1:2] @ m[1::2], tail])
+    if m.shape[-3] == 0:
+        return np.broadcast_to(np.eye(4), (*m.shape[:-3], 4, 4)).copy()
+    while m.shape[-3] > 1:
+        if m.shape[-3] % 2:
+            tail = m[..., -1:, :, :]
+            m = np.concatenate([m[..., :-1:2, :, :] @ m[..., 1::2, :, :], tail], axis=-3)
         else:
-            m = m[0::2] @ m[1::2]
-    whole: Array = m[0]
+            m = m[..., 0::2, :, :] @ m[..., 1::2, :, :]
+    whole: Array = m[..., 0, :, :]
     return whole
