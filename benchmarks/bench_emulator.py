@@ -36,12 +36,14 @@ from benchmarks.machine import (
     wakeup_lateness_ms,
 )
 from firmware_sim import Emulator, EmulatorConfig
+from firmware_sim.body import BodyModel
 from station.lifetime import end_with_parent
 
 
-def virtual_speed(vehicle_seconds: float) -> float:
-    """Real-time factor of the firmware loop with a 50 Hz MOTOR_CMD stream on all six props."""
-    emu = Emulator(EmulatorConfig())
+def virtual_speed(vehicle_seconds: float, body: str | None = None) -> float:
+    """Real-time factor of the firmware loop with a 50 Hz MOTOR_CMD stream on all six props
+    (with `body`, the vehicle as that body in water, scamp-sim --body)."""
+    emu = Emulator(EmulatorConfig(body=BodyModel.load(body) if body else None))
     seq = p.SeqCounter()
     emu.receive(seq.frame(p.Arm(True))[1])
     emu.receive(seq.frame(p.SetRate(p.MsgType.POSE, 100))[1])
@@ -151,11 +153,13 @@ def main() -> None:
     )
     args = ap.parse_args()
     print(f"machine: {describe()}")
-    factor = virtual_speed(args.vehicle_seconds)
-    print(
-        f"virtual clock, six props, 50 Hz tick: {factor:,.0f}x real time "
-        f"({factor * 50:,.0f} ticks/s; goal > 500x: {'met' if factor > 500 else 'NOT met'})"
-    )
+    for body in (None, "scamp"):  # the kinematic vehicle and the body in water, side by side
+        factor = virtual_speed(args.vehicle_seconds, body)
+        what = "kinematics" if body is None else f"--body {body}"
+        print(
+            f"virtual clock, six props, 50 Hz tick, {what}: {factor:,.0f}x real time "
+            f"({factor * 50:,.0f} ticks/s; goal > 500x: {'met' if factor > 500 else 'NOT met'})"
+        )
     spin = "default" if args.spin_ms is None else f"{args.spin_ms:g} ms"
     spin += ", pinned to the last CPU with its witness" if args.pin else ""
     p99s = []

@@ -19,6 +19,7 @@ from scamp_cli import (
     text_file,
 )
 
+from .body import BodyModel, bundled_bodies
 from .emulator import EmulatorConfig
 from .prop_profile import ProfileError, PropProfile
 from .pty_server import PtyServer, announce
@@ -85,6 +86,13 @@ def build_parser() -> OneLineParser:
         default=d.pendulum_tau_s,
         metavar="SECONDS",
         help="time constant of the pendulum righting roll and pitch (0: off)",
+    )
+    ap.add_argument(
+        "--body",
+        metavar="NAME|FILE",
+        help="the vehicle as a body in water: rigid-body dynamics, added mass, drag, the "
+        "pendulum and each prop's thrust (TOML; docs/emulator.md), instead of the paper's "
+        f"kinematics; bundled: {', '.join(bundled_bodies())}",
     )
     ap.add_argument(
         "--pose-noise-mm",
@@ -178,6 +186,7 @@ def prop_profile_from_args(args: argparse.Namespace) -> PropProfile | None:
 def config_from_args(args: argparse.Namespace) -> EmulatorConfig:
     return EmulatorConfig(
         props=prop_profile_from_args(args),
+        body=BodyModel.load(args.body) if args.body is not None else None,
         tick_hz=args.tick_hz,
         baud=args.baud,
         time_scale=args.time_scale,

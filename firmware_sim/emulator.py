@@ -25,6 +25,7 @@ from protocol.vehicle import (
     Calibration,
 )
 
+from .body import BodyModel, WaterBody
 from .kinematics import RigidBody, pendulum_rate
 from .line_noise import LineNoise
 from .prop_profile import PropProfile
@@ -64,6 +65,10 @@ class EmulatorConfig:
     # each prop as it responds (--prop-profile, --prop); None: every prop ideal, lag_s and
     # delay_s
     props: PropProfile | None = None
+    # the vehicle as a body in water (--body; firmware_sim.body): its own dynamics, pendulum
+    # and thrust instead of the paper's kinematics, pendulum_tau_s and calibration; None: the
+    # kinematics, as the emulator always was
+    body: BodyModel | None = None
 
     def __post_init__(self) -> None:
         checks = [
@@ -140,7 +145,9 @@ class Emulator:
         self.decoder = p.Decoder()
         self.seq = p.SeqCounter()
         self.props = PropBank(cfg.tick_s, cfg.prop_profile())
-        self.body = RigidBody()
+        self.body: RigidBody | WaterBody = (
+            WaterBody(cfg.body) if cfg.body is not None else RigidBody()
+        )
         self.referee = Referee(line_noise=self.uplink_noise.active)
         self.counters = _Counters()
         self.truth = TruthLog(truth_log, cfg) if truth_log is not None else None
@@ -277,6 +284,10 @@ class Emulator:
         self.counters.ticks += 1
 
     def _move(self, speeds: list[float], dt: float) -> None:
+        body = self.body
+        if isinstance(body, WaterBody):
+            body.step_props(speeds, dt, self.current)
+            return
         twist = self.calibration.twist_from_speeds(speeds)
         wx, wy, wz = twist[0], twist[1], twist[2]
         tau = self.config.pendulum_tau_s
@@ -284,7 +295,7 @@ class Emulator:
             px, py, _ = pendulum_rate(self.body.world_up_in_body(), tau)
             wx += px
             wy += py
-        self.body.step((wx, wy, wz), (twist[3], twist[4], twist[5]), dt, self.current)
+        body.step((wx, wy, wz), (twist[3], twist[4], twist[5]), dt, self.current)
 
     def _trip_watchdog(self, now: float) -> None:
         self.mode = p.Mode.FAILSAFE

@@ -17,7 +17,10 @@ class TruthLog:
 
     def __init__(self, out: TextIO, config: EmulatorConfig) -> None:
         self._out: TextIO | None = out
-        header = {"kind": "header", "config": dataclasses.asdict(config)}
+        settings = dataclasses.asdict(config)
+        if settings["body"] is None:  # the kinematic vehicle's header, as it always was
+            del settings["body"]
+        header = {"kind": "header", "config": settings}
         self._put(json.dumps(header) + "\n")
 
     def _put(self, line: str) -> None:
@@ -41,6 +44,9 @@ class TruthLog:
             "prop_ok": emu.props.health_bits,
             "faults": {str(k): [f.kind.name, f.value] for k, f in emu.props.faults.items()},
         }
+        velocity = getattr(body, "velocity", None)
+        if velocity is not None:  # a body in water: its velocity too (Fossen's order)
+            record["nu"] = [round(x, 9) for x in velocity]
         self._put(json.dumps(record) + "\n")
 
     def close(self) -> None:

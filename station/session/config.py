@@ -262,10 +262,27 @@ def _sim_prop_profile(sim: _Reader, session_path: Path) -> tuple[str, ...]:
     return ("--prop-profile", str(path))
 
 
+def _sim_body(sim: _Reader, session_path: Path) -> tuple[str, ...]:
+    """[sim] body = "scamp" (a body the vehicle bundles) or "file.toml" (relative to the
+    session file): the embedded vehicle as a body in water (scamp-sim --body). A name is the
+    vehicle's to know; a path (with a suffix or a folder) is checked here."""
+    name = sim.get("body", str, None)
+    if name is None:
+        return ()
+    if Path(name).suffix or "/" in name:
+        path = (session_path.parent / name).resolve()
+        if not path.is_file():
+            raise sim._fail("body", f"no such file: {path}")
+        name = str(path)
+        sim.table["body"] = name  # as for prop_profile
+    return ("--body", name)
+
+
 def _sim_args(sim: _Reader) -> tuple[str, ...]:
     args = sim.get("args", list, [])
     keyed = {option: key for key, (option, _, _) in VEHICLE_OPTIONS.items()}
     keyed["--prop-profile"] = "prop_profile"
+    keyed["--body"] = "body"
     for a in args:
         if not isinstance(a, str):
             raise sim._fail("args", f"must be a list of strings, got {a!r}")
@@ -381,7 +398,12 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         profile=_profile(vehicle, path, identify),
         current_mm_s=_current(current),
         sim_time_scale=int(sim.value("time_scale", _SESSION.sim_time_scale, positive=True)),
-        sim_args=_vehicle_options(sim) + _sim_prop_profile(sim, path) + _sim_args(sim),
+        sim_args=(
+            _vehicle_options(sim)
+            + _sim_prop_profile(sim, path)
+            + _sim_body(sim, path)
+            + _sim_args(sim)
+        ),
         seed=_seed(sim),
         plan_s=lockstep.value("plan_s", _SESSION.plan_s, positive=True, most=MAX_PLAN_S),
         maneuvers=tuple(
