@@ -25,6 +25,7 @@ PROTOCOL_VERSION = 1
 class MsgType(enum.IntEnum):
     HELLO = 0x01
     ARM = 0x02
+    HELLO_SIGNED = 0x03  # signed sessions (docs/protocol.md): never signed itself
     MOTOR_CMD = 0x10
     HEARTBEAT = 0x11
     SET_RATE = 0x12
@@ -32,6 +33,7 @@ class MsgType(enum.IntEnum):
     HELLO_ACK = 0x81
     STATUS = 0x82
     POSE = 0x83
+    HELLO_ACK_SIGNED = 0x84  # signed sessions: the vehicle's first signed frame
     SIM_FAULT = 0xF0
     SIM_RESET = 0xF1
     SIM_CURRENT = 0xF2
@@ -312,6 +314,58 @@ class HelloAck(Message):
         return cls(*numbers, name.decode("ascii"))  # type: ignore[arg-type, call-arg]
 
 
+NONCE_BYTES = 8  # a signed session's nonces (protocol.signing)
+
+
+def _check_nonce(msg: str, nonce: bytes) -> None:
+    if not isinstance(nonce, bytes) or len(nonce) != NONCE_BYTES:
+        raise FieldValueError(msg, "nonce", nonce, f"{NONCE_BYTES} bytes")
+
+
+@dataclass(frozen=True, slots=True)
+class HelloSigned(Message):
+    """The station asks for a signed session under key `key_id`, with a fresh nonce."""
+
+    TYPE = MsgType.HELLO_SIGNED
+    STRUCT = struct.Struct(">BB8s")
+    protocol_version: int = PROTOCOL_VERSION
+    key_id: int = 1
+    nonce: bytes = bytes(NONCE_BYTES)
+
+    def __post_init__(self) -> None:
+        _check_int("HELLO_SIGNED", "protocol_version", self.protocol_version, *_U8)
+        _check_int("HELLO_SIGNED", "key_id", self.key_id, *_U8)
+        _check_nonce("HELLO_SIGNED", self.nonce)
+
+    def _fields(self) -> tuple[int | bytes, ...]:
+        return (self.protocol_version, self.key_id, self.nonce)
+
+
+@dataclass(frozen=True, slots=True)
+class HelloAckSigned(Message):
+    """The vehicle's answer to HELLO_SIGNED: HELLO_ACK's fields and a fresh nonce of its own
+    (sent signed under the new session key)."""
+
+    TYPE = MsgType.HELLO_ACK_SIGNED
+    STRUCT = struct.Struct(">20s8s")
+    hello_ack: HelloAck = HelloAck()
+    nonce: bytes = bytes(NONCE_BYTES)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.hello_ack, HelloAck):
+            raise FieldValueError("HELLO_ACK_SIGNED", "hello_ack", self.hello_ack, "a HelloAck")
+        _check_nonce("HELLO_ACK_SIGNED", self.nonce)
+
+    def _fields(self) -> tuple[int | bytes, ...]:
+        return (self.hello_ack.pack(), self.nonce)
+
+    @classmethod
+    def _from_fields(cls, fields: tuple[int | bytes, ...]) -> HelloAckSigned:
+        ack, nonce = fields
+        assert isinstance(ack, bytes) and isinstance(nonce, bytes)
+        return cls(HelloAck.unpack(ack), nonce)
+
+
 @dataclass(frozen=True, slots=True)
 class Status(Message):
     TYPE = MsgType.STATUS
@@ -553,6 +607,7 @@ MESSAGE_CLASSES: dict[int, type[Message]] = {
     for cls in (
         Hello,
         Arm,
+        HelloSigned,
         MotorCmd,
         Heartbeat,
         SetRate,
@@ -560,6 +615,7 @@ MESSAGE_CLASSES: dict[int, type[Message]] = {
         HelloAck,
         Status,
         Pose,
+        HelloAckSigned,
         SimFault,
         SimReset,
         SimCurrent,

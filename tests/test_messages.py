@@ -50,6 +50,12 @@ MESSAGES = st.one_of(
     ),
     st.just(p.SimReset()),
     st.builds(p.SimCurrent, st.tuples(i16, i16, i16)),
+    st.builds(p.HelloSigned, u8, u8, st.binary(min_size=8, max_size=8)),
+    st.builds(
+        p.HelloAckSigned,
+        st.builds(p.HelloAck, firmware_id=st.text("ABCXYZ019", max_size=8)),
+        st.binary(min_size=8, max_size=8),
+    ),
 )
 
 
@@ -80,6 +86,9 @@ def test_payload_sizes_are_the_specs() -> None:
         "SIM_LOCKSTEP": 1,
         "SIM_STEP": 8,
         "SIM_CLOCK": 9,
+        # signed sessions (docs/protocol.md, "Signed sessions"), before the 4-byte tag
+        "HELLO_SIGNED": 10,
+        "HELLO_ACK_SIGNED": 28,
     }
 
 
