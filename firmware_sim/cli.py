@@ -18,6 +18,7 @@ from scamp_cli import (
     seed,
     text_file,
 )
+from scamp_cli.keys import add_key_arguments, read_key
 
 from .body import BodyModel, bundled_bodies
 from .emulator import EmulatorConfig
@@ -93,6 +94,13 @@ def build_parser() -> OneLineParser:
         help="the vehicle as a body in water: rigid-body dynamics, added mass, drag, the "
         "pendulum and each prop's thrust (TOML; docs/emulator.md), instead of the paper's "
         f"kinematics; bundled: {', '.join(bundled_bodies())}",
+    )
+    add_key_arguments(ap, "take")
+    ap.add_argument(
+        "--require-signed",
+        action="store_true",
+        help="take signed sessions only: a plain HELLO is answered DENIED, no unsigned frame "
+        "is taken, and no lockstep is offered (needs --key)",
     )
     ap.add_argument(
         "--pose-noise-mm",
@@ -187,6 +195,9 @@ def config_from_args(args: argparse.Namespace) -> EmulatorConfig:
     return EmulatorConfig(
         props=prop_profile_from_args(args),
         body=BodyModel.load(args.body) if args.body is not None else None,
+        key=read_key(args.key) if args.key is not None else None,
+        key_id=args.key_id,
+        require_signed=args.require_signed,
         tick_hz=args.tick_hz,
         baud=args.baud,
         time_scale=args.time_scale,
@@ -207,6 +218,13 @@ def config_from_args(args: argparse.Namespace) -> EmulatorConfig:
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
+    if args.require_signed and args.key is None:
+        ap.error("--require-signed needs --key FILE")
+    if args.require_signed and args.lockstep:
+        ap.error(
+            "--lockstep with --require-signed: a vehicle that requires signing offers no "
+            "lockstep (out-of-band frames are never signed)"
+        )
     try:
         config = config_from_args(args)
     except ValueError as err:

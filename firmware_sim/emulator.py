@@ -11,7 +11,7 @@ import math
 import random
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar, TextIO
 
 import protocol as p
@@ -31,6 +31,7 @@ from .line_noise import LineNoise
 from .prop_profile import PropProfile
 from .props import PropBank
 from .referee import Referee
+from .signed_session import Session, VehicleSigning
 from .tracking import TrackingNoise
 from .truth_log import TruthLog
 from .uart import Uart
@@ -69,6 +70,11 @@ class EmulatorConfig:
     # and thrust instead of the paper's kinematics, pendulum_tau_s and calibration; None: the
     # kinematics, as the emulator always was
     body: BodyModel | None = None
+    # signed sessions (--key, --key-id, --require-signed; docs/protocol.md): the key is never
+    # shown (repr) nor written (the truth log's header leaves it out)
+    key: bytes | None = field(default=None, repr=False)
+    key_id: int = 1
+    require_signed: bool = False
 
     def __post_init__(self) -> None:
         checks = [
@@ -88,10 +94,20 @@ class EmulatorConfig:
             ("pose_noise_mm", 0 <= self.pose_noise_mm < math.inf, "0 (exact) or more"),
             ("pose_noise_deg", 0 <= self.pose_noise_deg < math.inf, "0 (exact) or more"),
             ("lockstep", self.simulator or not self.lockstep, "off for a non-simulator"),
+            (
+                "lockstep",
+                not (self.lockstep and self.require_signed),
+                "off for a vehicle that requires signing (out-of-band frames are never "
+                "signed: docs/protocol.md)",
+            ),
+            ("require_signed", self.key is not None or not self.require_signed, "with a key"),
+            ("key", self.key is None or len(self.key) == p.KEY_BYTES, f"{p.KEY_BYTES} bytes"),
+            ("key_id", 0 <= self.key_id <= 255, "0..255"),
         ]
         for name, ok, allowed in checks:
             if not ok:
-                raise ValueError(f"{name} = {getattr(self, name)!r}: must be {allowed}")
+                shown = "(a key)" if name == "key" else repr(getattr(self, name))
+                raise ValueError(f"{name} = {shown}: must be {allowed}")
 
     def prop_profile(self) -> PropProfile:
         return self.props or PropProfile.uniform(self.lag_s, self.delay_s)
@@ -151,6 +167,9 @@ class Emulator:
         self.referee = Referee(line_noise=self.uplink_noise.active)
         self.counters = _Counters()
         self.truth = TruthLog(truth_log, cfg) if truth_log is not None else None
+        self.signing = (
+            VehicleSigning(cfg.key, cfg.key_id, cfg.require_signed) if cfg.key is not None else None
+        )
         self.tick_index = 0
         self._reported_crc_errors = 0
         # what the downlink noise did, frame by frame: (first byte, last byte + 1, index)
@@ -223,10 +242,22 @@ class Emulator:
             flight.popleft()
         return noisy
 
-    def _send(self, message: p.Message) -> None:
-        # SEQ counts frames sent: one the full UART queue refuses does not take a number
-        wire = message.to_frame(self.seq.next_seq)
-        if self.uart.queue_frame(wire, self.time_s):
+    def _send(self, message: p.Message, session: Session | None = None) -> None:
+        # SEQ counts frames sent: one the full UART queue refuses does not take a number.
+        # In a signed session every frame is signed (under `session` for HELLO_ACK_SIGNED)
+        seq = self.seq.next_seq
+        if session is not None:
+            sender: p.SignedSender | None = session.sender
+        else:
+            sender = self.signing.sender if self.signing is not None else None
+        if sender is None:
+            wire = message.to_frame(seq)
+        else:
+            wire = sender.sign(seq, int(message.TYPE), message.pack())
+        if not self.uart.queue_frame(wire, self.time_s):
+            if sender is not None:
+                sender.take_back()
+        else:
             self.seq.take()
             index = self.counters.frames_sent
             self.counters.frames_sent += 1
@@ -267,7 +298,14 @@ class Emulator:
         now = self.time_s
         data = self.uart.drain(now)
         if data:
+            signing = self.signing
             for frame in self.decoder.feed(data):
+                if signing is not None:
+                    taken = signing.incoming(frame)
+                    if taken is None:  # an authentication failure: no answer, no effect
+                        self.counters.rx_bad_frames += 1
+                        continue
+                    frame = taken
                 self._handle(frame, now)
             self._note_crc_errors(now)
         if (
@@ -373,7 +411,25 @@ class Emulator:
         self._ack(frame, result)
 
     def _on_hello(self, frame: p.Frame, message: p.Message, now: float) -> None:
+        signing = self.signing
+        if signing is not None and signing.require_signed:
+            self._ack(frame, p.Result.DENIED)  # only a signed session commands it
+            return
         self._send(self._hello_ack)
+
+    def _on_hello_signed(self, frame: p.Frame, message: p.Message, now: float) -> None:
+        """A handshake: a vehicle that holds the key answers HELLO_ACK_SIGNED under the new
+        session; one that does not, ACK DENIED."""
+        assert isinstance(message, p.HelloSigned)
+        signing = self.signing
+        if message.protocol_version != p.PROTOCOL_VERSION:
+            self._ack(frame, p.Result.BAD_VALUE)
+            return
+        if signing is None or not signing.holds(message.key_id):
+            self._ack(frame, p.Result.DENIED)
+            return
+        session, nonce = signing.open(message.nonce)
+        self._send(p.HelloAckSigned(self._hello_ack, nonce), session)
 
     def _on_arm(self, frame: p.Frame, message: p.Message, now: float) -> None:
         assert isinstance(message, p.Arm)
@@ -434,6 +490,7 @@ class Emulator:
 
     _HANDLERS: ClassVar[dict[int, Callable[[Emulator, p.Frame, p.Message, float], None]]] = {
         p.MsgType.HELLO: _on_hello,
+        p.MsgType.HELLO_SIGNED: _on_hello_signed,
         p.MsgType.ARM: _on_arm,
         p.MsgType.MOTOR_CMD: _on_motor_cmd,
         p.MsgType.HEARTBEAT: _on_heartbeat,
@@ -455,6 +512,7 @@ class Emulator:
             "rx_crc_errors": self.decoder.crc_errors,
             "rx_dropped_bytes": self.decoder.dropped,
             "rx_bad_frames": self.counters.rx_bad_frames,
+            "rx_auth_failures": self.signing.auth_failures if self.signing else 0,
             "uart_overruns": self.uart.overruns,
             "tx_frames_dropped": self.uart.tx_frames_dropped,
             "watchdog_trips": self.counters.watchdog_trips,

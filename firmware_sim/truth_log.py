@@ -18,8 +18,11 @@ class TruthLog:
     def __init__(self, out: TextIO, config: EmulatorConfig) -> None:
         self._out: TextIO | None = out
         settings = dataclasses.asdict(config)
+        del settings["key"]  # a key is never written
         if settings["body"] is None:  # the kinematic vehicle's header, as it always was
             del settings["body"]
+        if config.key is None:  # ... and an unsigned one's
+            del settings["key_id"], settings["require_signed"]
         header = {"kind": "header", "config": settings}
         self._put(json.dumps(header) + "\n")
 

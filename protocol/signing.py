@@ -76,32 +76,34 @@ def signed_frame(
 
 class SignedSender:
     """One sender's half of a signed session: its counter C starts at the SEQ of its first
-    frame of the session and counts each frame it signs, so C mod 256 is always that frame's
-    SEQ (`sign` takes the SEQ its SeqCounter gives and checks it)."""
+    frame of the session and counts every frame the sender sends from then on (signed under
+    this session or not: a vehicle's HELLO_ACK_SIGNED for a new handshake is under another),
+    so C mod 256 is always the frame's SEQ: `sign` takes the SEQ its SeqCounter gives and
+    finds C from it, the smallest counter above the last with that low byte."""
 
-    __slots__ = ("_last", "_next", "direction", "session")
+    __slots__ = ("_last", "_taken_back", "direction", "session")
 
     def __init__(self, session: bytes, direction: Direction) -> None:
         self.session = session
         self.direction = direction
-        self._next: int | None = None
-        self._last: int | None = None
+        self._last: int | None = None  # the counter of the last frame signed
+        self._taken_back: int | None = None
 
-    @property
-    def next_counter(self) -> int | None:
-        return self._next
+    def counter_for(self, seq: int) -> int:
+        if not 0 <= seq <= 0xFF:
+            raise FieldValueError("Frame", "seq", seq, "0..255")
+        last = self._last
+        return seq if last is None else last + 1 + ((seq - last - 1) & 0xFF)
 
     def sign(self, seq: int, type_: int, payload: bytes) -> bytes:
-        counter = seq if self._next is None else self._next
-        if counter & 0xFF != seq:
-            raise FieldValueError("Frame", "seq", seq, f"{counter & 0xFF} (the session's counter)")
-        self._last, self._next = self._next, counter + 1
+        counter = self.counter_for(seq)
+        self._taken_back, self._last = self._last, counter
         return signed_frame(self.session, self.direction, counter, type_, payload)
 
     def take_back(self) -> None:
         """The frame just signed never went out (a full queue refused it, and its SEQ was not
         taken): the next one gets its counter."""
-        self._next = self._last
+        self._last = self._taken_back
 
 
 @dataclass(frozen=True, slots=True)

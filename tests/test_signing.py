@@ -86,8 +86,11 @@ def test_a_sender_makes_the_vectors_bytes() -> None:
     )
     station = p.SignedSender(session, Direction.STATION_TO_VEHICLE)
     assert station.sign(1, p.MsgType.ARM, b"\x01").hex() == by_name["arm"]["wire"]
-    with pytest.raises(p.FieldValueError, match="seq"):
-        station.sign(7, p.MsgType.HEARTBEAT, b"")  # its next frame is SEQ 2
+    # frames sent outside the session (SEQ 2 to 6) count too: SEQ 7 is counter 7, and after
+    # SEQ 255 the counter goes on past 255
+    assert station.counter_for(7) == 7
+    station.sign(255, p.MsgType.HEARTBEAT, b"")
+    assert station.counter_for(0) == 256
     for v in VECTORS[1:]:
         if v.get("accepted"):
             wire = p.signed_frame(
