@@ -16,6 +16,7 @@ from typing import Protocol
 
 from protocol.conformance import CheckResult, run_suite
 from scamp_cli import (
+    EXIT_BAD_INPUT,
     OneLineParser,
     exit_status_of,
     output_file,
@@ -23,6 +24,7 @@ from scamp_cli import (
     time_scale,
     writable_folder,
 )
+from scamp_cli.keys import KeyFileError, write_key
 
 from . import identify_cli, plan_cli, run_cli, show_cli, watch_cli
 from .campaign import cli as campaign_cli
@@ -102,6 +104,18 @@ class CommandModule(Protocol):
     def run(self, args: argparse.Namespace, /) -> int: ...
 
 
+def cmd_keygen(args: argparse.Namespace) -> int:
+    """A key for `--key` (the station) and `scamp-sim --key` (the vehicle): the same file on
+    both ends, copied out of band; its content is never printed."""
+    try:
+        write_key(args.file)
+    except KeyFileError as err:
+        print(f"scamp-station keygen: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"key written to {args.file} (mode 0600; give both ends the same file)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = OneLineParser(prog="scamp-station", description=__doc__.splitlines()[0], version=True)
     sub = ap.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
@@ -156,6 +170,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     command("show", "a session folder again: its summary, and its pictures drawn anew", show_cli)
     command("watch", "show what a vehicle says (STATUS, POSE, link), commanding nothing", watch_cli)
+    keygen = sub.add_parser(
+        "keygen", help="write a new random key for signed sessions (mode 0600), never shown"
+    )
+    keygen.add_argument("file", help="the key file to make (it must not exist)")
+    keygen.set_defaults(func=cmd_keygen)
     conf = sub.add_parser(
         "conformance-demo", help="start the emulated vehicle and run the protocol conformance suite"
     )

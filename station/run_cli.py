@@ -23,6 +23,7 @@ from scamp_cli import (
     time_scale,
     writable_folder,
 )
+from scamp_cli.keys import KeyFileError, SigningKey, add_key_arguments, read_key
 
 from .lifetime import end_with_parent
 from .runtime.link import CLOCK_CHOICES
@@ -47,6 +48,7 @@ DEMO_VEHICLE_MINUTES = {
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("session", help="a session file (TOML), or the name of a bundled one")
     add_port_argument(p, "drives")
+    add_key_arguments(p, "fly only")
     p.add_argument(
         "--clock",
         choices=CLOCK_CHOICES,
@@ -107,6 +109,16 @@ def _writable(out: str) -> None:
         raise SessionError(str(err)) from None
 
 
+def signing_key(args: argparse.Namespace) -> SigningKey | None:
+    """--key and --key-id, read (the file was checked as the arguments were parsed)."""
+    if args.key is None:
+        return None
+    try:
+        return SigningKey(read_key(args.key), args.key_id, args.key)
+    except KeyFileError as err:
+        raise SessionError(str(err)) from None
+
+
 def run_one(args: argparse.Namespace) -> int:
     try:
         changes = [overrides.parse(text) for text in args.set]
@@ -131,6 +143,7 @@ def run_one(args: argparse.Namespace) -> int:
         seed=args.seed,
         foxglove_port=args.foxglove,
         sim_pty=args.sim_pty,
+        key=signing_key(args),
     )
     try:
         with asyncio.Runner(loop_factory=lockstep_loop_factory) as loop_runner:

@@ -22,12 +22,23 @@ def describe(message: p.Message | p.Undecodable) -> dict[str, object]:
             "error": str(message.error),
             "payload": message.frame.payload.hex(),
         }
-    fields = {}
+    return {"msg": message.TYPE.name, **_fields(message)}
+
+
+def _fields(message: p.Message) -> dict[str, object]:
+    """A message's fields as JSON takes them: enums by name, bytes (a nonce) in hex, a
+    message inside another (HELLO_ACK in HELLO_ACK_SIGNED) as its own fields."""
+    fields: dict[str, object] = {}
     for f in dataclasses.fields(message):
         name = f.name
         value = getattr(message, name)
-        fields[name] = value.name if hasattr(value, "name") else value
-    return {"msg": message.TYPE.name, **fields}
+        if isinstance(value, p.Message):
+            fields[name] = _fields(value)
+        elif isinstance(value, bytes):
+            fields[name] = value.hex()
+        else:
+            fields[name] = value.name if hasattr(value, "name") else value
+    return fields
 
 
 class FrameLog:

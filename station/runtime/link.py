@@ -23,12 +23,14 @@ import serial
 import protocol as p
 from protocol.out_of_band import OutOfBandSplitter
 from protocol.vehicle import DEFAULT_BAUD, Calibration, line_rate_bytes_per_s
+from scamp_cli.keys import SigningKey
 from scamp_cli.ports import open_error_reason
 
 from .clock import LockstepClock, VehicleClock
 from .frame_log import FrameLog
 from .lockstep import Stepper, running_lockstep_loop
 from .ports import open_port
+from .signing import StationSigning
 
 Listener = Callable[[p.Message, float], None]
 Received = p.Message | p.Undecodable  # what a waiter may be handed
@@ -100,6 +102,7 @@ class VehicleLink:
         frame_log: FrameLog | None = None,
         silence_s: float = DEFAULT_SILENCE_S,
         lockstep: bool = False,
+        key: SigningKey | None = None,
     ) -> None:
         self.port = port
         self.baud = baud
@@ -109,6 +112,8 @@ class VehicleLink:
         self.silence_s = silence_s
         self.seq = p.SeqCounter()
         self.stream = p.MessageDecoder()
+        # with a key, a signed session only (docs/protocol.md): every frame signed and verified
+        self.signing = StationSigning(key) if key is not None else None
         self.stats = LinkStats()
         self.info: p.HelloAck | None = None
         self.calibration = Calibration()
@@ -155,10 +160,15 @@ class VehicleLink:
         ]
 
     async def handshake(self, timeout_s: float = 2.0) -> p.HelloAck:
-        """HELLO; check the version; adopt tick rate, calibration, watchdog and time scale."""
+        """HELLO (HELLO_SIGNED with a key); check the version; adopt tick rate, calibration,
+        watchdog and time scale."""
+        signing = self.signing
         for _attempt in range(3):
             try:
-                msg = await self.send_and_wait(p.Hello(), _is_hello_ack, timeout_s, wall=True)
+                if signing is not None:
+                    msg = await self._signed_hello(signing, timeout_s)
+                else:
+                    msg = await self.send_and_wait(p.Hello(), _is_hello_ack, timeout_s, wall=True)
             except NoAnswer:
                 continue
             if isinstance(msg, p.Undecodable):
@@ -176,6 +186,8 @@ class VehicleLink:
             self.clock.set_time_scale(msg.time_scale)
             self.calibration = Calibration(msg.rot_units_per_rad_s, msg.trans_units_per_m_s)
             return msg
+        if signing is not None:
+            raise signing.refused(self.port, None)
         heard = self.stats.bytes_received
         if heard and not self.stats.frames_received:
             raise p.LinkTimeoutError(
@@ -183,6 +195,23 @@ class VehicleLink:
                 f"them a SCAMP frame (not a SCAMP vehicle, or not at {self.baud} baud)"
             )
         raise p.LinkTimeoutError(f"no HELLO_ACK from {self.port} in 3 tries")
+
+    async def _signed_hello(self, signing: StationSigning, timeout_s: float) -> Received:
+        """HELLO_SIGNED, and the vehicle's HELLO_ACK inside its HELLO_ACK_SIGNED once its
+        tag verifies; a refusal (ACK DENIED or UNKNOWN_TYPE, or a tag that does not verify)
+        is SigningRefused: nothing moves."""
+
+        def answer(m: Received) -> bool:
+            if isinstance(m, p.HelloAckSigned):
+                return True
+            if isinstance(m, p.Ack):
+                return m.type == p.MsgType.HELLO_SIGNED
+            return isinstance(m, p.Undecodable) and m.frame.type == p.MsgType.HELLO_ACK_SIGNED
+
+        msg = await self.send_and_wait(signing.hello(), answer, timeout_s, wall=True)
+        if isinstance(msg, p.HelloAckSigned):
+            return msg.hello_ack
+        raise signing.refused(self.port, msg)
 
     async def meet(
         self, embedded: bool, clock: str = "auto", plan_s: float = DEFAULT_PLAN_S
@@ -290,7 +319,13 @@ class VehicleLink:
         if p.is_out_of_band(message.TYPE):  # no SEQ number, not in the frame log
             self._writer.write(message.to_frame(0))
             return 0
-        seq, wire = self.seq.frame(message)
+        signing = self.signing
+        if signing is not None and signing.in_session:
+            assert signing.sender is not None
+            seq = self.seq.take()
+            wire = signing.sender.sign(seq, int(message.TYPE), message.pack())
+        else:
+            seq, wire = self.seq.frame(message)
         if self.stepper is not None:
             self._outbox.append(wire)
         else:
@@ -414,18 +449,48 @@ class VehicleLink:
                         self._out_of_band(piece)
         except (serial.SerialException, OSError) as err:
             self._fail(p.LinkError(f"{self.port}: {_read_failure(err)}"))
+        except Exception as err:  # the station's own fault: said as such, not as silence
+            self._fail(p.LinkError(f"the station's reader failed ({type(err).__name__}: {err})"))
 
     def _take_in(self, data: bytes, now: float) -> None:
         """In-band bytes: in lockstep they came in while the vehicle ran a grant, and are
         handed on once its SIM_CLOCK says where its clock stands."""
-        messages = self.stream.feed(data)
         raw = self._tap.feed_raw(data)
+        if self.signing is not None:
+            messages, raw = self._verified(self.stream.decoder.feed(data), raw)
+        else:
+            messages = self.stream.feed(data)
         if self.stepper is not None:
             self._arrived += zip(messages, raw, strict=True)
             return
         self._last_rx = now
         for msg, wire in zip(messages, raw, strict=True):
             self._dispatch(msg, now, wire)
+
+    def _verified(
+        self, frames: list[p.Frame], raw: list[bytes]
+    ) -> tuple[list[Received], list[bytes]]:
+        """A signed session's frames, each verified and decoded; one that fails goes to the
+        frame log as such (nothing recorded is lost) and no further. A HELLO_ACK_SIGNED that
+        fails wakes the handshake, which says so."""
+        signing = self.signing
+        assert signing is not None
+        messages: list[Received] = []
+        kept: list[bytes] = []
+        for frame, wire in zip(frames, raw, strict=True):
+            taken = signing.incoming(frame)
+            if taken is None:
+                failed = p.Undecodable(frame, p.ProtocolError("authentication failure"))
+                self._on_wire("rx", frame.seq, failed, self.clock.now(), wire)
+                if frame.type == p.MsgType.HELLO_ACK_SIGNED:
+                    self._answer_waiters(failed)
+                continue
+            try:
+                messages.append(p.decode(taken))
+            except p.ProtocolError as err:
+                messages.append(p.Undecodable(taken, err))
+            kept.append(wire)
+        return messages, kept
 
     def _out_of_band(self, frame: p.Frame) -> None:
         """A SIM_CLOCK: the vehicle's answer to SIM_LOCKSTEP or to a grant. Anything else
@@ -520,7 +585,12 @@ class VehicleLink:
 
     # closing -----------------------------------------------------------------------------
     def counters(self) -> dict[str, object]:
-        return self.stats.as_dict(self.stream.decoder)
+        counts = self.stats.as_dict(self.stream.decoder)
+        signing = self.signing
+        if signing is not None:  # loss counts delivered frames only (docs/protocol.md)
+            counts["lost"] = signing.receiver.lost if signing.receiver is not None else 0
+            counts["auth_failures"] = signing.auth_failures
+        return counts
 
     async def close(self, zero_motors: bool = True, leave_lockstep: bool = True) -> None:
         """Zero the props and disarm while the link allows it, then close port and log. An

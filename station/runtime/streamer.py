@@ -26,26 +26,30 @@ CUTOFF_SHARE = 0.75  # of a tick: later than this after its deadline, a command 
 CommandSource = Callable[[float], tuple[int, ...] | None]
 
 
-def max_stream_rate(baud: int) -> float:
-    """The highest MOTOR_CMD rate the line carries, with LINK_SHARE of it."""
-    return line_rate_bytes_per_s(baud) * LINK_SHARE / MOTOR_CMD_FRAME
+def max_stream_rate(baud: int, tag_bytes: int = 0) -> float:
+    """The highest MOTOR_CMD rate the line carries, with LINK_SHARE of it (`tag_bytes` more a
+    frame in a signed session)."""
+    return line_rate_bytes_per_s(baud) * LINK_SHARE / (MOTOR_CMD_FRAME + tag_bytes)
 
 
-def rate_refusal(rate_hz: float, baud: int) -> str | None:
+def rate_refusal(rate_hz: float, baud: int, tag_bytes: int = 0) -> str | None:
     """Why the line cannot carry a MOTOR_CMD stream at rate_hz, or None if it can: the
     stream refuses it, and a session file is refused for it before anything connects."""
-    limit = max_stream_rate(baud)
+    limit = max_stream_rate(baud, tag_bytes)
     if 0 < rate_hz <= limit:
         return None
+    signed = " (signed: 4 bytes more a frame)" if tag_bytes else ""
     return (
-        f"{rate_hz:g} Hz needs {rate_hz * MOTOR_CMD_FRAME:.0f} bytes/s; at {baud} baud the "
-        f"line carries {line_rate_bytes_per_s(baud):.0f}: at most {limit:.1f} Hz"
+        f"{rate_hz:g} Hz needs {rate_hz * (MOTOR_CMD_FRAME + tag_bytes):.0f} bytes/s{signed}; "
+        f"at {baud} baud the line carries {line_rate_bytes_per_s(baud):.0f}: at most "
+        f"{limit:.1f} Hz"
     )
 
 
 class CommandStreamer:
     def __init__(self, link: VehicleLink, rate_hz: float = 50.0) -> None:
-        refusal = rate_refusal(rate_hz, link.baud)
+        tag = p.TAG_BYTES if link.signing is not None else 0
+        refusal = rate_refusal(rate_hz, link.baud, tag)
         if refusal is not None:
             raise p.LinkError(f"stream rate {refusal}")
         self.link = link

@@ -84,6 +84,9 @@ class Session:
     current_mm_s: tuple[int, int, int] = (0, 0, 0)
     sim_time_scale: int = 1
     sim_args: tuple[str, ...] = ()
+    # [link] key: a signed session under this key file (docs/protocol.md), its key_id
+    key_file: str | None = None
+    key_id: int = 1
     seed: int = 0  # every random draw of the embedded vehicle (line noise, tracking noise)
     plan_s: float = 0.5  # vehicle seconds each plan costs in lockstep
     maneuvers: tuple[Maneuver, ...] = ()
@@ -178,12 +181,13 @@ def _check_link_budget(file: str, session: Session) -> None:
     stream: the rest is for requests and their answers)."""
     from ..runtime.streamer import LINK_SHARE, rate_refusal
 
-    refusal = rate_refusal(session.stream_hz, session.baud)
+    tag = p.TAG_BYTES if session.key_file is not None else 0
+    refusal = rate_refusal(session.stream_hz, session.baud, tag)
     if refusal is not None:
         raise SessionError(f"{file}: vehicle.stream_hz: {refusal}")
     line = line_rate_bytes_per_s(session.baud)
-    status = (p.OVERHEAD + p.Status.STRUCT.size) * 1000 / session.status_ms
-    pose = (p.OVERHEAD + p.Pose.STRUCT.size) * 1000 / session.pose_ms
+    status = (p.OVERHEAD + tag + p.Status.STRUCT.size) * 1000 / session.status_ms
+    pose = (p.OVERHEAD + tag + p.Pose.STRUCT.size) * 1000 / session.pose_ms
     if status + pose > LINK_SHARE * line:
         raise SessionError(
             f"{file}: vehicle.status_ms/pose_ms: STATUS every {session.status_ms} ms and POSE "
@@ -199,6 +203,8 @@ STATION_SIM_OPTIONS = {
     "--lockstep": "the station's clock (scamp-station run --clock)",
     "--truth-log": "the session folder",
     "--summary-json": "the session folder",
+    "--key": "[link] key (or scamp-station run --key)",
+    "--key-id": "[link] key_id (or scamp-station run --key-id)",
 }
 
 
@@ -276,6 +282,26 @@ def _sim_body(sim: _Reader, session_path: Path) -> tuple[str, ...]:
         name = str(path)
         sim.table["body"] = name  # as for prop_profile
     return ("--body", name)
+
+
+def _link_key(link: _Reader, session_path: Path) -> tuple[str | None, int]:
+    """[link] key = "FILE" (relative to the session file) and key_id: fly signed. The file
+    is checked here (its mode and length), its key never kept: the tables keep the path."""
+    from scamp_cli.keys import KeyFileError, read_key
+
+    name = link.get("key", str, None)
+    key_id = link.get("key_id", int, 1)
+    if not 0 <= key_id <= 255:
+        raise link._fail("key_id", f"must be 0..255, got {key_id!r}")
+    if name is None:
+        return None, key_id
+    path = str((session_path.parent / name).resolve())
+    try:
+        read_key(path)
+    except KeyFileError as err:
+        raise link._fail("key", str(err)) from None
+    link.table["key"] = path
+    return path, key_id
 
 
 def _sim_args(sim: _Reader) -> tuple[str, ...]:
@@ -381,6 +407,8 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
     current = top.sub("current")
     level1 = top.sub("level1")
     lockstep = top.sub("lockstep")
+    link = top.sub("link")
+    key_file, key_id = _link_key(link, path)
     identify = vehicle.get("identify", bool, _SESSION.identify)
     session = Session(
         name=top.get("name", str, path.stem),
@@ -404,6 +432,8 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
             + _sim_body(sim, path)
             + _sim_args(sim)
         ),
+        key_file=key_file,
+        key_id=key_id,
         seed=_seed(sim),
         plan_s=lockstep.value("plan_s", _SESSION.plan_s, positive=True, most=MAX_PLAN_S),
         maneuvers=tuple(
@@ -421,7 +451,7 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
             pose_samples=_pose_samples(level1),
         ),
     )
-    for reader in (top, vehicle, sim, current, level1, lockstep):
+    for reader in (top, vehicle, sim, current, level1, lockstep, link):
         reader.done()
     if not session.maneuvers:
         raise SessionError(f"{file}: maneuver: a session needs at least one [[maneuver]]")

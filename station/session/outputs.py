@@ -81,7 +81,7 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
     if result.get("clock", {}).get("kind") == "lockstep":
         # each command goes out on its tick of vehicle time: there is no lateness to measure
         lines.append(
-            f"clock: lockstep, {result['clock'].get('vehicle_s', 0):.1f} s of vehicle time; "
+            f"clock: lockstep, {result['clock'].get('vehicle_s') or 0.0:.1f} s of vehicle time; "
             "every command sent on its tick (no stream jitter in lockstep)"
         )
     elif j:

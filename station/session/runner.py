@@ -26,6 +26,7 @@ import numpy as np
 
 import protocol as p
 from scamp_cli import package_version, stop_signal, stop_words
+from scamp_cli.keys import KeyFileError, SigningKey, read_key
 
 from ..identify.props_seen import props_seen, props_seen_each
 from ..lifetime import planning_worker_init, stop_signals_blocked
@@ -81,6 +82,16 @@ def new_planning_pool() -> ProcessPoolExecutor:
     return pool
 
 
+def _session_key(session: Session) -> SigningKey | None:
+    """The session file's [link] key, read (the file was checked as the session loaded)."""
+    if session.key_file is None:
+        return None
+    try:
+        return SigningKey(read_key(session.key_file), session.key_id, session.key_file)
+    except KeyFileError as err:  # changed since: still the operator's to fix, in one line
+        raise SessionError(str(err)) from None
+
+
 class SessionRunner:
     def __init__(
         self,
@@ -96,6 +107,7 @@ class SessionRunner:
         foxglove_port: int | None = None,
         record: bool = True,
         sim_pty: bool = False,
+        key: SigningKey | None = None,
     ) -> None:
         """`planner`: a planning worker pool to use (and leave running), as a campaign does
         for its many sessions; by default the session starts its own. `plot`: draw
@@ -120,6 +132,7 @@ class SessionRunner:
         self.sim_pty = sim_pty
         self.record_mcap = record
         self.foxglove_port = foxglove_port
+        self.key = key or _session_key(session)
         self.seed = session.seed if seed is None else seed
         self.time_scale = time_scale or session.sim_time_scale
         stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -135,6 +148,8 @@ class SessionRunner:
         self._hello_lost = 0  # frames lost (by SEQ) before the first handshake's answer
         self._lost_between_hellos = 0  # ... from it to the closing handshake's
         self._vehicle_s: float | None = None  # the vehicle's time at the session's end
+        self._vehicle_refused: int | None = None  # STATUS rx_bad_frames when first seen
+        self._strangers_said = False
 
     # ----------------------------------------------------------------------- the session
     async def run(self) -> SessionResult:
@@ -352,6 +367,7 @@ class SessionRunner:
             "--summary-json",
             str(self.folder / "sim-summary.json"),
             *self.session.sim_args,
+            *(["--key", self.key.path, "--key-id", str(self.key.key_id)] if self.key else []),
         ]
 
     async def _connect(self, vehicle: AsyncExitStack) -> VehicleLink:
@@ -374,6 +390,7 @@ class SessionRunner:
                 self.session.baud,
                 FrameLog(self.folder / "frames.jsonl", self.writes.fail),
                 lockstep=self.clock_choice != "real-time",
+                key=self.key,
             )
             try:
                 await link.open()
@@ -386,6 +403,8 @@ class SessionRunner:
             shutil.rmtree(self.folder, ignore_errors=True)
             raise
         self.link = link
+        if self.key is not None:
+            link.add_listener(self._watch_strangers)
         if not self.record_mcap and self.live is None:
             return link
         try:
@@ -400,6 +419,21 @@ class SessionRunner:
             link.add_wire_listener(self.record.wire)
             self._describe_session(self.record)
         return link
+
+    def _watch_strangers(self, message: p.Message, _received_at: float) -> None:
+        """In a signed session the vehicle refuses what does not verify, and counts it in
+        STATUS rx_bad_frames: said once, as it first grows (someone else is on the line)."""
+        if not isinstance(message, p.Status) or self._strangers_said:
+            return
+        if self._vehicle_refused is None:
+            self._vehicle_refused = message.rx_bad_frames
+        elif message.rx_bad_frames > self._vehicle_refused:
+            self._strangers_said = True
+            self._say(
+                f"the vehicle refused {message.rx_bad_frames - self._vehicle_refused} "
+                "frame(s) that did not verify: someone else is on the line",
+                "warning",
+            )
 
     def _describe_session(self, record: FoxgloveRecord) -> None:
         """session.mcap's metadata (what was flown, from where, by what) and the session
