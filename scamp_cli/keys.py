@@ -107,3 +107,17 @@ def add_key_arguments(ap: argparse.ArgumentParser, who: str) -> None:
     ap.add_argument(
         "--key-id", type=key_id, default=1, metavar="N", help="the key's id (default 1)"
     )
+
+
+def signing_key(args: argparse.Namespace) -> SigningKey | None:
+    """--key and --key-id as parsed (the file was checked then; read again here)."""
+    if getattr(args, "key", None) is None:
+        return None
+    return SigningKey(read_key(args.key), args.key_id, args.key)
+
+
+def key_words(args: argparse.Namespace) -> list[str]:
+    """--key and --key-id again, for a vehicle or a command this one starts."""
+    if getattr(args, "key", None) is None:
+        return []
+    return ["--key", os.path.abspath(args.key), "--key-id", str(args.key_id)]

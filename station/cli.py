@@ -24,7 +24,7 @@ from scamp_cli import (
     time_scale,
     writable_folder,
 )
-from scamp_cli.keys import KeyFileError, write_key
+from scamp_cli.keys import KeyFileError, add_key_arguments, write_key
 
 from . import identify_cli, plan_cli, run_cli, show_cli, watch_cli
 from .campaign import cli as campaign_cli
@@ -156,6 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
         "up with that); by default they run lockstep, as fast as the CPU allows",
     )
     demo.add_argument("--out", default="results", help="folder for session folders")
+    add_key_arguments(demo, "fly each session as a signed one, the embedded vehicles taking")
     demo.add_argument(
         "--jobs",
         type=positive_int,

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from scamp_cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_PASSED, add_port_argument, output_file
+from scamp_cli.keys import add_key_arguments, signing_key
 
 from .runtime.lockstep import lockstep_loop_factory
 
@@ -25,6 +26,7 @@ def _sim_options(text: str) -> str:
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     add_port_argument(ap, "identifies")
+    add_key_arguments(ap, "identify in")
     ap.add_argument(
         "--out",
         type=lambda text: Path(output_file(text)),
@@ -59,7 +61,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"scamp-station identify: no folder {args.out.parent} for --out", file=sys.stderr)
         return EXIT_BAD_INPUT
     with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
-        result = runner.run(identify(args.port, shlex.split(args.sim), args.fly_back))
+        result = runner.run(
+            identify(args.port, shlex.split(args.sim), args.fly_back, signing_key(args))
+        )
     for line in result.lines():
         print(line)
     try:

@@ -23,7 +23,7 @@ from scamp_cli import (
     time_scale,
     writable_folder,
 )
-from scamp_cli.keys import KeyFileError, SigningKey, add_key_arguments, read_key
+from scamp_cli.keys import KeyFileError, SigningKey, add_key_arguments, key_words, signing_key
 
 from .lifetime import end_with_parent
 from .runtime.link import CLOCK_CHOICES
@@ -109,12 +109,9 @@ def _writable(out: str) -> None:
         raise SessionError(str(err)) from None
 
 
-def signing_key(args: argparse.Namespace) -> SigningKey | None:
-    """--key and --key-id, read (the file was checked as the arguments were parsed)."""
-    if args.key is None:
-        return None
+def _signing_key(args: argparse.Namespace) -> SigningKey | None:
     try:
-        return SigningKey(read_key(args.key), args.key_id, args.key)
+        return signing_key(args)
     except KeyFileError as err:
         raise SessionError(str(err)) from None
 
@@ -143,7 +140,7 @@ def run_one(args: argparse.Namespace) -> int:
         seed=args.seed,
         foxglove_port=args.foxglove,
         sim_pty=args.sim_pty,
-        key=signing_key(args),
+        key=_signing_key(args),
     )
     try:
         with asyncio.Runner(loop_factory=lockstep_loop_factory) as loop_runner:
@@ -188,7 +185,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             if stopping.is_set():
                 return
             print(f"=== {name} ({clock}) ===", flush=True)
-        cmd = [sys.executable, "-m", "station", "run", name, "--out", args.out]
+        cmd = [sys.executable, "-m", "station", "run", name, "--out", args.out, *key_words(args)]
         if args.time_scale is not None:
             cmd += ["--time-scale", str(args.time_scale)]
         with subprocess.Popen(

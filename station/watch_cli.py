@@ -20,6 +20,7 @@ from scamp_cli import (
     time_scale,
     whole_number,
 )
+from scamp_cli.keys import add_key_arguments, key_words, signing_key
 
 from .runtime.link import VehicleLink
 from .session.config import SessionError
@@ -57,6 +58,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
         "--time-scale", type=time_scale, default=1, help="for the embedded scamp-sim (default 1)"
     )
     add_foxglove_argument(ap)
+    add_key_arguments(ap, "watch in")
 
 
 def vehicle_line(info: p.HelloAck, port: str) -> str:
@@ -94,7 +96,7 @@ def status_line(status: p.Status | None, pose: p.Pose | None, link: dict[str, ob
 
 
 async def watch(args: argparse.Namespace, port: str, live: LiveView | None = None) -> None:
-    link = VehicleLink(port, args.baud)
+    link = VehicleLink(port, args.baud, key=signing_key(args))
     await link.open()
     record = FoxgloveRecord(None, live.context) if live is not None else None
     if record is not None:
@@ -145,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
         if args.port is not None:
             asyncio.run(watch(args, args.port, live))
             return 0
-        with SimProcess("--time-scale", str(args.time_scale)) as sim:
+        with SimProcess("--time-scale", str(args.time_scale), *key_words(args)) as sim:
             asyncio.run(watch(args, sim.port, live))
     except KeyboardInterrupt:
         pass

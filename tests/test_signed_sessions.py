@@ -110,3 +110,15 @@ def test_a_session_file_names_its_key_and_its_copy_keeps_the_path(tmp_path) -> N
     assert (
         json.loads((folder / "frames.jsonl").read_text().splitlines()[0])["msg"] == "HELLO_SIGNED"
     )
+
+
+def test_watch_and_identify_take_the_key_too(tmp_path) -> None:
+    """watch --key on its embedded vehicle (given the same key) reads a signed session's
+    STATUS; identify --key measures its embedded vehicle signed."""
+    _keygen(tmp_path / "k")
+    watch = _station("watch", "--key", str(tmp_path / "k"), "--seconds", "1", "--time-scale", "4")
+    assert watch.returncode == 0, watch.stderr
+    assert "DISARMED" in watch.stdout and "auth_failures 0" in watch.stdout
+    identify = _station("identify", "--key", str(tmp_path / "k"), "--out", str(tmp_path / "v.toml"))
+    assert identify.returncode == 0, identify.stdout + identify.stderr
+    assert (tmp_path / "v.toml").is_file()

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import Any
 
 from scamp_cli import positive_int, stop_status, stop_words, writable_folder
+from scamp_cli.keys import add_key_arguments
 
 from ..session.config import SessionError
 from ..sessions import resolve
@@ -28,6 +30,7 @@ def _scheduler(text: str) -> str:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("campaign", help="a campaign file (TOML), or the name of a bundled one")
+    add_key_arguments(p, "fly every run as a signed session, the embedded vehicles taking")
     p.add_argument(
         "--workers",
         type=positive_int,
@@ -67,6 +70,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _say_dashboard(address: str) -> None:
     print(f"Dask dashboard: {address}", flush=True)
+
+
+def _signed(args: argparse.Namespace) -> tuple[tuple[str, Any], ...]:
+    """--key as each run's [link] key (an absolute path: the runs' session files are
+    elsewhere) and key_id."""
+    if args.key is None:
+        return ()
+    return (("link.key", os.path.abspath(args.key)), ("link.key_id", args.key_id))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -113,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
                 args.resume,
                 on_row,
                 dashboard=_say_dashboard if args.dashboard else None,
+                signed=_signed(args),
             )
     except FileExistsError as err:
         print(f"scamp-station campaign: {err}", file=sys.stderr)

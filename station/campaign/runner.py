@@ -236,9 +236,11 @@ def run_campaign(
     resume: bool = False,
     on_row: Callable[[Run, dict[str, Any]], None] | None = None,
     dashboard: Callable[[str], None] | None = None,
+    signed: tuple[tuple[str, Any], ...] = (),
 ) -> Outcome:
     """Fly every run not yet finished in `out`, writing each as it finishes; `dashboard`,
-    if given, is handed the cluster's dashboard address (and there is one)."""
+    if given, is handed the cluster's dashboard address (and there is one). `signed`: the
+    session keys that fly each run signed ([link] key and key_id, from --key)."""
     from distributed import as_completed
 
     started = time.perf_counter()
@@ -257,7 +259,7 @@ def run_campaign(
             client.submit(
                 fly,
                 str(campaign.base),
-                run.values,
+                run.values + signed,
                 run.seed,
                 str(out / SESSIONS / f"run-{run.index:05d}"),
                 campaign.metrics,

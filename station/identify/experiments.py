@@ -13,6 +13,7 @@ Each is a schedule of commands on vehicle time; the command stream plays it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -37,6 +38,19 @@ WINDOW_S = 1.0  # the steady stretch a rate is measured over
 # STATUS (25 bytes) and POSE (31 bytes) within what 9600 baud carries (960 bytes/s), with
 # room for the ACKs: 833 bytes/s for the props, 745 for the calibration
 STATUS_MS_PROPS = 30
+LINE_SHARE_STATUS = 0.9  # of the line the props experiment's STATUS stream may take
+
+
+def props_status_ms(link: VehicleLink) -> int:
+    """STATUS's period for the props experiment: STATUS_MS_PROPS, or as much longer as a
+    signed session's 4 more bytes a frame need to leave a tenth of the line (34 ms at 9600
+    baud), so that the vehicle's answers still get through."""
+    tag = p.TAG_BYTES if link.signing is not None else 0
+    frame = p.OVERHEAD + p.Status.STRUCT.size + tag
+    shortest = math.ceil(1000 * frame / (LINE_SHARE_STATUS * link.line_rate))
+    return max(STATUS_MS_PROPS, shortest)
+
+
 STATUS_MS_CALIBRATION = 200
 POSE_MS_CALIBRATION = 50
 

@@ -19,6 +19,7 @@ import numpy as np
 import protocol as p
 from protocol.vehicle import COMMAND_MAX, N_PAIRS, N_PROPS, ROTATION_AXIS
 from scamp_cli import package_version
+from scamp_cli.keys import SigningKey
 
 from ..planning.prop_specs import PropSpec
 from ..runtime.link import VehicleLink
@@ -31,12 +32,12 @@ from .experiments import (
     SETTLE_S,
     STAIRS,
     STATUS_MS_CALIBRATION,
-    STATUS_MS_PROPS,
     STEP_COMMAND,
     Experimenter,
     Readings,
     calibration_schedule,
     prop_schedule,
+    props_status_ms,
     rate_over,
     resting,
     settle_time,
@@ -250,7 +251,7 @@ async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identificati
         if homing is not None:
             await homing.note_home()
         await link.arm()
-        await experimenter.rates(STATUS_MS_PROPS, 0)
+        await experimenter.rates(props_status_ms(link), 0)
         for prop in range(N_PROPS):
             readings, times = await experimenter.play(prop_schedule(prop))
             props.append(analyse_prop(prop, readings, times))
@@ -287,12 +288,17 @@ async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identificati
 
 
 async def identify(
-    port: str | None, sim_args: Sequence[str] = (), fly_back: bool = False
+    port: str | None,
+    sim_args: Sequence[str] = (),
+    fly_back: bool = False,
+    key: SigningKey | None = None,
 ) -> Identification:
     """On the vehicle on `port`, or on the embedded vehicle with scamp-sim's `sim_args`, in
-    lockstep in this process (`sim://`, as a session's)."""
-    url = port if port is not None else in_process_url(["--lockstep", *sim_args])
-    link = VehicleLink(url, lockstep=True)
+    lockstep in this process (`sim://`, as a session's); signed under `key` if given (the
+    embedded vehicle is given the same key file)."""
+    signed = ["--key", key.path, "--key-id", str(key.key_id)] if key is not None else []
+    url = port if port is not None else in_process_url(["--lockstep", *sim_args, *signed])
+    link = VehicleLink(url, lockstep=True, key=key)
     await link.open()
     try:
         await link.meet(embedded=port is None)
