@@ -11,12 +11,21 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import os
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from .errors import FieldValueError, ProtocolError
 from .framing import MAX_PAYLOAD, Direction, Frame, encode
-from .messages import MESSAGE_CLASSES, NONCE_BYTES
+from .messages import (
+    MESSAGE_CLASSES,
+    NONCE_BYTES,
+    PROTOCOL_VERSION,
+    HelloAckSigned,
+    HelloSigned,
+    MsgType,
+)
 
 KEY_BYTES = 32
 TAG_BYTES = 4
@@ -159,3 +168,66 @@ class SignedReceiver:
                 self.lost += lost
                 return Verified(Frame(frame.seq, frame.type, payload), counter, lost)
         return None
+
+
+class StationSide:
+    """A station's signed session, IO-free: `hello()` starts a handshake with a fresh nonce
+    (ending any running session), `incoming(frame)` takes each good-CRC frame the vehicle
+    sent and returns it as version 1 carries it or None (an authentication failure, counted;
+    a HELLO_ACK_SIGNED that does not verify also sets `bad_hello_ack`), and `sender` signs
+    once HELLO_ACK_SIGNED verified. Used by the station and by the conformance suite."""
+
+    def __init__(
+        self, key: bytes, key_id: int = 1, nonce: Callable[[int], bytes] = os.urandom
+    ) -> None:
+        self._key = check_key(key)
+        self.key_id = key_id
+        self._nonce = nonce
+        self._station_nonce: bytes | None = None  # a handshake under way
+        self.session: bytes | None = None
+        self.sender: SignedSender | None = None
+        self.receiver: SignedReceiver | None = None
+        self.auth_failures = 0
+        self.bad_hello_ack = False
+
+    @property
+    def in_session(self) -> bool:
+        return self.sender is not None
+
+    def hello(self) -> HelloSigned:
+        self._station_nonce = self._nonce(NONCE_BYTES)
+        self.session = self.sender = self.receiver = None
+        self.bad_hello_ack = False
+        return HelloSigned(PROTOCOL_VERSION, self.key_id, self._station_nonce)
+
+    def incoming(self, frame: Frame) -> Frame | None:
+        if frame.type == MsgType.HELLO_ACK_SIGNED and self._station_nonce is not None:
+            opened = self._open(frame)
+            if opened is not None:
+                return opened
+        elif self.receiver is not None:
+            verified = self.receiver.verify(frame)
+            if verified is not None:
+                return verified.frame
+        else:
+            return frame  # no session yet: the vehicle's answer to HELLO_SIGNED is unsigned
+        self.auth_failures += 1
+        return None
+
+    def _open(self, frame: Frame) -> Frame | None:
+        assert self._station_nonce is not None
+        try:
+            answer = HelloAckSigned.unpack(frame.payload[:-TAG_BYTES])
+        except ProtocolError:
+            self.bad_hello_ack = True
+            return None
+        session = session_key(self._key, self._station_nonce, answer.nonce)
+        receiver = SignedReceiver(session, Direction.VEHICLE_TO_STATION)
+        verified = receiver.verify(frame)
+        if verified is None:
+            self.bad_hello_ack = True
+            return None
+        self.session, self.receiver = session, receiver
+        self.sender = SignedSender(session, Direction.STATION_TO_VEHICLE)
+        self._station_nonce = None
+        return verified.frame

@@ -146,7 +146,8 @@ def run_one(args: argparse.Namespace) -> int:
         with asyncio.Runner(loop_factory=lockstep_loop_factory) as loop_runner:
             result = loop_runner.run(runner.run())
     except KeyboardInterrupt:  # the session zeroed the props and wrote its folder first
-        print(f"session folder: {runner.folder}", flush=True)
+        if runner.folder.exists():  # (none if it was stopped before it met its vehicle)
+            print(f"session folder: {runner.folder}", flush=True)
         raise
     for line in result.summary_lines:
         print(line)

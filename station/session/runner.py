@@ -398,7 +398,9 @@ class SessionRunner:
                 link.log.close()
                 raise
             vehicle.push_async_callback(self._close_link, link)
-        except p.LinkError:
+        except (p.LinkError, asyncio.CancelledError):
+            # no vehicle to fly, or stopped (Ctrl-C, SIGTERM) while meeting it: nothing
+            # started, and no folder is left half made
             await vehicle.aclose()
             shutil.rmtree(self.folder, ignore_errors=True)
             raise
