@@ -1,9 +1,11 @@
 """scamp-conformance against scamp-sim (both as processes), and against a broken vehicle."""
 
 import json
+import os
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import pytest
 
@@ -14,9 +16,9 @@ from protocol.conformance import run_suite
 from station.sim_process import SimProcess
 
 
-def _conformance(port: str) -> subprocess.CompletedProcess:
+def _conformance(*words: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "protocol.conformance.cli", port],
+        [sys.executable, "-m", "protocol.conformance.cli", *words],
         capture_output=True,
         text=True,
         timeout=120,
@@ -87,3 +89,39 @@ def test_conformance_names_a_port_it_cannot_open() -> None:
     assert run.stderr.strip() == (
         "scamp-conformance: cannot open /dev/does-not-exist: No such file or directory"
     )
+
+
+def _key(tmp_path, name: str = "k") -> Path:
+    key = tmp_path / name
+    fd = os.open(key, os.O_WRONLY | os.O_CREAT, 0o600)
+    os.write(fd, os.urandom(32).hex().encode() + b"\n")
+    os.close(fd)
+    return key
+
+
+def test_scamp_sim_passes_the_signed_conformance(tmp_path) -> None:
+    """scamp-conformance --key: the handshake, a replay, a forged tag, a reflected frame,
+    an unsigned frame, a stranger's HELLO_SIGNED mid-session and 1,100 frames lost, each as
+    docs/protocol.md's signed sessions say, against scamp-sim holding the same key."""
+    key = _key(tmp_path)
+    summary_file = tmp_path / "summary.json"
+    with SimProcess("--time-scale", "4", "--key", str(key), "--summary-json",
+                    str(summary_file)) as sim:  # fmt: skip
+        run = _conformance("--key", str(key), sim.port)
+    lines = run.stdout.strip().splitlines()
+    assert run.returncode == 0, run.stdout + run.stderr
+    names = {line.split()[1].rstrip(":") for line in lines[:-1]}
+    assert {"signed.replay", "signed.forged_tag", "signed.reflected", "signed.unsigned",
+            "signed.stranger_hello.session_goes_on", "signed.after_1100_lost",
+            "signed.new_session"} <= names  # fmt: skip
+    assert all(line.startswith("PASS ") for line in lines[:-1])
+    # the vehicle counted what the suite sent it to refuse: five, and the stranger's answer
+    # is the station's to refuse, not the vehicle's
+    assert json.loads(summary_file.read_text())["rx_auth_failures"] == 5
+
+
+def test_signed_conformance_fails_a_vehicle_without_the_key(tmp_path) -> None:
+    with SimProcess("--time-scale", "4", "--key", str(_key(tmp_path, "theirs"))) as sim:
+        run = _conformance("--key", str(_key(tmp_path)), sim.port)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "FAIL signed.handshake: a HELLO_ACK_SIGNED whose tag does not verify" in run.stdout

@@ -6,9 +6,11 @@ from __future__ import annotations
 import sys
 
 from scamp_cli import OneLineParser, exit_status_of, positive_int
+from scamp_cli.keys import add_key_arguments, read_key
 
 from ..vehicle import DEFAULT_BAUD
 from .checks import CheckResult, run_suite
+from .signed_checks import run_signed_suite
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -29,13 +31,19 @@ def main(argv: list[str] | None = None) -> int:
         default=DEFAULT_BAUD,
         help=f"line rate (default {DEFAULT_BAUD})",
     )
+    add_key_arguments(ap, "check the vehicle's")
     args = ap.parse_args(argv)
 
     def report(result: CheckResult) -> None:
         print(result.line(), flush=True)
 
     def body() -> int:
-        results = run_suite(args.port, args.baud, report)
+        if args.key is not None:  # the signed sessions' checks (docs/protocol.md)
+            results = run_signed_suite(
+                args.port, read_key(args.key), args.key_id, args.baud, report
+            )
+        else:
+            results = run_suite(args.port, args.baud, report)
         passed = sum(r.passed for r in results)
         failed = len(results) - passed
         print(f"{passed} passed, {failed} failed")

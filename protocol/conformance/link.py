@@ -12,8 +12,9 @@ from scamp_cli.ports import open_error_reason
 
 from ..errors import LinkError, ProtocolError
 from ..framing import Decoder, Frame
-from ..messages import Ack, Hello, HelloAck, Message, Pose, Status, decode
+from ..messages import Ack, Hello, HelloAck, Message, MsgType, Pose, Status, decode
 from ..sequence import SeqCounter
+from ..signing import StationSide
 from ..vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
 
 
@@ -27,7 +28,9 @@ class Received:
 class ConformanceLink:
     """Sends frames with our own SEQ and keeps everything the vehicle sent, in order."""
 
-    def __init__(self, port: str, baud: int = DEFAULT_BAUD) -> None:
+    def __init__(
+        self, port: str, baud: int = DEFAULT_BAUD, signing: StationSide | None = None
+    ) -> None:
         try:
             self._serial = serial.serial_for_url(port, baudrate=baud, timeout=0)
         except (serial.SerialException, OSError, ValueError) as err:
@@ -39,6 +42,10 @@ class ConformanceLink:
         self.inbox: list[Received] = []
         self.undecodable: list[tuple[Frame, ProtocolError]] = []
         self.time_scale = 1
+        # a signed session (scamp-conformance --key): frames signed out, verified in; what
+        # does not verify is kept apart in `refused`
+        self.signing = signing
+        self.refused: list[Frame] = []
         self._serial.reset_input_buffer()
 
     def close(self) -> None:
@@ -46,11 +53,14 @@ class ConformanceLink:
 
     # sending -----------------------------------------------------------------
     def send(self, message: Message) -> int:
-        seq, wire = self.seq.frame(message)
-        self.write(wire)
-        return seq
+        return self.send_raw(int(message.TYPE), message.pack())
 
     def send_raw(self, type_: int, payload: bytes) -> int:
+        signing = self.signing
+        if signing is not None and signing.sender is not None and type_ != MsgType.HELLO_SIGNED:
+            seq = self.seq.take()
+            self.write(signing.sender.sign(seq, type_, payload))
+            return seq
         seq, wire = self.seq.raw(type_, payload)
         self.write(wire)
         return seq
@@ -84,7 +94,14 @@ class ConformanceLink:
         if not data:
             return
         now = time.monotonic()
-        for frame in self.decoder.feed(data):
+        for received in self.decoder.feed(data):
+            frame = received
+            if self.signing is not None:
+                taken = self.signing.incoming(received)
+                if taken is None:
+                    self.refused.append(received)
+                    continue
+                frame = taken
             try:
                 self.inbox.append(Received(decode(frame), frame, now))
             except ProtocolError as err:
