@@ -139,6 +139,7 @@ def run_one(args: argparse.Namespace) -> int:
         clock=args.clock,
         seed=args.seed,
         foxglove_port=args.foxglove,
+        foxglove_host=args.foxglove_host,
         sim_pty=args.sim_pty,
         key=_signing_key(args),
     )

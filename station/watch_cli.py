@@ -138,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
     live = None
     if args.foxglove is not None:
         try:
-            live = LiveView.start(args.foxglove, "watch")
+            live = LiveView.start(args.foxglove, "watch", args.foxglove_host)
         except SessionError as err:
             print(f"scamp-station watch: {err}", file=sys.stderr)
             return EXIT_BAD_INPUT

@@ -262,3 +262,24 @@ def test_the_layout_in_docs_is_the_one_the_station_builds_and_names_its_channels
     assert text == layout_json(), "run: python -m station.session.foxglove_layout"
     named = set(re.findall(r'"(/[a-z/]+)', text))
     assert named and named <= set(TOPICS)
+
+
+def test_the_live_view_listens_on_loopback_unless_told_and_warns_when_told() -> None:
+    """By default ws://127.0.0.1; --foxglove-host elsewhere is served, with one warning line
+    that anyone who reaches it sees the session."""
+    import contextlib
+    import io
+
+    from station.session.live_view import LiveView
+
+    quiet = io.StringIO()
+    with contextlib.redirect_stderr(quiet):
+        view = LiveView.start(0, "test")
+    view.stop()
+    assert view.url.startswith("ws://127.0.0.1:") and quiet.getvalue() == ""
+    loud = io.StringIO()
+    with contextlib.redirect_stderr(loud):
+        view = LiveView.start(0, "test", "0.0.0.0")
+    view.stop()
+    assert view.url.startswith("ws://0.0.0.0:")
+    assert "not loopback" in loud.getvalue() and len(loud.getvalue().splitlines()) == 1

@@ -154,3 +154,16 @@ def test_no_mutation_of_a_signed_frame_ever_verifies(vector: dict, data: st.Data
     for frame in frames:
         assert receiver.accept(frame) is None
     assert receiver.auth_failures == len(frames) and receiver.last in (None, vector["counter"] - 1)
+
+
+@given(lost=st.integers(0, 1023), first=st.integers(0, 2**20))
+def test_counters_recover_across_any_loss_up_to_1023_frames(lost: int, first: int) -> None:
+    """Whatever the counter a session is at, after any run of 0 to 1,023 frames lost the
+    next frame verifies at its own counter, and the loss is counted exactly."""
+    session = p.session_key(KEY, STATION_NONCE, VEHICLE_NONCE)
+    to_vehicle = Direction.STATION_TO_VEHICLE
+    receiver = p.SignedReceiver(session, to_vehicle)
+    receiver.last = first
+    counter = first + 1 + lost
+    verified = receiver.accept(_decoded(p.signed_frame(session, to_vehicle, counter, 0x11, b"")))
+    assert verified is not None and verified.counter == counter and verified.lost == lost

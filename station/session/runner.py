@@ -108,6 +108,7 @@ class SessionRunner:
         record: bool = True,
         sim_pty: bool = False,
         key: SigningKey | None = None,
+        foxglove_host: str = "127.0.0.1",
     ) -> None:
         """`planner`: a planning worker pool to use (and leave running), as a campaign does
         for its many sessions; by default the session starts its own. `plot`: draw
@@ -132,6 +133,7 @@ class SessionRunner:
         self.sim_pty = sim_pty
         self.record_mcap = record
         self.foxglove_port = foxglove_port
+        self.foxglove_host = foxglove_host
         self.key = key or _session_key(session)
         self.seed = session.seed if seed is None else seed
         self.time_scale = time_scale or session.sim_time_scale
@@ -161,7 +163,9 @@ class SessionRunner:
             station.callback(self.view.close)  # a live panel on a terminal gives it back
             station.callback(self._shutdown_pool)
             if self.foxglove_port is not None:
-                self.live = LiveView.start(self.foxglove_port, self.session.name)
+                self.live = LiveView.start(
+                    self.foxglove_port, self.session.name, self.foxglove_host
+                )
                 station.callback(self.live.stop)
             self._make_folder()
             try:
