@@ -334,3 +334,50 @@ def test_the_report_draws_what_a_campaign_asks(tmp_path, monkeypatch) -> None:
     assert yaw.get_ylabel() == "net yaw from start to end (measured) (deg)"
     (errors,) = figures["errors.png"].axes  # the attitude's alone
     assert errors.get_xlabel().startswith("final attitude error")
+
+
+def test_a_signed_campaign_on_a_tls_cluster_elsewhere(tmp_path) -> None:
+    """campaign --scheduler tls://... with Dask's TLS (a certificate made here, on loopback,
+    the cluster requiring encryption) and --key: each run flies signed on its worker; a
+    scheduler at tls:// without the three files is one line."""
+    import os
+
+    from distributed import LocalCluster
+    from distributed.security import Security
+
+    cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
+    subprocess.run(
+        ["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", str(key),
+         "-out", str(cert), "-days", "1", "-subj", "/CN=localhost",
+         "-addext", "subjectAltName=IP:127.0.0.1,DNS:localhost"],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    secret = tmp_path / "signing.key"
+    fd = os.open(secret, os.O_WRONLY | os.O_CREAT, 0o600)
+    os.write(fd, os.urandom(32))
+    os.close(fd)
+    security = Security(
+        tls_ca_file=str(cert), tls_scheduler_cert=str(cert), tls_scheduler_key=str(key),
+        tls_worker_cert=str(cert), tls_worker_key=str(key), tls_client_cert=str(cert),
+        tls_client_key=str(key), require_encryption=True,
+    )  # fmt: skip
+    out = tmp_path / "out"
+    cluster_options = dict(
+        n_workers=1, threads_per_worker=1, processes=True, protocol="tls", host="127.0.0.1"
+    )
+    with LocalCluster(security=security, dashboard_address=None, **cluster_options) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tls://")
+        refused = _station("campaign", str(_campaign(tmp_path, runs=1)), "--scheduler", address)
+        said, _ = refused.communicate(timeout=60)
+        assert refused.returncode == 2 and "needs --tls-ca, --tls-cert and" in said, said
+        station = _station("campaign", str(_campaign(tmp_path, runs=1)), "--scheduler",
+                           address, "--tls-ca", str(cert), "--tls-cert", str(cert),
+                           "--tls-key", str(key), "--key", str(secret), "--limit", "1",
+                           "--out", str(out), "--keep-all")  # fmt: skip
+        text, _ = station.communicate(timeout=300)
+    assert station.returncode in (0, 1), text
+    (row,) = pq.read_table(out / "results.parquet").to_pylist()
+    assert row["error"] == "", row
+    frames = (Path(row["folder"]) / "frames.jsonl").read_text().splitlines()
+    assert '"HELLO_SIGNED"' in frames[0]

@@ -122,3 +122,40 @@ def test_watch_and_identify_take_the_key_too(tmp_path) -> None:
     identify = _station("identify", "--key", str(tmp_path / "k"), "--out", str(tmp_path / "v.toml"))
     assert identify.returncode == 0, identify.stdout + identify.stderr
     assert (tmp_path / "v.toml").is_file()
+
+
+def test_someone_else_on_the_line_is_refused_and_said_in_real_time(tmp_path) -> None:
+    """A real-time signed session (park on a scamp-sim started apart, time scale 4) while a
+    third party writes frames onto the same pty: three MOTOR_CMDs at full thrust and an ARM
+    of its own making, signed-looking with a tag it guessed. The vehicle refuses each (none
+    commands anything: the truth never shows the intruder's thrust), counts the four, and the
+    station says in one line that someone else is on the line. (How well the session parks
+    in real time on a loaded machine is not this test's to judge.)"""
+    from protocol import MotorCmd, encode
+    from tests.session_helpers import station_run_to_first_leg
+
+    key = tmp_path / "k"
+    _keygen(key)
+    truth = tmp_path / "truth.jsonl"
+    sim_words = ("--time-scale", "4", "--pendulum-tau", "0", "--truth-log", str(truth))
+    with SimProcess(*sim_words, "--key", str(key)) as sim:
+        station, lines = station_run_to_first_leg(
+            "park", "--port", sim.port, "--key", str(key), "--out", str(tmp_path / "out")
+        )
+        intruder = os.open(sim.port, os.O_WRONLY | os.O_NOCTTY)
+        try:
+            for seq in range(3):
+                os.write(intruder, encode(seq, 0x10, MotorCmd((127,) * 6).pack() + b"\0" * 4))
+            os.write(intruder, encode(3, 0x02, b"\x00" + b"\1\2\3\4"))
+        finally:
+            os.close(intruder)
+        assert station.stdout is not None
+        lines += station.stdout.readlines()
+        station.wait(180)
+    text = "".join(lines)
+    assert station.returncode in (0, 1), text
+    said = [ln for ln in lines if "someone else is on the line" in ln]
+    assert len(said) == 1, text
+    assert "vehicle_rx_bad_frames 4" in text, text
+    ticks = [json.loads(x) for x in truth.read_text().splitlines()[1:]]
+    assert ticks and not any(t["cmd"] == [127] * 6 for t in ticks)

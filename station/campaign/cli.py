@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from scamp_cli import positive_int, stop_status, stop_words, writable_folder
+from scamp_cli import positive_int, stop_status, stop_words, text_file, writable_folder
 from scamp_cli.keys import add_key_arguments
 
 from ..session.config import SessionError
@@ -31,6 +31,17 @@ def _scheduler(text: str) -> str:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("campaign", help="a campaign file (TOML), or the name of a bundled one")
     add_key_arguments(p, "fly every run as a signed session, the embedded vehicles taking")
+    for option, what in (
+        ("--tls-ca", "the CA that signed the cluster's certificates"),
+        ("--tls-cert", "this client's certificate"),
+        ("--tls-key", "this client's private key"),
+    ):
+        p.add_argument(
+            option,
+            type=text_file,
+            metavar="FILE",
+            help=f"with --scheduler tls://...: {what} (PEM; Dask's TLS, all three needed)",
+        )
     p.add_argument(
         "--workers",
         type=positive_int,
@@ -95,6 +106,17 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    tls = [args.tls_ca, args.tls_cert, args.tls_key]
+    is_tls = args.scheduler is not None and args.scheduler.startswith("tls://")
+    if any(tls) and not is_tls:
+        print("scamp-station campaign: --tls-ca, --tls-cert and --tls-key are for "
+              "--scheduler tls://HOST:PORT", file=sys.stderr)  # fmt: skip
+        return 2
+    if is_tls and not all(tls):
+        print("scamp-station campaign: --scheduler tls://... needs --tls-ca, --tls-cert and "
+              "--tls-key (the cluster's CA, this client's certificate and key)",
+              file=sys.stderr)  # fmt: skip
+        return 2
     if args.workers is not None and args.scheduler is not None:
         print("scamp-station campaign: --workers is for the local cluster", file=sys.stderr)
         return 2
@@ -125,6 +147,7 @@ def run(args: argparse.Namespace) -> int:
                 on_row,
                 dashboard=_say_dashboard if args.dashboard else None,
                 signed=_signed(args),
+                tls=(args.tls_ca, args.tls_cert, args.tls_key) if is_tls else None,
             )
     except FileExistsError as err:
         print(f"scamp-station campaign: {err}", file=sys.stderr)

@@ -194,7 +194,10 @@ def _ignore_stop_signals() -> None:
 
 @contextlib.contextmanager
 def _client(
-    workers: int, scheduler: str | None, dashboard: Callable[[str], None] | None = None
+    workers: int,
+    scheduler: str | None,
+    dashboard: Callable[[str], None] | None = None,
+    tls: tuple[str, str, str] | None = None,
 ) -> Iterator[Any]:
     """A client of the cluster at `scheduler`, or of a LocalCluster of `workers` processes.
     The scheduler's web server listens on a free port of loopback, with no dashboard unless
@@ -203,7 +206,15 @@ def _client(
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        with Client(scheduler, timeout="10s") as client:
+        security = None
+        if tls is not None:  # a cluster elsewhere, reached over TLS: Dask's own Security
+            from distributed.security import Security
+
+            ca, cert, key = tls
+            security = Security(
+                tls_ca_file=ca, tls_client_cert=cert, tls_client_key=key, require_encryption=True
+            )
+        with Client(scheduler, timeout="10s", security=security) as client:
             if dashboard is not None:
                 dashboard(str(client.dashboard_link))
             yield client
@@ -237,10 +248,12 @@ def run_campaign(
     on_row: Callable[[Run, dict[str, Any]], None] | None = None,
     dashboard: Callable[[str], None] | None = None,
     signed: tuple[tuple[str, Any], ...] = (),
+    tls: tuple[str, str, str] | None = None,
 ) -> Outcome:
     """Fly every run not yet finished in `out`, writing each as it finishes; `dashboard`,
     if given, is handed the cluster's dashboard address (and there is one). `signed`: the
-    session keys that fly each run signed ([link] key and key_id, from --key)."""
+    session keys that fly each run signed ([link] key and key_id, from --key); `tls`: the CA,
+    certificate and key for a scheduler at tls://..."""
     from distributed import as_completed
 
     started = time.perf_counter()
@@ -254,7 +267,7 @@ def run_campaign(
     todo = [r for r in campaign.runs if r.index not in done]
     kinds = column_kinds(campaign)
     failed = 0
-    with _client(workers or os.cpu_count() or 1, scheduler, dashboard) as client:
+    with _client(workers or os.cpu_count() or 1, scheduler, dashboard, tls) as client:
         futures = {
             client.submit(
                 fly,
