@@ -57,6 +57,9 @@ class ScriptedVehicle:
                 self._answer(msg, frame.seq)
 
     def _answer(self, msg: p.Message, seq: int) -> None:
+        if isinstance(msg, p.HelloSigned):  # a version-1 vehicle that knows no signing
+            self.send(p.Ack(seq, int(msg.TYPE), p.Result.UNKNOWN_TYPE))
+            return
         if isinstance(msg, p.Hello):
             index, self._hellos = self._hellos, self._hellos + 1
             first_ignored = self.ignore_hellos_after

@@ -63,6 +63,21 @@ async def test_a_vehicle_of_another_protocol_version_is_refused_by_name() -> Non
         await link.close(zero_motors=False)
 
 
+async def test_a_vehicle_that_knows_no_signing_is_refused_in_one_line() -> None:
+    """With a key, a vehicle that answers HELLO_SIGNED with UNKNOWN_TYPE (version 1 without
+    signing) ends it before anything moves: SigningRefused, which the CLIs give exit 2."""
+    from scamp_cli.keys import SigningKey
+    from station.runtime.signing import SigningRefused
+
+    async with scripted_vehicle() as (vehicle, port):
+        link = VehicleLink(port, key=SigningKey(bytes(32), 1, "k"))
+        await link.open()
+        with pytest.raises(SigningRefused, match="does not know signed sessions"):
+            await link.handshake()
+        await link.close(zero_motors=False)
+    assert not vehicle.heard_of(p.Arm) and not vehicle.heard_of(p.MotorCmd)
+
+
 async def test_a_hello_ack_laid_out_otherwise_is_named_not_waited_out() -> None:
     async with scripted_vehicle(ignore_hellos=1) as (vehicle, port):
         link = await _open(port)
