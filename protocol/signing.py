@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import hmac
-import os
+import secrets
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -178,7 +178,7 @@ class StationSide:
     once HELLO_ACK_SIGNED verified. Used by the station and by the conformance suite."""
 
     def __init__(
-        self, key: bytes, key_id: int = 1, nonce: Callable[[int], bytes] = os.urandom
+        self, key: bytes, key_id: int = 1, nonce: Callable[[int], bytes] = secrets.token_bytes
     ) -> None:
         self._key = check_key(key)
         self.key_id = key_id

@@ -14,7 +14,7 @@ import argparse
 import sys
 from typing import Protocol
 
-from protocol.conformance import CheckResult, run_suite
+from conformance import CheckResult, run_suite
 from scamp_cli import (
     EXIT_BAD_INPUT,
     OneLineParser,

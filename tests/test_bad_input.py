@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import pytest
 
+from conformance.cli import main as conformance_main
 from firmware_sim.cli import main as sim_main
-from protocol.conformance.cli import main as conformance_main
 from station.cli import main as station_main
 
 NOT_TEXT = "/bin/sh"  # a file that is not text

@@ -1,5 +1,6 @@
-"""The three packages meet only on the wire: check their imports. scamp_cli, the console
-scripts' shared helpers, is below all three: the codec itself does not use it."""
+"""The packages meet only on the wire: check their imports. protocol, the codec, imports
+nothing of ours; scamp_cli, the console scripts' shared helpers, is above it and below the
+rest; conformance checks any vehicle through protocol alone."""
 
 import ast
 from pathlib import Path
@@ -8,10 +9,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 FORBIDDEN = {
-    "protocol": {"station", "firmware_sim"},
-    "firmware_sim": {"station"},
+    "protocol": {"station", "firmware_sim", "scamp_cli", "conformance"},
+    "conformance": {"station", "firmware_sim"},
+    "firmware_sim": {"station", "conformance"},
     "station": {"firmware_sim"},
-    "scamp_cli": {"station", "firmware_sim"},
+    "scamp_cli": {"station", "firmware_sim", "conformance"},
 }
 
 
@@ -36,20 +38,10 @@ def test_package_imports_stay_inside_their_boundary(package: str) -> None:
     assert not offenders
 
 
-def test_codec_modules_do_no_io() -> None:
-    io_modules = {"serial", "socket", "os", "asyncio", "select", "subprocess"}
-    for name in ("crc", "errors", "framing", "messages", "sequence", "vehicle"):
-        assert not _imports(ROOT / "protocol" / f"{name}.py") & io_modules, name
-
-
-def test_the_codec_holds_no_cli_helpers() -> None:
-    """protocol is the codec, the spec's facts and the conformance suite: only the suite (its
-    console script and its serial link) uses the shared CLI helpers, and no module of
-    protocol holds any (argparse)."""
-    users = {
-        str(f.relative_to(ROOT))
-        for f in (ROOT / "protocol").rglob("*.py")
-        if "scamp_cli" in _imports(f) or "argparse" in _imports(f)
-    }
-    assert users <= {"protocol/conformance/cli.py", "protocol/conformance/link.py"}, users
-    assert not (ROOT / "protocol" / "cli_support.py").exists()
+def test_the_codec_does_no_io_and_holds_no_cli() -> None:
+    """Bytes in, events out: no module of protocol opens, reads or writes anything, nor
+    parses a command line (the conformance suite, which does, is a package of its own)."""
+    io_modules = {"serial", "socket", "os", "asyncio", "select", "subprocess", "argparse"}
+    for path in (ROOT / "protocol").rglob("*.py"):
+        assert not _imports(path) & io_modules, path.name
+    assert not (ROOT / "protocol" / "conformance").exists()

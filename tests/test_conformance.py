@@ -10,15 +10,15 @@ from pathlib import Path
 import pytest
 
 import protocol as p
+from conformance import run_suite
 from firmware_sim import Emulator, EmulatorConfig
 from firmware_sim.pty_server import PtyServer
-from protocol.conformance import run_suite
 from station.sim_process import SimProcess
 
 
 def _conformance(*words: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "protocol.conformance.cli", *words],
+        [sys.executable, "-m", "conformance.cli", *words],
         capture_output=True,
         text=True,
         timeout=120,

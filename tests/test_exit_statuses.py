@@ -20,7 +20,7 @@ STATION = (sys.executable, "-m", "station")
 @pytest.mark.parametrize(
     "command",
     [["-m", "station", "run"], ["-m", "station", "campaign"], ["-m", "firmware_sim"],
-     ["-c", "import sys; from protocol.conformance.cli import main; sys.exit(main())"]],
+     ["-c", "import sys; from conformance.cli import main; sys.exit(main())"]],
     ids=["run", "campaign", "scamp-sim", "scamp-conformance"],
 )  # fmt: skip
 def test_every_console_script_states_the_exit_statuses(command: list[str]) -> None:

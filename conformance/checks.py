@@ -13,8 +13,8 @@ import statistics
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from ..framing import OVERHEAD, encode
-from ..messages import (
+from protocol.framing import OVERHEAD, encode
+from protocol.messages import (
     HELLO_ACK_FLAG_SIMULATOR,
     PROTOCOL_VERSION,
     Ack,
@@ -34,7 +34,8 @@ from ..messages import (
     SimReset,
     Status,
 )
-from ..vehicle import DEFAULT_BAUD, N_PROPS
+from protocol.vehicle import DEFAULT_BAUD, N_PROPS
+
 from .link import ConformanceLink
 
 DEFAULT_STATUS_PERIOD_MS = 100

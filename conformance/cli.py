@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import sys
 
+from protocol.vehicle import DEFAULT_BAUD
 from scamp_cli import OneLineParser, exit_status_of, positive_int
 from scamp_cli.keys import add_key_arguments, read_key
 
-from ..vehicle import DEFAULT_BAUD
 from .checks import CheckResult, run_suite
 from .signed_checks import run_signed_suite
 

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from ..framing import Direction, encode
-from ..messages import Ack, Arm, HelloAckSigned, MsgType, Result, SetRate, Status
-from ..signing import StationSide, signed_frame
-from ..vehicle import DEFAULT_BAUD
+from protocol.framing import Direction, encode
+from protocol.messages import Ack, Arm, HelloAckSigned, MsgType, Result, SetRate, Status
+from protocol.signing import StationSide, signed_frame
+from protocol.vehicle import DEFAULT_BAUD
+
 from .checks import CheckResult, Suite
 from .link import ConformanceLink
 

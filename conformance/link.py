@@ -8,14 +8,13 @@ from dataclasses import dataclass
 
 import serial
 
+from protocol.errors import LinkError, ProtocolError
+from protocol.framing import Decoder, Frame
+from protocol.messages import Ack, Hello, HelloAck, Message, MsgType, Pose, Status, decode
+from protocol.sequence import SeqCounter
+from protocol.signing import StationSide
+from protocol.vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
 from scamp_cli.ports import open_error_reason
-
-from ..errors import LinkError, ProtocolError
-from ..framing import Decoder, Frame
-from ..messages import Ack, Hello, HelloAck, Message, MsgType, Pose, Status, decode
-from ..sequence import SeqCounter
-from ..signing import StationSide
-from ..vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
 
 
 @dataclass(frozen=True, slots=True)
