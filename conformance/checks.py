@@ -535,21 +535,32 @@ def run_suite(
     port: str, baud: int = DEFAULT_BAUD, report: Callable[[CheckResult], None] | None = None
 ) -> list[CheckResult]:
     """Run every check against the vehicle on `port`; `report` sees each result as it comes."""
-    link = ConformanceLink(port, baud)
+    return run_checks(ConformanceLink(port, baud), CHECKS, report)
+
+
+def run_checks(
+    link: ConformanceLink,
+    checks: list[Callable[[Suite], None]],
+    report: Callable[[CheckResult], None] | None = None,
+    may_disarm: Callable[[Suite], bool] = lambda s: s.info is not None,
+) -> list[CheckResult]:
+    """Each check in turn on `link`, each result to `report` as it comes; stop once there is
+    no HELLO_ACK (nothing else can be judged); disarm at the end where `may_disarm`."""
     suite = Suite(link)
     reported = 0
     try:
-        for check in CHECKS:
+        for check in checks:
             check(suite)
             if report is not None:
                 for result in suite.results[reported:]:
                     report(result)
             reported = len(suite.results)
-            if suite.info is None:  # no HELLO_ACK: nothing else can be judged
+            if suite.info is None:
                 break
     finally:
         try:
-            suite.disarm() if suite.info else None
+            if may_disarm(suite):
+                suite.disarm()
         finally:
             link.close()
     return suite.results

@@ -13,7 +13,7 @@ from protocol.messages import Ack, Arm, HelloAckSigned, MsgType, Result, SetRate
 from protocol.signing import StationSide, signed_frame
 from protocol.vehicle import DEFAULT_BAUD
 
-from .checks import CheckResult, Suite
+from .checks import CheckResult, Suite, run_checks
 from .link import ConformanceLink
 
 STATUS_MS = 100  # the STATUS stream the checks read rx_bad_frames from
@@ -151,22 +151,10 @@ def run_signed_suite(
     baud: int = DEFAULT_BAUD,
     report: Callable[[CheckResult], None] | None = None,
 ) -> list[CheckResult]:
+    """The signed checks against the vehicle on `port`, holding `key` as `key_id`."""
     link = ConformanceLink(port, baud, StationSide(key, key_id))
-    suite = Suite(link)
-    reported = 0
-    try:
-        for check in SIGNED_CHECKS:
-            check(suite)
-            if report is not None:
-                for result in suite.results[reported:]:
-                    report(result)
-            reported = len(suite.results)
-            if suite.info is None:
-                break
-    finally:
-        try:
-            if suite.info is not None and link.signing is not None and link.signing.in_session:
-                suite.disarm()
-        finally:
-            link.close()
-    return suite.results
+
+    def in_session(s: Suite) -> bool:  # an unsigned ARM would be refused, and counted
+        return s.info is not None and link.signing is not None and link.signing.in_session
+
+    return run_checks(link, SIGNED_CHECKS, report, in_session)

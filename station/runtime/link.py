@@ -349,7 +349,10 @@ class VehicleLink:
         try:
             self.send(message)
             delay = timeout_s if wall else self.clock.timeout(timeout_s)
-            return await asyncio.wait_for(future, delay)
+            # asyncio.timeout, not wait_for: on Python 3.11 wait_for returns an answer that
+            # came in the same turn as a Ctrl-C and loses the cancellation (CPython gh-86296)
+            async with asyncio.timeout(delay):
+                return await future
         except p.LinkError:  # the link failed (silence, port closed): that error, as it is
             raise
         except TimeoutError:
@@ -619,7 +622,8 @@ class VehicleLink:
             # the port closed before the link says it is: an in-process vehicle (sim://)
             # writes its summary as its port closes, and the session reads it next
             with contextlib.suppress(Exception):
-                await asyncio.wait_for(self._writer.wait_closed(), 2.0)
+                async with asyncio.timeout(2.0):
+                    await self._writer.wait_closed()
         self.log.close()
         self.closed.set()
 
@@ -632,8 +636,10 @@ class VehicleLink:
         with contextlib.suppress(p.LinkError, OSError):
             if self.error is None:
                 self.send(p.MotorCmd((0,) * 6))
-                await asyncio.wait_for(self.request(p.Arm(False)), self.clock.timeout(1) + 0.3)
+                async with asyncio.timeout(self.clock.timeout(1) + 0.3):
+                    await self.request(p.Arm(False))
                 return
             self._write(p.MotorCmd((0,) * 6))
             self._write(p.Arm(False))
-            await asyncio.wait_for(self._writer.drain(), 1.0)
+            async with asyncio.timeout(1.0):
+                await self._writer.drain()

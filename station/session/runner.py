@@ -513,7 +513,8 @@ class SessionRunner:
         """Stop the stream, disarm at zero, turn the vehicle's streams off, and close."""
         streamer.stop()
         with contextlib.suppress(asyncio.CancelledError, Exception):
-            await asyncio.wait_for(task, 2.0)
+            async with asyncio.timeout(2.0):
+                await task
         disarmed = False
         if link.error is None and link.info is not None:
             with contextlib.suppress(p.ScampError, OSError, TimeoutError):
