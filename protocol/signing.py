@@ -183,7 +183,9 @@ class StationSide:
         self._key = check_key(key)
         self.key_id = key_id
         self._nonce = nonce
-        self._station_nonce: bytes | None = None  # a handshake under way
+        # a handshake under way: the nonce of each HELLO_SIGNED sent for it, newest first (an
+        # answer to an earlier try may come late, and is as good)
+        self._station_nonces: list[bytes] = []
         self.session: bytes | None = None
         self.sender: SignedSender | None = None
         self.receiver: SignedReceiver | None = None
@@ -195,13 +197,16 @@ class StationSide:
         return self.sender is not None
 
     def hello(self) -> HelloSigned:
-        self._station_nonce = self._nonce(NONCE_BYTES)
+        nonce = self._nonce(NONCE_BYTES)
+        if self.session is not None:  # a new handshake: the running session ends here
+            self._station_nonces.clear()
+        self._station_nonces.insert(0, nonce)
         self.session = self.sender = self.receiver = None
         self.bad_hello_ack = False
-        return HelloSigned(PROTOCOL_VERSION, self.key_id, self._station_nonce)
+        return HelloSigned(PROTOCOL_VERSION, self.key_id, nonce)
 
     def incoming(self, frame: Frame) -> Frame | None:
-        if frame.type == MsgType.HELLO_ACK_SIGNED and self._station_nonce is not None:
+        if frame.type == MsgType.HELLO_ACK_SIGNED and self._station_nonces:
             opened = self._open(frame)
             if opened is not None:
                 return opened
@@ -215,19 +220,19 @@ class StationSide:
         return None
 
     def _open(self, frame: Frame) -> Frame | None:
-        assert self._station_nonce is not None
         try:
             answer = HelloAckSigned.unpack(frame.payload[:-TAG_BYTES])
         except ProtocolError:
             self.bad_hello_ack = True
             return None
-        session = session_key(self._key, self._station_nonce, answer.nonce)
-        receiver = SignedReceiver(session, Direction.VEHICLE_TO_STATION)
-        verified = receiver.verify(frame)
-        if verified is None:
-            self.bad_hello_ack = True
-            return None
-        self.session, self.receiver = session, receiver
-        self.sender = SignedSender(session, Direction.STATION_TO_VEHICLE)
-        self._station_nonce = None
-        return verified.frame
+        for station_nonce in self._station_nonces:
+            session = session_key(self._key, station_nonce, answer.nonce)
+            receiver = SignedReceiver(session, Direction.VEHICLE_TO_STATION)
+            verified = receiver.verify(frame)
+            if verified is not None:
+                self.session, self.receiver = session, receiver
+                self.sender = SignedSender(session, Direction.STATION_TO_VEHICLE)
+                self._station_nonces.clear()
+                return verified.frame
+        self.bad_hello_ack = True
+        return None

@@ -365,6 +365,9 @@ def test_a_signed_campaign_on_a_tls_cluster_elsewhere(tmp_path) -> None:
     cluster_options = dict(
         n_workers=1, threads_per_worker=1, processes=True, protocol="tls", host="127.0.0.1"
     )
+    # the cluster in this process sets its own SIGINT handling: put back what was there, so
+    # that no later test in this worker starts a child with SIGINT ignored
+    sigint = signal.getsignal(signal.SIGINT)
     with LocalCluster(security=security, dashboard_address=None, **cluster_options) as cluster:
         address = cluster.scheduler_address
         assert address.startswith("tls://")
@@ -376,6 +379,7 @@ def test_a_signed_campaign_on_a_tls_cluster_elsewhere(tmp_path) -> None:
                            "--tls-key", str(key), "--key", str(secret), "--limit", "1",
                            "--out", str(out), "--keep-all")  # fmt: skip
         text, _ = station.communicate(timeout=300)
+    signal.signal(signal.SIGINT, sigint)
     assert station.returncode in (0, 1), text
     (row,) = pq.read_table(out / "results.parquet").to_pylist()
     assert row["error"] == "", row

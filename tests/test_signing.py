@@ -167,3 +167,25 @@ def test_counters_recover_across_any_loss_up_to_1023_frames(lost: int, first: in
     counter = first + 1 + lost
     verified = receiver.accept(_decoded(p.signed_frame(session, to_vehicle, counter, 0x11, b"")))
     assert verified is not None and verified.counter == counter and verified.lost == lost
+
+
+def test_a_late_answer_to_an_earlier_hello_signed_opens_the_session() -> None:
+    """The station tried twice (the first HELLO_SIGNED unanswered in time); the vehicle's
+    answer to the first arrives after the second went out: it verifies under the first
+    nonce, and the session is that one. An answer under no nonce of this handshake does not."""
+    from protocol.signing import StationSide
+
+    nonces = iter([bytes([1]) * 8, bytes([2]) * 8])
+    station = StationSide(KEY, nonce=lambda n: next(nonces))
+    first = station.hello()
+    station.hello()
+    vehicle_nonce = bytes(range(8))
+    session = p.session_key(KEY, first.nonce, vehicle_nonce)
+    answer = p.HelloAckSigned(p.HelloAck(firmware_id="X"), vehicle_nonce).pack()
+    wire = p.signed_frame(
+        session, Direction.VEHICLE_TO_STATION, 0, p.MsgType.HELLO_ACK_SIGNED, answer
+    )
+    assert station.incoming(_decoded(wire)) is not None and station.session == session
+    stranger = StationSide(KEY, nonce=lambda n: bytes([9]) * 8)
+    stranger.hello()
+    assert stranger.incoming(_decoded(wire)) is None and stranger.bad_hello_ack

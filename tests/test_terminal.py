@@ -9,6 +9,7 @@ import os
 import pty
 import re
 import select
+import signal
 import sys
 import time
 from pathlib import Path
@@ -46,6 +47,10 @@ def _read_to_the_end(fd: int, seen: bytearray) -> None:
 def test_ctrl_c_typed_at_a_terminal_stops_the_session_with_the_vehicle_disarmed(tmp_path):
     pid, fd = pty.fork()
     if pid == 0:  # the station, on the pty as its terminal
+        # as a shell starts a foreground job: SIGINT at its default and nothing blocked,
+        # whatever the test process had (a library an earlier test ran may have changed it)
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_SETMASK, [])
         os.chdir(ROOT)
         os.environ["COLUMNS"] = "120"
         cmd = ["-m", "station", "run", "park-yaw-failure", "--time-scale", "2"]
