@@ -159,6 +159,11 @@ class Decoder:
         that engaged lockstep restarts its counter at 0), so no frames were lost."""
         self._expect_seq[_DIRECTIONS.index(direction)] = -1
 
+    def forget_partial(self) -> None:
+        """Drop the start of a frame held for its rest: its sender restarted and will never
+        send the rest (its next frame, read as that rest, would be a CRC error)."""
+        self._buf = b""
+
     def scan(
         self, data: bytes | bytearray | memoryview, readers: Sequence[FrameReader[T]]
     ) -> list[T]:

@@ -3,6 +3,7 @@
 from hypothesis import given
 from hypothesis import strategies as st
 
+import protocol as p
 from protocol import (
     MAX_FRAME,
     MESSAGE_CLASSES,
@@ -164,3 +165,14 @@ def test_raw_frames_are_each_good_frames_own_bytes(specs, junk, cuts) -> None:
         raw += decoder.feed_raw(data[last:cut])
         last = cut
     assert raw == [f.to_bytes() for f in frames]
+
+
+def test_a_frame_its_sender_never_finished_is_forgotten_not_a_crc_error() -> None:
+    """A vehicle that restarts mid-frame (engaging lockstep) never sends the rest: with the
+    start forgotten, its next frame is read whole, not as that rest and a CRC error."""
+    decoder = p.Decoder()
+    cut = p.Status().to_frame(7)[:10]
+    assert decoder.feed(cut) == [] and decoder.buffered == 10
+    decoder.forget_partial()
+    frames = decoder.feed(p.Hello().to_frame(0))
+    assert len(frames) == 1 and decoder.crc_errors == 0 and decoder.dropped == 0

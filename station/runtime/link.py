@@ -267,8 +267,11 @@ class VehicleLink:
             )
         if self.error is not None:
             raise self.error
-        # the vehicle restarted: its SEQ begins again, and it sent what came before to nobody
+        # the vehicle restarted: its SEQ begins again, it sent what came before to nobody,
+        # and a frame it had begun before (a STATUS cut by the restart) never ends
         self.stream.decoder.forget_seq(p.Direction.VEHICLE_TO_STATION)
+        self.stream.decoder.forget_partial()
+        self._tap.forget_partial()
         self.status = self.pose = None
         self.stepper = Stepper(loop, self._write_with_grant, self._fail)
         self.clock = LockstepClock(plan_s, loop)
