@@ -43,7 +43,8 @@ def read_key(path: str) -> bytes:
                 f"{path}: group or others can read the key file "
                 f"(mode {stat.S_IMODE(info.st_mode):o}): chmod 600 {path}"
             )
-        data = os.read(fd, 4 * KEY_BYTES)
+        size = info.st_size
+        data = os.read(fd, 4 * KEY_BYTES) if size <= 4 * KEY_BYTES else b""
     finally:
         os.close(fd)
     if len(data) == KEY_BYTES:
@@ -56,7 +57,7 @@ def read_key(path: str) -> bytes:
             pass
     raise KeyFileError(
         f"{path}: a key file holds {KEY_BYTES} raw bytes or {2 * KEY_BYTES} hex characters "
-        f"({len(data)} bytes here)"
+        f"({size} bytes here)"
     )
 
 
