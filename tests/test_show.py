@@ -47,7 +47,10 @@ def test_show_reads_a_folder_a_crash_cut_off(park_folder, tmp_path, capsys):
         (folder / name).unlink()
     for name in ("frames.jsonl", "telemetry.csv", "session.mcap"):
         data = (folder / name).read_bytes()
-        (folder / name).write_bytes(data[: len(data) * 2 // 3])
+        cut = len(data) * 2 // 3
+        while data[cut - 1 : cut] == b"\n":  # mid-line, as a crash cuts it
+            cut += 1
+        (folder / name).write_bytes(data[:cut])
     assert main(["show", str(folder)]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == "session large-maneuver: no summary (it did not finish)"

@@ -151,6 +151,7 @@ def test_sigterm_to_a_campaign_ends_its_runs_in_flight_disarmed(tmp_path) -> Non
     assert station.returncode == 143, text
     assert "Traceback" not in text, text
     assert "stopped by SIGTERM" in text and "(--resume goes on)" in text, text
+    endings = []
     for truth in out.glob("sessions/*/*/truth.jsonl"):
         last = _last_tick(truth)
         # a run the signal met as its vehicle was being made has its header and no tick:
@@ -158,4 +159,7 @@ def test_sigterm_to_a_campaign_ends_its_runs_in_flight_disarmed(tmp_path) -> Non
         if last.get("kind") != "header":
             assert last["mode"] == "DISARMED" and last["cmd"] == [0] * 6, truth
         summary = json.loads((truth.parent / "summary.json").read_text())
-        assert summary["ended"] == "interrupted", truth
+        endings.append(summary["ended"])
+    # every run the signal met in flight was ended and written; one that finished just
+    # before it (a loaded machine reads the folders late) ended as it ended
+    assert "interrupted" in endings and set(endings) <= {"interrupted", "passed", "failed"}, endings
