@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
@@ -20,9 +21,9 @@ from protocol.framing import Direction
 from protocol.vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
 
 
-def per_frame_us(work: object, n: int) -> float:
+def per_frame_us(work: Callable[[], None], n: int) -> float:
     t0 = time.perf_counter()
-    work()  # type: ignore[operator]
+    work()
     return (time.perf_counter() - t0) / n * 1e6
 
 

@@ -10,7 +10,7 @@ import serial
 
 from protocol.errors import LinkError, ProtocolError
 from protocol.framing import Decoder, Frame
-from protocol.messages import Ack, Hello, HelloAck, Message, MsgType, Pose, Status, decode
+from protocol.messages import Ack, Hello, HelloAck, Message, Pose, Status, decode
 from protocol.sequence import SeqCounter
 from protocol.signing import StationSide
 from protocol.vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
@@ -56,7 +56,7 @@ class ConformanceLink:
 
     def send_raw(self, type_: int, payload: bytes) -> int:
         signing = self.signing
-        if signing is not None and signing.sender is not None and type_ != MsgType.HELLO_SIGNED:
+        if signing is not None and signing.sender is not None:  # hello() ends the session
             seq = self.seq.take()
             self.write(signing.sender.sign(seq, type_, payload))
             return seq

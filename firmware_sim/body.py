@@ -31,16 +31,14 @@ from typing import Any
 
 from protocol.vehicle import (
     DEFAULT_TRANS_UNITS_PER_M_S,
-    N_PAIRS,
     N_PROPS,
     ROTATION_AXIS,
     TRANSLATION_AXIS,
 )
 
-from .kinematics import Quat, Vec3, quat_mul, rotate, se3_exp
+from .kinematics import RigidBody, Vec3, rotate_inverse
 
 GRAVITY_M_S2 = 9.81
-WATER_KG_M3 = 1000.0
 Vec6 = tuple[float, float, float, float, float, float]
 
 
@@ -327,15 +325,12 @@ class _Reader:
             raise BodyError(f"{self.where}{unknown[0]}: not a body key")
 
 
-assert N_PAIRS == 3  # the spec's three pairs, one per axis
-
-
-class WaterBody:
+class WaterBody(RigidBody):
     """The vehicle's pose X = (R, p) and body velocity nu, moved by the props and the water.
 
-    Same interface as kinematics.RigidBody (position, attitude, reset, world_up_in_body, yaw)
-    plus `velocity` (nu, Fossen's order) and `step_props`, which takes one tick's mean prop
-    speeds and the world current."""
+    A RigidBody (its pose, world_up_in_body, yaw, and `step`, the exact group update it
+    ends each tick with) plus `velocity` (nu, Fossen's order) and `step_props`, which takes
+    one tick's mean prop speeds and the world current."""
 
     __slots__ = (
         "_damp_l",
@@ -345,13 +340,12 @@ class WaterBody:
         "_inv",
         "_ma",
         "_mass",
+        "_mass_matrix",
         "_mzg",
         "_restoring",
         "_reverse",
         "_weight_zg",
-        "attitude",
         "model",
-        "position",
         "velocity",
     )
 
@@ -367,21 +361,13 @@ class WaterBody:
         self._damp_q = model.quadratic_damping
         self._restoring = model.net_buoyancy_n
         self._weight_zg = model.weight_n * model.cg_below_cb_m
-        self._inv = _inverse(model.mass_matrix())
-        self.reset()
+        self._mass_matrix = model.mass_matrix()
+        self._inv = _inverse(self._mass_matrix)
+        super().__init__()
 
     def reset(self) -> None:
-        self.position: Vec3 = (0.0, 0.0, 0.0)
-        self.attitude: Quat = (1.0, 0.0, 0.0, 0.0)
+        super().reset()
         self.velocity: Vec6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-
-    def world_up_in_body(self) -> Vec3:
-        w, x, y, z = self.attitude
-        return rotate((w, -x, -y, -z), (0.0, 0.0, 1.0))
-
-    def yaw(self) -> float:
-        b1 = rotate(self.attitude, (1.0, 0.0, 0.0))
-        return math.atan2(b1[1], b1[0])
 
     def thrust(self, speeds: Sequence[float]) -> tuple[float, ...]:
         """tau: the props' wrench at these speeds (command units), Fossen's order."""
@@ -404,17 +390,15 @@ class WaterBody:
 
     def energy(self) -> float:
         """Kinetic energy of the body and its added water, 1/2 nu^T M nu (J)."""
-        nu = self.velocity
-        m = self.model.mass_matrix()
+        nu, m = self.velocity, self._mass_matrix
         return 0.5 * sum(nu[i] * m[i][j] * nu[j] for i in range(6) for j in range(6))
 
     def step_props(self, speeds: Sequence[float], dt: float, current: Vec3) -> None:
         """One tick of dt with the props at `speeds` and the water moving at `current` (world
         frame, m/s): the order-4 RKMK step, written out (this runs at every tick)."""
         tau = self.thrust(speeds)
-        qw, qx, qy, qz = self.attitude
-        up0 = rotate((qw, -qx, -qy, -qz), (0.0, 0.0, 1.0))
-        c0 = rotate((qw, -qx, -qy, -qz), current) if current != (0.0, 0.0, 0.0) else None
+        up0 = self.world_up_in_body()
+        c0 = rotate_inverse(self.attitude, current) if current != (0.0, 0.0, 0.0) else None
         accel = self._accel
         nu0 = self.velocity
         u0, v0, w0, p0, q0, r0 = nu0
@@ -466,14 +450,7 @@ class WaterBody:
             q0 + d6 * (a1[4] + 2.0 * (a2[4] + a3[4]) + a4[4]),
             r0 + d6 * (a1[5] + 2.0 * (a2[5] + a3[5]) + a4[5]),
         )
-        dq, dp = se3_exp((v[0], v[1], v[2]), (v[3], v[4], v[5]), 1.0)
-        q = self.attitude
-        wp = rotate(q, dp)
-        p = self.position
-        self.position = (p[0] + wp[0], p[1] + wp[1], p[2] + wp[2])
-        w, x, y, z = quat_mul(q, dq)
-        n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)  # rounding only: stay unit
-        self.attitude = (w * n, x * n, y * n, z * n)
+        self.step((v[0], v[1], v[2]), (v[3], v[4], v[5]), 1.0)
 
     def _accel(
         self, nu: Sequence[float], up: Vec3, c: Vec3 | None, tau: Sequence[float]

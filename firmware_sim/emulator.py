@@ -161,9 +161,7 @@ class Emulator:
         self.decoder = p.Decoder()
         self.seq = p.SeqCounter()
         self.props = PropBank(cfg.tick_s, cfg.prop_profile())
-        self.body: RigidBody | WaterBody = (
-            WaterBody(cfg.body) if cfg.body is not None else RigidBody()
-        )
+        self.body = WaterBody(cfg.body) if cfg.body is not None else RigidBody()
         self.referee = Referee(line_noise=self.uplink_noise.active)
         self.counters = _Counters()
         self.truth = TruthLog(truth_log, cfg) if truth_log is not None else None

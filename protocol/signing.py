@@ -83,6 +83,12 @@ def signed_frame(
     return encode(counter & 0xFF, type_, payload + tag)
 
 
+def next_counter(last: int | None, seq: int) -> int:
+    """The smallest counter above `last` whose low byte is `seq` (`seq` itself when nothing
+    came before): where a sender's counter goes next, and a receiver's first candidate."""
+    return seq if last is None else last + 1 + ((seq - last - 1) & 0xFF)
+
+
 class SignedSender:
     """One sender's half of a signed session: its counter C starts at the SEQ of its first
     frame of the session and counts every frame the sender sends from then on (signed under
@@ -101,8 +107,7 @@ class SignedSender:
     def counter_for(self, seq: int) -> int:
         if not 0 <= seq <= 0xFF:
             raise FieldValueError("Frame", "seq", seq, "0..255")
-        last = self._last
-        return seq if last is None else last + 1 + ((seq - last - 1) & 0xFF)
+        return next_counter(self._last, seq)
 
     def sign(self, seq: int, type_: int, payload: bytes) -> bytes:
         counter = self.counter_for(seq)
@@ -142,7 +147,7 @@ class SignedReceiver:
         self.lost = 0
 
     def candidates(self, seq: int) -> list[int]:
-        base = seq if self.last is None else self.last + 1 + ((seq - self.last - 1) & 0xFF)
+        base = next_counter(self.last, seq)
         return [base + 256 * k for k in range(CANDIDATES)]
 
     def accept(self, frame: Frame) -> Verified | None:

@@ -24,6 +24,11 @@ class SigningKey:
     key_id: int = 1
     path: str = ""
 
+    def words(self) -> list[str]:
+        """--key and --key-id for a vehicle or a command this one starts (the file, never
+        the key)."""
+        return key_words_for(self.path, self.key_id)
+
 
 def read_key(path: str) -> bytes:
     """The 32-byte key in `path`; KeyFileError (one line) for a file others can read, of the
@@ -121,4 +126,8 @@ def key_words(args: argparse.Namespace) -> list[str]:
     """--key and --key-id again, for a vehicle or a command this one starts."""
     if getattr(args, "key", None) is None:
         return []
-    return ["--key", os.path.abspath(args.key), "--key-id", str(args.key_id)]
+    return key_words_for(args.key, args.key_id)
+
+
+def key_words_for(path: str, key_id: int) -> list[str]:
+    return ["--key", os.path.abspath(path), "--key-id", str(key_id)]

@@ -296,7 +296,7 @@ async def identify(
     """On the vehicle on `port`, or on the embedded vehicle with scamp-sim's `sim_args`, in
     lockstep in this process (`sim://`, as a session's); signed under `key` if given (the
     embedded vehicle is given the same key file)."""
-    signed = ["--key", key.path, "--key-id", str(key.key_id)] if key is not None else []
+    signed = key.words() if key is not None else []
     url = port if port is not None else in_process_url(["--lockstep", *sim_args, *signed])
     link = VehicleLink(url, lockstep=True, key=key)
     await link.open()

@@ -371,7 +371,7 @@ class SessionRunner:
             "--summary-json",
             str(self.folder / "sim-summary.json"),
             *self.session.sim_args,
-            *(["--key", self.key.path, "--key-id", str(self.key.key_id)] if self.key else []),
+            *(self.key.words() if self.key else []),
         ]
 
     async def _connect(self, vehicle: AsyncExitStack) -> VehicleLink:
