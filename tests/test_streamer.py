@@ -111,17 +111,19 @@ async def test_zeroing_mid_stall_drops_what_was_owed() -> None:
     """A Level 2 switch arrives during the stall: the props are zeroed at once, with nothing
     of the interrupted script's debt sent after it."""
     async with station_link() as (link, master):
-        streamer = CommandStreamer(link, 10.0)
+        # 200 ms slots: on a loaded machine (four test workers on two cores) a 100 ms slot
+        # was now and then missed before the stall, which is not what this test is about
+        streamer = CommandStreamer(link, 5.0)
 
         def zeros(t: float) -> tuple[int, ...]:
             return (0,) * 6
 
         def flight(t: float) -> tuple[int, ...]:
-            slot = round((t - streamer.t0) * 10)
+            slot = round((t - streamer.t0) * 5)
             if slot == 3:
                 import time
 
-                time.sleep(0.35)  # slots 4 and 5 are skipped: 1 + 2 owed ...
+                time.sleep(0.7)  # slots 4 and 5 are skipped: 1 + 2 owed ...
                 streamer.source = zeros  # ... when the switch comes
             return (slot,) * 6
 
