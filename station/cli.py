@@ -4,7 +4,8 @@ Subcommands: `plan` (a motion script and its exact end point), `figures` (the pa
 Figures 3-8), `accuracy` (terminal error against eps), `run` (a tank-test session), `demo`
 (the bundled sessions on the emulated vehicle), `campaign` (many sessions on Dask),
 `identify` (the vehicle's props and calibration, measured), `show` (a session folder
-again), `watch` (what a vehicle says, commanding nothing), `conformance-demo` (the
+again), `watch` (what a vehicle says, commanding nothing), `pilot` (the vehicle flown by
+hand, with two sticks), `conformance-demo` (the
 emulated vehicle checked against the protocol spec).
 """
 
@@ -26,7 +27,7 @@ from scamp_cli import (
 )
 from scamp_cli.keys import KeyFileError, add_key_arguments, write_key
 
-from . import identify_cli, plan_cli, run_cli, show_cli, watch_cli
+from . import identify_cli, pilot_cli, plan_cli, run_cli, show_cli, watch_cli
 from .campaign import cli as campaign_cli
 from .sim_process import SimProcess
 
@@ -171,6 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     command("show", "a session folder again: its summary, and its pictures drawn anew", show_cli)
     command("watch", "show what a vehicle says (STATUS, POSE, link), commanding nothing", watch_cli)
+    command(
+        "pilot", "fly the vehicle by hand: two sticks, brackets for a lost direction", pilot_cli
+    )
     keygen = sub.add_parser(
         "keygen", help="write a new random key for signed sessions (mode 0600), never shown"
     )

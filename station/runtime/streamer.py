@@ -23,7 +23,9 @@ SPIN_S = 0.004  # wall seconds before a deadline spent polling instead of sleepi
 ARRIVAL_MARGIN = 0.15  # of a tick: a command should reach the vehicle this long after a tick
 CUTOFF_SHARE = 0.75  # of a tick: later than this after its deadline, a command misses its tick
 
-CommandSource = Callable[[float], tuple[int, ...] | None]
+#: the command for a deadline (unrounded values are rounded by the stream, which carries
+#: what the rounding left into the next command), or None: nothing to command
+CommandSource = Callable[[float], tuple[float, ...] | None]
 
 
 def max_stream_rate(baud: int, tag_bytes: int = 0) -> float:
@@ -67,7 +69,7 @@ class CommandStreamer:
         # sleeping process can wake tens of ms late; 30% of the period at most); on a faster
         # vehicle clock the vehicle, the planner (and other sessions) need the CPU more
         self.spin_s = min(SPIN_S, 0.3 * self.period) if link.clock.time_scale <= 1 else 0.0
-        self._carry = [0] * 6
+        self._carry: list[float] = [0.0] * 6
         self.ledger: CommandLedger | None = None  # what the vehicle should be applying, per tick
 
     @property
@@ -163,7 +165,7 @@ class CommandStreamer:
         if self.ledger is not None:
             self.ledger.reset()
 
-    def _send(self, command: tuple[int, ...]) -> None:
+    def _send(self, command: tuple[float, ...]) -> None:
         carry = self._carry
         want = [c + e for c, e in zip(command, carry, strict=True)]
         sent = tuple(clamp_command(w) for w in want)
@@ -183,7 +185,7 @@ class CommandStreamer:
         if any(extra):
             self._carry[:] = [e - x for e, x in zip(self._carry, extra, strict=True)]
 
-    def _hold_instead(self, command: tuple[int, ...]) -> None:
+    def _hold_instead(self, command: tuple[float, ...]) -> None:
         """The vehicle holds the last command where `command` was meant: carry the difference."""
         carry = self._carry
         carry[:] = [e + c - h for e, c, h in zip(carry, command, self.last_command, strict=True)]

@@ -188,6 +188,17 @@ _PROPS = [
 ]
 
 
+class JsonChannel:
+    """One JSON channel of a FoxgloveRecord: `log(vehicle_t, record)`."""
+
+    def __init__(self, channel: foxglove.Channel, start_ns: int) -> None:
+        self._channel = channel
+        self._start_ns = start_ns
+
+    def log(self, vehicle_t: float, record: dict[str, Any]) -> None:
+        self._channel.log(record, log_time=nanoseconds(vehicle_t, self._start_ns))
+
+
 class FoxgloveRecord:
     """The session's channels, written to `path` (session.mcap; None: no file) and to a
     live server on the same `context` if there is one. `truth_log`: the emulator's truth
@@ -260,6 +271,14 @@ class FoxgloveRecord:
 
     def _stamp(self, vehicle_t: float) -> Timestamp:
         return _timestamp(self._ns(vehicle_t))
+
+    def json_channel(self, topic: str, name: str, properties: dict[str, Any]) -> JsonChannel:
+        """A channel of JSON records of the caller's own (the pilot's demands), on the same
+        file and live view, each stamped with its vehicle time."""
+        channel = foxglove.Channel(
+            topic, schema=_schema(name, properties), message_encoding="json", context=self._context
+        )
+        return JsonChannel(channel, self.start_ns)
 
     def describe(self, name: str, fields: dict[str, object]) -> None:
         """MCAP metadata `name`: each field as text (nothing without a file)."""

@@ -7,7 +7,7 @@ import contextlib
 import csv
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TextIO
+from typing import TYPE_CHECKING, Any, Protocol, TextIO
 
 import numpy as np
 
@@ -19,8 +19,19 @@ from .folder_writes import FolderWrites
 from .poses import pose_matrix
 
 if TYPE_CHECKING:
-    from .progress import SessionProgress
     from .result import SessionResult
+
+
+class RowState(Protocol):
+    """What a telemetry row says of the flight besides the POSE: the maneuver under way
+    (0: none, as in a hand flight) and the props' health."""
+
+    @property
+    def maneuver_index(self) -> int: ...
+
+    @property
+    def prop_ok(self) -> int: ...
+
 
 TELEMETRY_COLUMNS = (
     "vehicle_t",
@@ -117,7 +128,7 @@ class SessionOutputs:
         """The leg's goal (a world pose), written beside each POSE from now on."""
         self._leg = [float(v) for v in x[:3, 3]]
 
-    def pose(self, msg: p.Pose, state: SessionProgress, command: tuple[int, ...]) -> None:
+    def pose(self, msg: p.Pose, state: RowState, command: tuple[int, ...]) -> None:
         g = se3.gamma(pose_matrix(msg))
         row = [
             msg.time_ms / 1000.0,

@@ -1,0 +1,54 @@
+"""Body rates to the six 8-bit prop commands: the spec's pair mixing and calibration (or a
+measured vehicle profile's), with the mix kept when a demand is more than 8 bits carry."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from protocol.vehicle import COMMAND_MAX, COMMAND_MIN, N_PAIRS, Calibration
+
+from ..planning.prop_specs import VehicleProfile
+from ..planning.se3 import Array
+
+
+class Mixer:
+    """`calibration`: the vehicle's units per rad/s and per m/s (its HELLO_ACK's, or the
+    profile's where it measured them); `profile`: each prop's curve and deadband, inverted
+    so that a prop's speed is what the mix asks."""
+
+    def __init__(self, calibration: Calibration, profile: VehicleProfile | None = None) -> None:
+        if profile is not None and profile.rot_units_per_rad_s and profile.trans_units_per_m_s:
+            calibration = Calibration(profile.rot_units_per_rad_s, profile.trans_units_per_m_s)
+        self.calibration = calibration
+        self.profile = profile
+
+    def top(self, rotation: bool) -> float:
+        """The fastest one axis goes with 8 bits to itself (rad/s or m/s)."""
+        cal = self.calibration
+        return COMMAND_MAX / (cal.rot_units_per_rad_s if rotation else cal.trans_units_per_m_s)
+
+    def speeds(self, twist: Array) -> Array:
+        """Prop speeds (command units) for a body twist, by the pair mixing."""
+        return np.array(self.calibration.speeds_from_twist(twist.tolist()))
+
+    def commands(self, speeds: Array, prop_ok: int) -> tuple[tuple[float, ...], float]:
+        """The commands for `speeds` (unrounded: the stream rounds each and carries what
+        the rounding left into the next, so that a slow demand is not lost to the 8 bits'
+        steps), and the share of the demand kept: all of it when it
+        fits in 8 bits, else the whole demand scaled down until it does (never one prop
+        clipped alone, which would turn a yaw into a yaw and a sway). A prop of a pair that
+        is not whole is left at zero."""
+        s = np.array(speeds, dtype=float)
+        for pair in range(N_PAIRS):
+            if not (prop_ok >> (2 * pair) & 1 and prop_ok >> (2 * pair + 1) & 1):
+                s[2 * pair : 2 * pair + 2] = 0.0
+        over = max(float(s.max()) / COMMAND_MAX, float(s.min()) / COMMAND_MIN, 1.0)
+        s /= over
+        if self.profile is not None:
+            s = np.array(
+                [
+                    spec.command_for(np.array(v))
+                    for spec, v in zip(self.profile.props, s, strict=True)
+                ]
+            )
+        return tuple(float(v) for v in s), 1.0 / over

@@ -1,0 +1,276 @@
+"""The pilot's input devices, each a thin adapter on the same stream of stick states: the
+keyboard's Textual screen through Textual's own test pilot, the gamepad through SDL's
+virtual joystick. Both fly the embedded vehicle in real time (time scale 4: a test's wall
+seconds are the vehicle's quarter seconds); what they did is read on vehicle time, from the
+session's /pilot channel and the emulator's truth log."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from station.hand.faults import parse_fault
+from station.hand.keys_app import KeysInput
+from station.hand.session import HandSession, PilotOptions, PilotResult
+from station.runtime.lockstep import lockstep_loop_factory
+from tests.pilot_helpers import Flown, heading_deg
+from tests.session_helpers import ROOT
+
+ROT_TOP_DEG_S = 127 / 163 * 180 / 3.141592653589793
+TIME_SCALE = 2  # the 500 ms watchdog is 250 ms of wall time, which a screen redrawn keeps
+
+
+def _text(app, widget: str) -> str:
+    """What a widget of the screen shows, as text."""
+    import io
+
+    from rich.console import Console
+
+    console = Console(width=110, file=io.StringIO(), record=True)
+    console.print(app.query_one(widget).content)
+    return console.export_text()
+
+
+def _fly(
+    tmp_path: Path, source: object, faults: tuple[str, ...] = ()
+) -> tuple[HandSession, PilotResult]:
+    options = PilotOptions(
+        out=tmp_path,
+        clock="real-time",
+        time_scale=TIME_SCALE,
+        faults=tuple(parse_fault(f) for f in faults),
+    )
+    session = HandSession(options)
+    with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
+        result = runner.run(session.run(source))  # type: ignore[arg-type]
+    return session, result
+
+
+def _between(flown: Flown, start: float, end: float) -> float:
+    """Degrees of heading turned between two vehicle times."""
+    rows = flown.truth()
+    times = [r["t"] for r in rows]
+    heading = heading_deg(rows)
+    return float(
+        heading[times.index(flown.at(end)["t"])] - heading[times.index(flown.at(start)["t"])]
+    )
+
+
+def test_the_keys_screen_flies_the_vehicle_and_shows_what_it_does(tmp_path) -> None:
+    shown: dict[str, str] = {}
+
+    async def drive(pilot) -> None:  # Textual's test pilot at the keys
+        app = pilot.app
+        await app.session.armed()
+        await pilot.press("l", "l")  # two steps of yaw: 40 % of its top
+        await asyncio.sleep(2.5)
+        await pilot.pause()
+        shown["sticks"] = _text(app, "#sticks")
+        shown["head"] = _text(app, "#head")
+        await pilot.press("space")
+        await asyncio.sleep(0.5)
+        await pilot.press("escape")
+        await asyncio.sleep(0.5)
+        await pilot.press("q")
+
+    _, result = _fly(tmp_path, KeysInput(drive))
+    assert result.ended == "quit" and result.exit_status == 0, result.lines
+    flown = Flown(None, result.folder)  # type: ignore[arg-type]
+    events = {d["event"]: d for d in reversed(flown.demands()) if d["event"] != "flying"}
+    steps = [d for d in flown.demands() if d["event"] == "sticks"]
+    assert [d["sticks"]["yaw"] for d in steps[:2]] == [0.2, 0.4]
+    pressed, centred = steps[1]["vehicle_t"], steps[2]["vehicle_t"]
+    assert steps[2]["sticks"]["yaw"] == 0.0
+    # the vehicle turned at 40 % of the top rate from the second press to the centring
+    # (its props' delay and lag settled 1.5 s after the press)
+    assert centred - pressed > 4.0
+    rate = _between(flown, pressed + 1.5, centred) / (centred - pressed - 1.5)
+    assert abs(rate - 0.4 * ROT_TOP_DEG_S) < 0.02 * 0.4 * ROT_TOP_DEG_S, rate
+    assert "+17.86 deg/s" in shown["sticks"] and "direct" in shown["sticks"]
+    assert "ARMED" in shown["head"]
+    assert "all stop" in events and "quit" in events
+    sent = flown.commands()
+    assert all(c == [0] * 6 for t, c in sent if t >= events["all stop"]["vehicle_t"])
+    assert flown.truth()[-1]["mode"] == "DISARMED"
+
+
+def test_the_screen_says_what_brackets_fly_when_the_yaw_pair_is_dead(tmp_path) -> None:
+    shown: dict[str, str] = {}
+
+    async def drive(pilot) -> None:
+        app = pilot.app
+        await app.session.armed()
+        await asyncio.sleep(0.3)
+        await pilot.press("l")  # a fifth of the assist's top rate
+        await asyncio.sleep(1.0)
+        await pilot.pause()
+        shown["sticks"] = _text(app, "#sticks")
+        shown["props"] = _text(app, "#props")
+        shown["head"] = _text(app, "#head")
+        await pilot.press("q")
+
+    _, result = _fly(tmp_path, KeysInput(drive), faults=("5,6:DEAD",))
+    assert result.exit_status == 0, result.lines
+    assert "brackets of roll and pitch (flying)" in shown["sticks"]
+    assert "brackets of roll and heave" in shown["sticks"]  # sway
+    assert "FAILED" in shown["props"]
+    assert "flying yaw by brackets" in shown["head"]
+    assert any("yaw by brackets of roll and pitch, up to" in line for line in result.lines)
+
+
+def test_ctrl_c_on_the_screen_interrupts_and_leaves_the_vehicle_disarmed(tmp_path) -> None:
+    """The screen takes the terminal raw, so Ctrl-C is a key there: it stops the station as
+    Ctrl-C does everywhere (130, the folder written, the vehicle disarmed at zero)."""
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "tests" / "scripts" / "keys_ctrl_c.py"), str(tmp_path)],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert run.returncode == 130, run.stdout + run.stderr
+    (folder,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    rows = [json.loads(line) for line in (folder / "truth.jsonl").read_text().splitlines()[1:]]
+    assert any(any(r["cmd"]) for r in rows)
+    assert rows[-1]["mode"] == "DISARMED" and rows[-1]["cmd"] == [0] * 6
+    assert json.loads((folder / "summary.json").read_text())["ended"] == "interrupted"
+
+
+# ---------------------------------------------------------------------- the gamepad
+sdl2 = pytest.importorskip("sdl2")
+
+
+class VirtualPad:
+    """An SDL virtual joystick laid out as an Xbox-style pad (6 axes, 11 buttons)."""
+
+    def __init__(self) -> None:
+        sdl2.SDL_SetHint(sdl2.SDL_HINT_JOYSTICK_ALLOW_BACKGROUND_EVENTS, b"1")
+        assert sdl2.SDL_InitSubSystem(sdl2.SDL_INIT_JOYSTICK) == 0
+        self.index = sdl2.SDL_JoystickAttachVirtual(sdl2.SDL_JOYSTICK_TYPE_GAMECONTROLLER, 6, 11, 0)
+        assert self.index >= 0, sdl2.SDL_GetError()
+        self.handle = sdl2.SDL_JoystickOpen(self.index)
+        for trigger in (2, 5):  # triggers rest at their lowest
+            sdl2.SDL_JoystickSetVirtualAxis(self.handle, trigger, -32768)
+
+    def axis(self, n: int, value: int) -> None:
+        sdl2.SDL_JoystickSetVirtualAxis(self.handle, n, value)
+
+    def button(self, n: int, down: bool) -> None:
+        sdl2.SDL_JoystickSetVirtualButton(self.handle, n, 1 if down else 0)
+
+    def unplug(self) -> None:
+        sdl2.SDL_JoystickClose(self.handle)
+        sdl2.SDL_JoystickDetachVirtual(self.index)
+
+
+@pytest.fixture
+def pad():
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    pad = VirtualPad()
+    yield pad
+    sdl2.SDL_QuitSubSystem(sdl2.SDL_INIT_JOYSTICK)
+
+
+def _gamepad(pad: VirtualPad):
+    from station.hand.gamepad import GamepadInput, open_pad, read_map
+
+    return GamepadInput(open_pad(pad.index), read_map())
+
+
+def test_the_gamepad_sticks_fly_the_vehicle_and_unplugging_it_is_a_lost_input(
+    tmp_path, pad
+) -> None:
+    source = _gamepad(pad)
+
+    class Hands:
+        async def feed(self, session: HandSession) -> None:
+            moves = asyncio.create_task(self.move(session))
+            try:
+                await source.feed(session)
+            finally:
+                moves.cancel()
+
+        async def move(self, session: HandSession) -> None:
+            await session.armed()
+            await asyncio.sleep(0.2)
+            pad.axis(3, 32767)  # right stick full right: yaw at its top
+            pad.axis(1, -16384)  # left stick half up: surge forward
+            await asyncio.sleep(1.5)
+            pad.axis(3, 1000)  # inside the deadzone: centred
+            pad.axis(1, 0)
+            await asyncio.sleep(0.5)
+            pad.unplug()
+
+    _, result = _fly(tmp_path, Hands())
+    assert result.exit_status == 1 and result.ended.startswith("input lost"), result.lines
+    flown = Flown(None, result.folder)  # type: ignore[arg-type]
+    steps = [d for d in flown.demands() if d["event"] == "sticks"]
+    full = next(d for d in steps if d["sticks"]["yaw"] == 1.0)
+    assert abs(full["sticks"]["surge"] - (0.5 - 0.12) / 0.88) < 0.01  # beyond the deadzone
+    assert steps[-1]["sticks"]["yaw"] == 0.0 and steps[-1]["sticks"]["surge"] == 0.0
+    rows = flown.truth()
+    assert any(r["mode"] == "FAILSAFE" for r in rows)  # the watchdog starved once unplugged
+    assert rows[-1]["mode"] == "DISARMED"
+    assert (
+        _between(flown, full["vehicle_t"] + 2.0, full["vehicle_t"] + 4.0) > 0.95 * 2 * ROT_TOP_DEG_S
+    )
+
+
+def test_the_gamepad_quit_button_ends_the_flight(tmp_path, pad) -> None:
+    source = _gamepad(pad)
+
+    class Hands:
+        async def feed(self, session: HandSession) -> None:
+            asyncio.get_running_loop().call_later(1.0, pad.button, 7, True)  # Start
+            await source.feed(session)
+
+    _, result = _fly(tmp_path, Hands())
+    assert result.ended == "quit" and result.exit_status == 0, result.lines
+
+
+def test_without_a_gamepad_the_pilot_says_so_in_one_line(tmp_path) -> None:
+    env = dict(os.environ, SDL_VIDEODRIVER="dummy")
+    run = subprocess.run(
+        [sys.executable, "-m", "station", "pilot", "--gamepad", "--out", str(tmp_path)],
+        cwd=ROOT, capture_output=True, text=True, timeout=120, env=env,
+    )  # fmt: skip
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert run.stderr.count("\n") == 1 and "no gamepad 0" in run.stderr
+
+
+def test_a_watchdog_trip_stops_the_commands_until_the_pilot_centres_and_it_re_arms(
+    tmp_path,
+) -> None:
+    """The station's loop stalls past the vehicle's watchdog: the vehicle stops its props
+    (FAILSAFE); the station sends no MOTOR_CMD while tripped (HEARTBEAT only), and re-arms
+    once the pilot centres the sticks, with nothing demanded."""
+    import time
+
+    from station.hand.sticks import CENTRED, Quit, Sticks
+
+    class Stalling:
+        async def feed(self, session: HandSession) -> None:
+            await session.armed()
+            session.put(Sticks(surge=0.5))
+            await asyncio.sleep(0.5)
+            time.sleep(1.0)  # the whole station stalls: 2 vehicle seconds at time scale 2
+            await asyncio.sleep(0.5)
+            session.put(CENTRED)
+            await asyncio.sleep(0.5)
+            session.put(Quit())
+            await asyncio.sleep(30)
+
+    session, result = _fly(tmp_path, Stalling())
+    assert result.exit_status == 0, result.lines
+    assert any("watchdog tripped" in e for e in session.events)
+    assert any("re-armed with the sticks centred" in e for e in session.events)
+    flown = Flown(None, result.folder)  # type: ignore[arg-type]
+    rows = flown.truth()
+    tripped = next(r["t"] for r in rows if r["mode"] == "FAILSAFE")
+    rearmed = next(r["t"] for r in rows if r["t"] > tripped and r["mode"] == "ARMED")
+    sent = [t for t, _ in flown.commands() if tripped + 0.3 < t < rearmed]
+    assert not sent  # nothing commanded while tripped
+    assert rows[-1]["mode"] == "DISARMED"
