@@ -20,7 +20,7 @@ from scamp_cli.keys import KeyFileError, add_key_arguments, signing_key
 from .hand.faults import FaultSpecError, parse_fault
 from .hand.flight import DEFAULT_PERIOD_S
 from .hand.scripted import ScriptedInput, ScriptError, read_script
-from .hand.session import HandSession, InputSource, PilotError, PilotOptions
+from .hand.session import HandSession, InputSource, PilotError, PilotOptions, PilotResult
 from .runtime.lockstep import lockstep_loop_factory
 from .session.live_view import add_foxglove_argument
 
@@ -122,12 +122,12 @@ def _options(args: argparse.Namespace) -> PilotOptions:
     )
 
 
-def _source(args: argparse.Namespace) -> tuple[InputSource, bool]:
-    """The input device's adapter, and whether it draws a screen (then the session's lines
-    go to it, not to the terminal)."""
+def _source(args: argparse.Namespace) -> InputSource | None:
+    """The input device's adapter; None for the keys, whose screen runs the session on a
+    thread of its own (keys_app)."""
     if args.script is not None:
         try:
-            return ScriptedInput(read_script(args.script)), False
+            return ScriptedInput(read_script(args.script))
         except ScriptError as err:
             raise PilotError(str(err)) from None
     if args.gamepad:
@@ -135,14 +135,32 @@ def _source(args: argparse.Namespace) -> tuple[InputSource, bool]:
 
         try:
             mapping = read_map(args.gamepad_map)
-            return GamepadInput(open_pad(), mapping), False
+            return GamepadInput(open_pad(), mapping)
         except GamepadError as err:
             raise PilotError(str(err)) from None
     if not sys.stdin.isatty() or not sys.stdout.isatty():
         raise PilotError("--keys needs a terminal (for a file of stick states: --script FILE)")
-    from .hand.keys_app import KeysInput
+    return None
 
-    return KeysInput(), True
+
+def _fly(session: HandSession, source: InputSource | None) -> PilotResult:
+    """The session to its end: on this thread's loop, or under the keys' screen. Raises
+    PilotError and p.LinkError (nothing started), KeyboardInterrupt (stopped by a signal,
+    the vehicle disarmed and the folder written)."""
+    if source is not None:
+        with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
+            return runner.run(session.run(source))
+    from .hand.keys_app import fly_with_keys
+
+    flight = fly_with_keys(session)
+    for line in session.events:  # what the screen showed, kept on the terminal
+        print(line)
+    if isinstance(flight.error, asyncio.CancelledError):
+        raise KeyboardInterrupt
+    if flight.error is not None:
+        raise flight.error
+    assert flight.result is not None
+    return flight.result
 
 
 def run(args: argparse.Namespace) -> int:
@@ -153,27 +171,22 @@ def run(args: argparse.Namespace) -> int:
         return 0
     try:
         options = _options(args)
-        source, screen = _source(args)
+        source = _source(args)
     except PilotError as err:
         print(f"scamp-station pilot: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    session = HandSession(options, say=None if screen else lambda line: print(line, flush=True))
+    session = HandSession(
+        options, say=None if source is None else lambda line: print(line, flush=True)
+    )
     try:
-        with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
-            result = runner.run(session.run(source))
-    except PilotError as err:
-        print(f"scamp-station pilot: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except p.LinkError as err:
+        result = _fly(session, source)
+    except (PilotError, p.LinkError) as err:
         print(f"scamp-station pilot: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         if session.folder.exists():
             print(f"session folder: {session.folder}", flush=True)
         raise
-    if screen:  # what the screen showed, kept on the terminal
-        for line in session.events:
-            print(line)
     for line in result.lines:
         print(line)
     print(f"session folder: {result.folder}")

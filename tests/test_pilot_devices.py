@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from station.hand.faults import parse_fault
-from station.hand.keys_app import KeysInput
+from station.hand.keys_app import fly_with_test_pilot
 from station.hand.session import HandSession, PilotOptions, PilotResult
 from station.runtime.lockstep import lockstep_loop_factory
 from tests.pilot_helpers import Flown, heading_deg
@@ -37,19 +37,33 @@ def _text(app, widget: str) -> str:
     return console.export_text()
 
 
-def _fly(
-    tmp_path: Path, source: object, faults: tuple[str, ...] = ()
-) -> tuple[HandSession, PilotResult]:
-    options = PilotOptions(
+def _options(tmp_path: Path, faults: tuple[str, ...] = ()) -> PilotOptions:
+    return PilotOptions(
         out=tmp_path,
         clock="real-time",
         time_scale=TIME_SCALE,
         faults=tuple(parse_fault(f) for f in faults),
     )
-    session = HandSession(options)
+
+
+def _fly(
+    tmp_path: Path, source: object, faults: tuple[str, ...] = ()
+) -> tuple[HandSession, PilotResult]:
+    session = HandSession(_options(tmp_path, faults))
     with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
         result = runner.run(session.run(source))  # type: ignore[arg-type]
     return session, result
+
+
+def _fly_keys(
+    tmp_path: Path, drive, faults: tuple[str, ...] = ()
+) -> tuple[HandSession, PilotResult]:
+    """The keys' screen under Textual's test pilot, the session on its own thread."""
+    session = HandSession(_options(tmp_path, faults))
+    flight = asyncio.run(fly_with_test_pilot(session, drive))
+    assert flight.error is None, flight.error
+    assert flight.result is not None
+    return session, flight.result
 
 
 def _between(flown: Flown, start: float, end: float) -> float:
@@ -67,7 +81,6 @@ def test_the_keys_screen_flies_the_vehicle_and_shows_what_it_does(tmp_path) -> N
 
     async def drive(pilot) -> None:  # Textual's test pilot at the keys
         app = pilot.app
-        await app.session.armed()
         await pilot.press("l", "l")  # two steps of yaw: 40 % of its top
         await asyncio.sleep(2.5)
         await pilot.pause()
@@ -79,7 +92,7 @@ def test_the_keys_screen_flies_the_vehicle_and_shows_what_it_does(tmp_path) -> N
         await asyncio.sleep(0.5)
         await pilot.press("q")
 
-    _, result = _fly(tmp_path, KeysInput(drive))
+    _, result = _fly_keys(tmp_path, drive)
     assert result.ended == "quit" and result.exit_status == 0, result.lines
     flown = Flown(None, result.folder)  # type: ignore[arg-type]
     events = {d["event"]: d for d in reversed(flown.demands()) if d["event"] != "flying"}
@@ -105,7 +118,6 @@ def test_the_screen_says_what_brackets_fly_when_the_yaw_pair_is_dead(tmp_path) -
 
     async def drive(pilot) -> None:
         app = pilot.app
-        await app.session.armed()
         await asyncio.sleep(0.3)
         await pilot.press("l")  # a fifth of the assist's top rate
         await asyncio.sleep(1.0)
@@ -115,7 +127,7 @@ def test_the_screen_says_what_brackets_fly_when_the_yaw_pair_is_dead(tmp_path) -
         shown["head"] = _text(app, "#head")
         await pilot.press("q")
 
-    _, result = _fly(tmp_path, KeysInput(drive), faults=("5,6:DEAD",))
+    _, result = _fly_keys(tmp_path, drive, faults=("5,6:DEAD",))
     assert result.exit_status == 0, result.lines
     assert "brackets of roll and pitch (flying)" in shown["sticks"]
     assert "brackets of roll and heave" in shown["sticks"]  # sway
@@ -274,3 +286,80 @@ def test_a_watchdog_trip_stops_the_commands_until_the_pilot_centres_and_it_re_ar
     sent = [t for t, _ in flown.commands() if tripped + 0.3 < t < rearmed]
     assert not sent  # nothing commanded while tripped
     assert rows[-1]["mode"] == "DISARMED"
+
+
+# ---------------------------------------------------------------------- a real terminal
+def _pilot_on_a_terminal(tmp_path: Path) -> tuple[int, int]:
+    """`scamp-station pilot` (the keys, the default) on a pty as its terminal, as a shell
+    starts it; its pid and the terminal's fd."""
+    import pty
+    import signal
+
+    pid, fd = pty.fork()
+    if pid == 0:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_SETMASK, [])
+        os.chdir(ROOT)
+        os.environ.update(COLUMNS="110", LINES="40", TERM="xterm-256color")
+        cmd = ["-m", "station", "pilot", "--time-scale", str(TIME_SCALE), "--out", str(tmp_path)]
+        os.execv(sys.executable, [sys.executable, *cmd])
+    return pid, fd
+
+
+def _terminal_until(fd: int, needle: bytes, seen: bytearray, within_s: float = 60.0) -> None:
+    import select
+    import time
+
+    deadline = time.monotonic() + within_s  # a bound on waiting, not a timing claim
+    while needle not in seen:
+        left = deadline - time.monotonic()
+        assert left > 0, f"{needle!r} never came: {bytes(seen[-1500:])!r}"
+        ready, _, _ = select.select([fd], [], [], left)
+        if ready:
+            try:
+                seen += os.read(fd, 65536)
+            except OSError:
+                return
+
+
+def _wait(pid: int, fd: int, seen: bytearray) -> int:
+    while True:
+        try:
+            chunk = os.read(fd, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        seen += chunk
+    _, status = os.waitpid(pid, 0)
+    return os.waitstatus_to_exitcode(status)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="a Linux pty")
+@pytest.mark.parametrize(("how", "status"), [("q", 0), ("ctrl-c", 130), ("SIGTERM", 143)])
+def test_the_keys_screen_on_a_real_terminal_ends_with_the_vehicle_disarmed(
+    tmp_path, how, status
+) -> None:
+    import signal
+
+    pid, fd = _pilot_on_a_terminal(tmp_path)
+    seen = bytearray()
+    _terminal_until(fd, b"ARMED", seen)
+    os.write(fd, b"w")  # a step of surge
+    _terminal_until(fd, b"+50.80 mm/s", seen)
+    if how == "q":
+        os.write(fd, b"q")
+    elif how == "ctrl-c":
+        os.write(fd, b"\x03")  # the screen has the terminal raw: a key, not the tty's SIGINT
+    else:
+        os.kill(pid, signal.SIGTERM)
+    code = _wait(pid, fd, seen)
+    text = seen.decode(errors="replace")
+    assert code == status, text[-2000:]
+    assert "Traceback" not in text
+    (folder,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    rows = [json.loads(line) for line in (folder / "truth.jsonl").read_text().splitlines()[1:]]
+    assert any(any(r["cmd"]) for r in rows)  # the surge was flown
+    assert rows[-1]["mode"] == "DISARMED" and rows[-1]["cmd"] == [0] * 6
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["ended"] == ("quit" if how == "q" else "interrupted")

@@ -7,13 +7,20 @@ Default keys: w/s surge, a/d sway, r/f heave (translation); u/o roll, i/k pitch,
 (rotation). Each press moves its axis one step (a fifth of its top rate); space centres
 both sticks, Escape stops every command at once, q quits (props zeroed, vehicle disarmed,
 the folder written), Ctrl-C interrupts as it does everywhere.
+
+The session runs on a thread of its own, with its own event loop: drawing the screen takes
+tens of milliseconds a frame, and the command stream must never wait for it (the vehicle's
+watchdog would). The screen reads the session's Dashboard, a frozen value the session
+remakes ten times a second, and hands each key's stick state to the session's loop.
 """
 
 from __future__ import annotations
 
-import os
+import asyncio
 import signal
+import threading
 from collections.abc import Awaitable, Callable
+from types import FrameType
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from rich.table import Table
@@ -23,12 +30,13 @@ from textual.binding import BindingType
 from textual.events import Key
 from textual.widgets import Footer, RichLog, Static
 
-from .sticks import AXES, AllStop, KeySticks, Quit, axis_unit, in_axis_units
+from ..runtime.lockstep import lockstep_loop_factory
+from .sticks import AXES, AllStop, InputLost, KeySticks, PilotInput, Quit, axis_unit, in_axis_units
 
 if TYPE_CHECKING:
     from textual.pilot import Pilot
 
-    from .session import Dashboard, HandSession
+    from .session import Dashboard, HandSession, PilotResult
 
 #: key -> (axis, direction)
 KEYMAP: dict[str, tuple[str, int]] = {
@@ -53,9 +61,66 @@ def keys_of(axis: str) -> str:
     return "/".join(sorted(keys, key=lambda k: -KEYMAP[k][1]))
 
 
+class SessionThread:
+    """A HandSession run on a thread of its own, fed from another (the screen's)."""
+
+    def __init__(self, session: HandSession) -> None:
+        self.session = session
+        self.result: PilotResult | None = None
+        self.error: BaseException | None = None
+        self.done = threading.Event()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._task: asyncio.Task[PilotResult] | None = None
+        self._started = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="scamp-pilot-session", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+        self._started.wait()
+
+    def _run(self) -> None:
+        try:
+            with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
+                self._loop = runner.get_loop()
+                self.result = runner.run(self._main())
+        except BaseException as err:  # PilotError, LinkError, the interrupt: the caller's
+            self.error = err
+        finally:
+            self._started.set()
+            self.done.set()
+
+    async def _main(self) -> PilotResult:
+        self._task = asyncio.current_task()
+        self._started.set()
+        return await self.session.run(_Handed())
+
+    def put(self, event: PilotInput) -> None:
+        """Hand an input event to the session's loop (from any thread)."""
+        loop = self._loop
+        if loop is not None and not self.done.is_set():
+            loop.call_soon_threadsafe(self.session.put, event)
+
+    def interrupt(self) -> None:
+        """Stop the session as Ctrl-C does (it disarms and writes its folder first)."""
+        loop, task = self._loop, self._task
+        if loop is not None and task is not None and not self.done.is_set():
+            loop.call_soon_threadsafe(task.cancel)
+
+    def join(self) -> None:
+        self._thread.join()
+
+
+class _Handed:
+    """The keys' adapter, seen from the session: its events are handed in from the
+    screen's thread, so there is nothing to feed here but to wait."""
+
+    async def feed(self, session: HandSession) -> None:
+        await asyncio.Event().wait()
+
+
 class PilotApp(App[None]):
-    """The pilot's screen. It puts each key's stick state on the session's queue and
-    draws the session's dashboard every REFRESH_S."""
+    """The pilot's screen. Each key's stick state goes to the session; the session's
+    Dashboard and events are drawn every REFRESH_S; the screen ends with the session."""
 
     TITLE = "scamp-station pilot"
     CSS = """
@@ -70,11 +135,13 @@ class PilotApp(App[None]):
         ("space", "centre", "centre"),
     ]
 
-    def __init__(self, session: HandSession) -> None:
+    def __init__(self, flight: SessionThread) -> None:
         super().__init__()
-        self.session = session
+        self.flight = flight
+        self.session = flight.session
         self.keys = KeySticks()
         self._shown_events = 0
+        self.interrupted = False
 
     def compose(self) -> ComposeResult:
         yield Static("meeting the vehicle ...", id="head")
@@ -89,23 +156,26 @@ class PilotApp(App[None]):
     def on_key(self, event: Key) -> None:
         if event.key == "ctrl+c":  # the terminal is raw: Ctrl-C is a key here
             event.stop()
-            os.kill(os.getpid(), signal.SIGINT)
+            self.interrupt()
             return
         move = KEYMAP.get(event.key)
         if move is not None:
             event.stop()
-            self.session.put(self.keys.press(*move))
+            self.flight.put(self.keys.press(*move))
+
+    def interrupt(self) -> None:
+        self.interrupted = True
+        self.flight.interrupt()
 
     def action_centre(self) -> None:
-        self.session.put(self.keys.centre())
+        self.flight.put(self.keys.centre())
 
     def action_all_stop(self) -> None:
         self.keys.centre()
-        self.session.put(AllStop())
+        self.flight.put(AllStop())
 
     def action_quit_flight(self) -> None:
-        self.session.put(Quit())
-        self.exit()
+        self.flight.put(Quit())
 
     def redraw(self) -> None:
         log = self.query_one("#events", RichLog)
@@ -113,11 +183,14 @@ class PilotApp(App[None]):
         for line in events[self._shown_events :]:
             log.write(line)
         self._shown_events = len(events)
-        board = self.session.dashboard()
+        if self.flight.done.is_set():
+            self.exit()
+            return
+        board = self.session.board
         if board is None:
             return
         self.query_one("#head", Static).update(_head(board))
-        self.query_one("#sticks", Static).update(_sticks(board, self.session))
+        self.query_one("#sticks", Static).update(_sticks(board))
         self.query_one("#props", Static).update(_props(board))
 
 
@@ -125,33 +198,29 @@ def _head(board: Dashboard) -> Text:
     flying = f"  flying {board.flying} by brackets" if board.flying else ""
     level = "  levelling" if board.levelling else ""
     kept = "" if board.kept > 0.999 else f"  8 bits carry {100 * board.kept:.0f}% of the demand"
-    return Text(f" t={board.t:8.2f} s  {board.mode}{flying}{level}{kept}", style="bold")
+    tripped = (
+        "  (watchdog tripped: centre the sticks to re-arm)" if board.mode == "FAILSAFE" else ""
+    )
+    return Text(f" t={board.t:8.2f} s  {board.mode}{tripped}{flying}{level}{kept}", style="bold")
 
 
-def _sticks(board: Dashboard, session: HandSession) -> Table:
+def _sticks(board: Dashboard) -> Table:
     table = Table(title="sticks", expand=True, title_justify="left")
     for column in ("axis", "keys", "demanded", "measured", "top", "flown"):
         table.add_column(column)
-    flight = session.flight
-    assisted = {a.axis: a for a in flight.assisted()} if flight is not None else {}
     for i, axis in enumerate(AXES):
         unit = axis_unit(axis)
-        top = flight.top(axis) if flight is not None else 0.0
-        if axis in board.direct:
-            how = "direct"
-        elif axis in assisted:
-            a = assisted[axis]
-            how = f"brackets of {a.first} and {a.second}"
-            if board.flying == axis:
-                how += " (flying)"
-        else:
+        how = board.how[i]
+        if board.flying == axis:
+            how += " (flying)"
+        if how == "not flown":
             how = "[red]not flown[/red]"
         table.add_row(
             axis,
             keys_of(axis),
             f"{in_axis_units(axis, board.demanded[i]):+8.2f} {unit}",
             f"{in_axis_units(axis, board.measured[i]):+8.2f} {unit}",
-            f"{in_axis_units(axis, top):7.2f} {unit}",
+            f"{in_axis_units(axis, board.tops[i]):7.2f} {unit}",
             how,
         )
     return table
@@ -172,19 +241,43 @@ def _props(board: Dashboard) -> Table:
     return table
 
 
-class KeysInput:
-    """The keyboard adapter: the screen runs until q (or a failure, which is a lost input).
-    `drive`: a coroutine given Textual's test pilot, which presses the keys instead of a
-    person (the tests, and a screenshot for the docs); the screen then runs headless."""
+def fly_with_keys(session: HandSession) -> SessionThread:
+    """The screen in this (the main) thread until the session ends; Ctrl-C (a key, the
+    terminal being raw), SIGINT, SIGTERM and SIGHUP interrupt the session, which disarms
+    and writes its folder. The session thread, ended."""
+    flight = SessionThread(session)
+    app = PilotApp(flight)
 
-    def __init__(self, drive: Callable[[Pilot[Any]], Awaitable[None]] | None = None) -> None:
-        self.drive = drive
-        self.app: PilotApp | None = None
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        app.interrupt()
 
-    async def feed(self, session: HandSession) -> None:
-        self.app = app = PilotApp(session)
-        if self.drive is None:
-            await app.run_async()
-        else:
-            async with app.run_test(size=(110, 40)) as pilot:
-                await self.drive(pilot)
+    previous = signal.signal(signal.SIGINT, on_signal)  # SIGTERM, SIGHUP come through it
+    try:
+        flight.start()
+        app.run()
+        if not flight.done.is_set():  # the screen went away first (a crash of its own)
+            flight.put(InputLost("the screen closed"))
+        flight.join()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    return flight
+
+
+async def fly_with_test_pilot(
+    session: HandSession,
+    drive: Callable[[Pilot[Any]], Awaitable[None]],
+    size: tuple[int, int] = (110, 40),
+) -> SessionThread:
+    """The screen under Textual's test pilot: `drive` presses the keys instead of a person
+    (the tests, and the docs' picture of the screen). The session thread, ended."""
+    flight = SessionThread(session)
+    app = PilotApp(flight)
+    flight.start()
+    async with app.run_test(size=size) as pilot:
+        while session.board is None and not flight.done.is_set():
+            await asyncio.sleep(0.05)
+        await drive(pilot)
+        while not flight.done.is_set():
+            await asyncio.sleep(0.05)
+    flight.join()
+    return flight

@@ -43,6 +43,7 @@ POSE_MS = 100
 STREAM_HZ = 50.0
 DEMAND_LOG_S = 0.2  # vehicle seconds between the demand channel's records while flying
 LOST_WAIT_S = 1.5  # vehicle seconds to see the watchdog trip once the input is lost
+BOARD_EVERY = 5  # stream deadlines between two Dashboards (10 a second at 50 Hz)
 
 
 class PilotError(Exception):
@@ -70,21 +71,21 @@ class PilotOptions:
 
 @dataclass(frozen=True)
 class Dashboard:
-    """What the screen shows, at one moment of vehicle time."""
+    """What the screen shows, at one moment of vehicle time: a frozen value the session
+    makes, so that a screen on another thread reads it whole."""
 
     t: float
     demanded: tuple[float, ...]  # rad/s and m/s, in AXES order
     measured: tuple[float, ...]
+    tops: tuple[float, ...]  # full stick on each axis, as it is flown now
+    how: tuple[str, ...]  # each axis: direct, brackets of A and B, or not flown
     command: tuple[int, ...]
     speeds: tuple[int, ...] | None
     prop_ok: int
     mode: str
-    direct: tuple[str, ...]
-    assisted: tuple[str, ...]  # one line each: the axis, its brackets, its top rate
     flying: str | None  # the axis a bracket cycle flies now
     levelling: bool
     kept: float
-    events: tuple[str, ...]
 
 
 @dataclass(frozen=True)
@@ -131,6 +132,9 @@ class HandSession:
         self._demand_channel: Any = None
         self._outputs: SessionOutputs | None = None
         self._faults_done: list[dict[str, object]] = []
+        self._deadlines = 0
+        #: the latest Dashboard, remade every BOARD_EVERY stream deadlines (a screen reads it)
+        self.board: Dashboard | None = None
 
     # ------------------------------------------------------------------ for input devices
     def put(self, event: PilotInput) -> None:
@@ -154,25 +158,34 @@ class HandSession:
         await self.link.clock.sleep_until(vehicle_t)
 
     def dashboard(self) -> Dashboard | None:
+        """The screen's picture of the flight now (None before arming)."""
         flight = self.flight
         if flight is None:
             return None
         status = self._status
-        direct = tuple(a for a in AXES if a in _direct(flight))
+        direct = _direct(flight)
+        assisted = {a.axis: a for a in flight.assisted()}
+
+        def how(axis: str) -> str:
+            if axis in direct:
+                return "direct"
+            if axis in assisted:
+                return f"brackets of {assisted[axis].first} and {assisted[axis].second}"
+            return "not flown"
+
         return Dashboard(
             t=self.now(),
             demanded=tuple(float(v) for v in flight.demanded()),
             measured=tuple(float(v) for v in flight.measured),
+            tops=tuple(flight.top(a) for a in AXES),
+            how=tuple(how(a) for a in AXES),
             command=tuple(round(c) for c in flight.command),
             speeds=status.prop_speeds if status is not None else None,
             prop_ok=flight.prop_ok,
             mode=status.mode.name if status is not None else "?",
-            direct=direct,
-            assisted=tuple(a.line() for a in flight.assisted()),
             flying=flight.flying_by_brackets,
             levelling=flight.levelling,
             kept=flight.kept,
-            events=tuple(self.events[-8:]),
         )
 
     # ------------------------------------------------------------------ the session
@@ -402,6 +415,9 @@ class HandSession:
             return None  # (tripped: HEARTBEAT only, until the pilot centres and it re-arms)
         command = flight.next_command(t)
         self._log_demand(t, "flying")
+        self._deadlines += 1
+        if self._deadlines % BOARD_EVERY == 0:
+            self.board = self.dashboard()
         return command
 
     async def _let_watchdog_trip(self, link: VehicleLink, streamer: CommandStreamer) -> None:

@@ -7,23 +7,21 @@ import asyncio
 import sys
 
 from scamp_cli import exit_status_of
-from station.hand.keys_app import KeysInput
+from station.hand.keys_app import fly_with_test_pilot
 from station.hand.session import HandSession, PilotOptions
-from station.runtime.lockstep import lockstep_loop_factory
 
 
 async def drive(pilot) -> None:  # type: ignore[no-untyped-def]
-    await pilot.app.session.armed()
     await pilot.press("w", "l")
     await asyncio.sleep(0.5)
     await pilot.press("ctrl+c")
-    await asyncio.sleep(30)  # the interrupt ends it long before
 
 
 def main() -> int:
-    session = HandSession(PilotOptions(out=sys.argv[1], clock="real-time", time_scale=4))
-    with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
-        runner.run(session.run(KeysInput(drive)))
+    session = HandSession(PilotOptions(out=sys.argv[1], clock="real-time", time_scale=2))
+    flight = asyncio.run(fly_with_test_pilot(session, drive))
+    if isinstance(flight.error, asyncio.CancelledError):
+        raise KeyboardInterrupt
     return 0
 
 
