@@ -340,3 +340,55 @@ def test_a_bad_script_names_the_moment_and_key(tmp_path) -> None:
     )  # fmt: skip
     assert run.returncode == 2
     assert "at[1].yaw must be a fraction -1..1" in run.stderr
+
+
+def test_the_flight_is_served_live_to_foxglove(tmp_path) -> None:
+    """`--foxglove 0`: the same channels (the /pilot one with them) served live on any free
+    port of loopback while the flight runs; a Foxglove client is connected and sees them."""
+    file = script(tmp_path / "s.toml", {"t": 0.5, "yaw": 0.3}, {"t": 600.0, "quit": True})
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "station", "pilot", "--script", str(file), "--foxglove", "0",
+         "--out", str(tmp_path / "out")],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    assert proc.stdout is not None
+    url = None
+    for line in proc.stdout:
+        m = re.search(r"connect to (ws://127\.0\.0\.1:\d+)", line)
+        if m:
+            url = m.group(1)
+            break
+    assert url, "no live view line"
+
+    import struct
+
+    import websockets.sync.client
+
+    def first_demand() -> tuple[set[str], dict]:
+        """The channels advertised, and the first /pilot record received, subscribed to it
+        as the Foxglove app subscribes."""
+        with websockets.sync.client.connect(url, subprotocols=["foxglove.sdk.v1"]) as ws:
+            seen: set[str] = set()
+            while True:
+                data = ws.recv(timeout=30)
+                if isinstance(data, str):
+                    op = json.loads(data)
+                    if op["op"] == "advertise":
+                        seen |= {c["topic"] for c in op["channels"]}
+                        ids = [c["id"] for c in op["channels"] if c["topic"] == "/pilot"]
+                        if ids:
+                            subscription = [{"id": 1, "channelId": ids[0]}]
+                            ws.send(json.dumps({"op": "subscribe", "subscriptions": subscription}))
+                    continue
+                opcode, sub_id, _ = struct.unpack_from("<BIQ", data)
+                if opcode == 1 and sub_id == 1:
+                    return seen, json.loads(data[13:])
+
+    try:
+        seen, demand = first_demand()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=60)
+    assert demand["sticks"]["yaw"] in (0.0, 0.3) and "demanded" in demand
+    assert {"/pilot", "/pose/measured", "/wire"} <= seen
+    assert proc.returncode == 130

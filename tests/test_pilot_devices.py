@@ -131,6 +131,7 @@ def test_the_screen_says_what_brackets_fly_when_the_yaw_pair_is_dead(tmp_path) -
     assert result.exit_status == 0, result.lines
     assert "brackets of roll and pitch (flying)" in shown["sticks"]
     assert "brackets of roll and heave" in shown["sticks"]  # sway
+    assert "authority: roll, pitch, surge, heave direct; yaw, sway by brackets" in shown["sticks"]
     assert "FAILED" in shown["props"]
     assert "flying yaw by brackets" in shown["head"]
     assert any("yaw by brackets of roll and pitch, up to" in line for line in result.lines)

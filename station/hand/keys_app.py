@@ -204,8 +204,21 @@ def _head(board: Dashboard) -> Text:
     return Text(f" t={board.t:8.2f} s  {board.mode}{tripped}{flying}{level}{kept}", style="bold")
 
 
+def _authority(board: Dashboard) -> str:
+    """The authority the healthy props leave, as the pilot flies it."""
+    direct = [a for a, how in zip(AXES, board.how, strict=True) if how == "direct"]
+    assisted = [a for a, how in zip(AXES, board.how, strict=True) if how.startswith("brackets")]
+    lost = [a for a, how in zip(AXES, board.how, strict=True) if how == "not flown"]
+    text = f"authority: {', '.join(direct) or 'nothing'} direct"
+    if assisted:
+        text += f"; {', '.join(assisted)} by brackets"
+    if lost:
+        text += f"; {', '.join(lost)} not flown"
+    return text
+
+
 def _sticks(board: Dashboard) -> Table:
-    table = Table(title="sticks", expand=True, title_justify="left")
+    table = Table(title=f"sticks  ({_authority(board)})", expand=True, title_justify="left")
     for column in ("axis", "keys", "demanded", "measured", "top", "flown"):
         table.add_column(column)
     for i, axis in enumerate(AXES):
