@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import sys
+from pathlib import Path
 
 import protocol as p
 from scamp_cli import (
@@ -21,6 +22,7 @@ from .hand.faults import FaultSpecError, parse_fault
 from .hand.flight import DEFAULT_PERIOD_S
 from .hand.scripted import ScriptedInput, ScriptError, read_script
 from .hand.session import HandSession, InputSource, PilotError, PilotOptions, PilotResult
+from .planning.prop_specs import VehicleProfile, VehicleProfileError
 from .runtime.lockstep import lockstep_loop_factory
 from .session.live_view import add_foxglove_argument
 
@@ -80,6 +82,18 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
         "cycles fly a lost direction faster, with larger swings of the axes they borrow",
     )
     ap.add_argument(
+        "--vehicle",
+        metavar="FILE",
+        help="each prop as measured (the vehicle.toml `scamp-station identify` writes): its "
+        "curve inverted in the mix, its calibration and lag used (default: the spec's ideal "
+        "props and the vehicle's HELLO_ACK calibration)",
+    )
+    ap.add_argument(
+        "--prop-profile",
+        metavar="FILE",
+        help="the embedded vehicle's props (scamp-sim --prop-profile)",
+    )
+    ap.add_argument(
         "--body",
         metavar="NAME|FILE",
         help="the embedded vehicle as a body in water (scamp-sim --body)",
@@ -102,6 +116,23 @@ def _options(args: argparse.Namespace) -> PilotOptions:
         key = signing_key(args)
     except KeyFileError as err:
         raise PilotError(str(err)) from None
+    if args.port is not None and args.prop_profile is not None:
+        raise PilotError("--prop-profile is for the embedded vehicle: one on --port has its own")
+    profile = None
+    if args.vehicle is not None:
+        try:
+            profile = VehicleProfile.load(Path(args.vehicle))
+        except (OSError, VehicleProfileError) as err:
+            raise PilotError(
+                f"--vehicle {args.vehicle}: {getattr(err, 'strerror', None) or err}"
+            ) from None
+    sim_args: list[str] = []
+    if args.body:
+        sim_args += ["--body", args.body]
+    if args.prop_profile:
+        if not Path(args.prop_profile).is_file():
+            raise PilotError(f"--prop-profile {args.prop_profile}: no such file")
+        sim_args += ["--prop-profile", str(Path(args.prop_profile).resolve())]
     scripted = args.script is not None
     if scripted and args.time_scale is not None:
         raise PilotError("--time-scale is for a person at the sticks: a --script runs lockstep")
@@ -118,7 +149,9 @@ def _options(args: argparse.Namespace) -> PilotOptions:
         foxglove_port=args.foxglove,
         foxglove_host=args.foxglove_host,
         period_s=args.cycle,
-        sim_args=("--body", args.body) if args.body else (),
+        lag_s=profile.max_lag_s if profile is not None else PilotOptions.lag_s,
+        profile=profile,
+        sim_args=tuple(sim_args),
     )
 
 

@@ -314,6 +314,8 @@ def test_a_stop_signal_leaves_the_vehicle_disarmed_at_zero(tmp_path, sig, status
         (("--keys",), "--keys needs a terminal"),
         (("--port", "/dev/nonexistent-port", "--script", "SCRIPT"), "nonexistent"),
         (("--script", "SCRIPT", "--time-scale", "4"), "a --script runs lockstep"),
+        (("--script", "SCRIPT", "--vehicle", "/nonexistent/vehicle.toml"), "--vehicle"),
+        (("--script", "SCRIPT", "--prop-profile", "/nonexistent/p.toml"), "no such file"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, says) -> None:
@@ -392,3 +394,26 @@ def test_the_flight_is_served_live_to_foxglove(tmp_path) -> None:
     assert demand["sticks"]["yaw"] in (0.0, 0.3) and "demanded" in demand
     assert {"/pilot", "/pose/measured", "/wire"} <= seen
     assert proc.returncode == 130
+
+
+def _asymmetric_profile(path) -> str:
+    """Props 1 to 4 giving half their thrust in reverse (as the bundled asymmetric.toml),
+    written whole, as a vehicle.toml for the station and a prop profile for scamp-sim."""
+    text = "".join(f"[prop.{n}]\ngain_reverse = {0.5 if n <= 4 else 1.0}\n" for n in range(1, 7))
+    path.write_text(text)
+    return str(path)
+
+
+def test_a_measured_vehicle_profile_is_inverted_in_the_mix(tmp_path) -> None:
+    """Surge astern on props that give half their thrust in reverse: with the vehicle's
+    profile the pilot flies the demanded rate; without it, about half."""
+    profile = _asymmetric_profile(tmp_path / "vehicle.toml")
+    moments = ({"t": 1.0, "surge": -0.3}, {"t": 11.0, "centre": True}, {"t": 14.0, "quit": True})
+    known = fly(
+        tmp_path, *moments, args=("--prop-profile", profile, "--vehicle", profile), name="k"
+    )
+    naive = fly(tmp_path, *moments, args=("--prop-profile", profile), name="n")
+    assert known.run.returncode == naive.run.returncode == 0, known.text + naive.text
+    demanded = -0.3 * 0.254 * 10.0  # m, over the 10 s held
+    assert abs(known.truth()[-1]["p"][0] - demanded) < 0.01 * abs(demanded)
+    assert abs(naive.truth()[-1]["p"][0] - 0.5 * demanded) < 0.05 * abs(demanded)

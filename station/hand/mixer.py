@@ -34,21 +34,39 @@ class Mixer:
     def commands(self, speeds: Array, prop_ok: int) -> tuple[tuple[float, ...], float]:
         """The commands for `speeds` (unrounded: the stream rounds each and carries what
         the rounding left into the next, so that a slow demand is not lost to the 8 bits'
-        steps), and the share of the demand kept: all of it when it
-        fits in 8 bits, else the whole demand scaled down until it does (never one prop
-        clipped alone, which would turn a yaw into a yaw and a sway). A prop of a pair that
-        is not whole is left at zero."""
+        steps), and the share of the demand kept: all of it when it fits in 8 bits, else
+        the whole demand scaled down until it does (never one prop clipped alone, which
+        would turn a yaw into a yaw and a sway). A prop of a pair that is not whole is left
+        at zero."""
         s = np.array(speeds, dtype=float)
         for pair in range(N_PAIRS):
             if not (prop_ok >> (2 * pair) & 1 and prop_ok >> (2 * pair + 1) & 1):
                 s[2 * pair : 2 * pair + 2] = 0.0
-        over = max(float(s.max()) / COMMAND_MAX, float(s.min()) / COMMAND_MIN, 1.0)
-        s /= over
-        if self.profile is not None:
-            s = np.array(
-                [
-                    spec.command_for(np.array(v))
-                    for spec, v in zip(self.profile.props, s, strict=True)
-                ]
-            )
-        return tuple(float(v) for v in s), 1.0 / over
+        if _over(self._curve(s)) <= 1.0:
+            return tuple(float(v) for v in self._curve(s)), 1.0
+        if self.profile is None:
+            kept = 1.0 / _over(s)
+        else:  # a measured curve is not linear: the largest share that fits, by bisection
+            low, high = 0.0, 1.0
+            for _ in range(30):
+                mid = 0.5 * (low + high)
+                low, high = (mid, high) if _over(self._curve(mid * s)) <= 1.0 else (low, mid)
+            kept = low
+        return tuple(float(v) for v in self._curve(kept * s)), kept
+
+    def _curve(self, speeds: Array) -> Array:
+        """The commands that hold these speeds: the profile's curves inverted, or as they
+        are for ideal props."""
+        if self.profile is None:
+            return speeds
+        return np.array(
+            [
+                float(spec.command_for(np.array(v)))
+                for spec, v in zip(self.profile.props, speeds, strict=True)
+            ]
+        )
+
+
+def _over(commands: Array) -> float:
+    """How many times 8 bits the largest command is (1 or less: it fits)."""
+    return max(float(commands.max()) / COMMAND_MAX, float(commands.min()) / COMMAND_MIN, 0.0)

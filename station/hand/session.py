@@ -316,11 +316,12 @@ class HandSession:
         assert info is not None
         if info.simulator:
             await link.expect_ok(p.SimReset())
-        calibration = Calibration(info.rot_units_per_rad_s, info.trans_units_per_m_s)
-        if calibration != Calibration():
-            self.book = CycleBook(calibration, options.period_s, options.lag_s)
+        mixer = Mixer(
+            Calibration(info.rot_units_per_rad_s, info.trans_units_per_m_s), options.profile
+        )
+        if mixer.calibration != self.book.calibration:  # not the spec's: cycles worked anew
+            self.book = CycleBook(mixer.calibration, options.period_s, options.lag_s)
             await asyncio.to_thread(self.book.prepare)
-        mixer = Mixer(calibration, options.profile)
         await link.set_rates(STATUS_MS, POSE_MS)
         self._outputs = outputs = SessionOutputs(self.folder, self.writes, plot=False)
         del outputs
