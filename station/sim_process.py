@@ -9,11 +9,38 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
+from collections.abc import Sequence
+from pathlib import Path
 from types import TracebackType
 
 from protocol import LinkError
 
 from .lifetime import end_with_parent
+
+
+def embedded_vehicle_words(
+    lockstep: bool,
+    time_scale: int,
+    seed: int,
+    folder: Path,
+    sim_args: Sequence[str] = (),
+    key_words: Sequence[str] = (),
+) -> list[str]:
+    """The scamp-sim options of a session's embedded vehicle: its clock (lockstep, or real
+    time at `time_scale`), its seed, the truth log and summary in the session's folder, then
+    the session's own options and the signing key's."""
+    clock = ["--lockstep"] if lockstep else ["--time-scale", str(time_scale)]
+    return [
+        *clock,
+        "--seed",
+        str(seed),
+        "--truth-log",
+        str(folder / "truth.jsonl"),
+        "--summary-json",
+        str(folder / "sim-summary.json"),
+        *sim_args,
+        *key_words,
+    ]
 
 
 def sim_command() -> list[str]:

@@ -21,6 +21,7 @@ from station.hand.session import HandSession, PilotOptions, PilotResult
 from station.runtime.lockstep import lockstep_loop_factory
 from tests.pilot_helpers import Flown, heading_deg
 from tests.session_helpers import ROOT
+from tests.terminal_helpers import read_to_the_end, read_until
 
 ROT_TOP_DEG_S = 127 / 163 * 180 / 3.141592653589793
 TIME_SCALE = 2  # the 500 ms watchdog is 250 ms of wall time, which a screen redrawn keeps
@@ -307,31 +308,8 @@ def _pilot_on_a_terminal(tmp_path: Path) -> tuple[int, int]:
     return pid, fd
 
 
-def _terminal_until(fd: int, needle: bytes, seen: bytearray, within_s: float = 60.0) -> None:
-    import select
-    import time
-
-    deadline = time.monotonic() + within_s  # a bound on waiting, not a timing claim
-    while needle not in seen:
-        left = deadline - time.monotonic()
-        assert left > 0, f"{needle!r} never came: {bytes(seen[-1500:])!r}"
-        ready, _, _ = select.select([fd], [], [], left)
-        if ready:
-            try:
-                seen += os.read(fd, 65536)
-            except OSError:
-                return
-
-
 def _wait(pid: int, fd: int, seen: bytearray) -> int:
-    while True:
-        try:
-            chunk = os.read(fd, 65536)
-        except OSError:
-            break
-        if not chunk:
-            break
-        seen += chunk
+    read_to_the_end(fd, seen)
     _, status = os.waitpid(pid, 0)
     return os.waitstatus_to_exitcode(status)
 
@@ -345,9 +323,9 @@ def test_the_keys_screen_on_a_real_terminal_ends_with_the_vehicle_disarmed(
 
     pid, fd = _pilot_on_a_terminal(tmp_path)
     seen = bytearray()
-    _terminal_until(fd, b"ARMED", seen)
+    read_until(fd, b"ARMED", seen)
     os.write(fd, b"w")  # a step of surge
-    _terminal_until(fd, b"+50.80 mm/s", seen)
+    read_until(fd, b"+50.80 mm/s", seen)
     if how == "q":
         os.write(fd, b"q")
     elif how == "ctrl-c":

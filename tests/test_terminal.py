@@ -8,7 +8,6 @@ import json
 import os
 import pty
 import re
-import select
 import signal
 import sys
 import time
@@ -16,31 +15,9 @@ from pathlib import Path
 
 import pytest
 
+from tests.terminal_helpers import read_to_the_end, read_until
+
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def _read_until(fd: int, needle: bytes, seen: bytearray, within_s: float = 60.0) -> None:
-    deadline = time.monotonic() + within_s  # a bound on waiting, not a timing claim
-    while needle not in seen:
-        left = deadline - time.monotonic()
-        assert left > 0, f"{needle!r} never came: {bytes(seen[-2000:])!r}"
-        ready, _, _ = select.select([fd], [], [], left)
-        if ready:
-            try:
-                seen += os.read(fd, 4096)
-            except OSError:  # the station ended: EIO on the terminal
-                return
-
-
-def _read_to_the_end(fd: int, seen: bytearray) -> None:
-    while True:
-        try:
-            chunk = os.read(fd, 4096)
-        except OSError:
-            return
-        if not chunk:
-            return
-        seen += chunk
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="a Linux pty")
@@ -57,10 +34,10 @@ def test_ctrl_c_typed_at_a_terminal_stops_the_session_with_the_vehicle_disarmed(
         os.execv(sys.executable, [sys.executable, *cmd, "--out", str(tmp_path)])
     seen = bytearray()
     try:
-        _read_until(fd, b"leg: ", seen)  # the live panel shows the first leg under way
+        read_until(fd, b"leg: ", seen)  # the live panel shows the first leg under way
         time.sleep(0.5)
         os.write(fd, b"\x03")  # ^C
-        _read_to_the_end(fd, seen)
+        read_to_the_end(fd, seen)
     finally:
         _, status = os.waitpid(pid, 0)
         os.close(fd)

@@ -32,7 +32,7 @@ from ..session.foxglove_record import FoxgloveRecord
 from ..session.live_view import LiveView
 from ..session.outputs import SessionOutputs
 from ..session.poses import pose_matrix
-from ..sim_process import SimProcess
+from ..sim_process import SimProcess, embedded_vehicle_words
 from .faults import PilotFault
 from .flight import DEFAULT_PERIOD_S, CycleBook, HandFlight
 from .mixer import Mixer
@@ -293,22 +293,14 @@ class HandSession:
 
     def _vehicle_words(self) -> list[str]:
         options = self.options
-        clock = (
-            ["--lockstep"]
-            if options.clock == "lockstep"
-            else ["--time-scale", str(options.time_scale)]
+        return embedded_vehicle_words(
+            options.clock == "lockstep",
+            options.time_scale,
+            options.seed,
+            self.folder,
+            options.sim_args,
+            options.key.words() if options.key else (),
         )
-        return [
-            *clock,
-            "--seed",
-            str(options.seed),
-            "--truth-log",
-            str(self.folder / "truth.jsonl"),
-            "--summary-json",
-            str(self.folder / "sim-summary.json"),
-            *options.sim_args,
-            *(options.key.words() if options.key else []),
-        ]
 
     async def _fly(self, link: VehicleLink, source: InputSource) -> str:
         options = self.options

@@ -36,7 +36,7 @@ from ..runtime.frame_log import FrameLog
 from ..runtime.link import CLOCK_CHOICES, VehicleLink
 from ..runtime.ports import in_process_url
 from ..runtime.streamer import CommandStreamer
-from ..sim_process import SimProcess
+from ..sim_process import SimProcess, embedded_vehicle_words
 from .authority_left import authority_left
 from .checks import evaluate
 from .config import Session, SessionError
@@ -357,22 +357,14 @@ class SessionRunner:
     def _vehicle_words(self) -> list[str]:
         """The embedded vehicle's scamp-sim options: its clock, seed, the folder's truth log
         and summary, and the session's [sim] args."""
-        clock = (
-            ["--lockstep"]
-            if self.clock_choice != "real-time"
-            else ["--time-scale", str(self.time_scale)]
+        return embedded_vehicle_words(
+            self.clock_choice != "real-time",
+            self.time_scale,
+            self.seed,
+            self.folder,
+            self.session.sim_args,
+            self.key.words() if self.key else (),
         )
-        return [
-            *clock,
-            "--seed",
-            str(self.seed),
-            "--truth-log",
-            str(self.folder / "truth.jsonl"),
-            "--summary-json",
-            str(self.folder / "sim-summary.json"),
-            *self.session.sim_args,
-            *(self.key.words() if self.key else []),
-        ]
 
     async def _connect(self, vehicle: AsyncExitStack) -> VehicleLink:
         """The embedded vehicle (without --port) and the link, open, each left by `vehicle`
