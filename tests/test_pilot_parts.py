@@ -11,7 +11,6 @@ import pytest
 
 import protocol as p
 from protocol.vehicle import Calibration
-from station.hand.assist import bracket_cycles, direct_axes
 from station.hand.faults import FaultSpecError, parse_fault
 from station.hand.flight import CycleBook, HandFlight
 from station.hand.gamepad import GamepadError, read_map
@@ -19,6 +18,7 @@ from station.hand.mixer import Mixer
 from station.hand.scripted import ScriptError, read_script
 from station.hand.sticks import AXES, KeySticks, Sticks
 from station.planning import se3
+from station.planning.bracket_cycles import bracket_cycles, direct_axes
 
 YAW_DEAD = p.ALL_PROPS_OK & ~0b110000
 

@@ -4,10 +4,10 @@ in lockstep and under test.
 
 Each axis the healthy props push is flown directly: the stick's fraction of its top rate,
 rate-limited on the way up and ended at once on the way down (a stick let go stops within
-one stream period). Each axis they do not is flown by its bracket cycle (`assist`), one
-whole cycle at a time; the rotation axes a cycle borrows are held where they were when it
-began (each cycle's start sees how far they drifted and takes it back over the cycle), and
-brought back there when the assist ends.
+one stream period). Each axis they do not is flown by its bracket cycle
+(`planning.bracket_cycles`), one whole cycle at a time; the rotation axes a cycle borrows
+are held where they were when it began (each cycle's start sees how far they drifted and
+takes it back over the cycle), and brought back there when the assist ends.
 """
 
 from __future__ import annotations
@@ -23,10 +23,11 @@ import protocol as p
 from protocol.vehicle import Calibration
 
 from ..planning import se3
+from ..planning.axes import AXES, ROTATION_AXES
+from ..planning.bracket_cycles import BracketCycle, Loop, bracket_cycles, direct_axes, pair_axes
 from ..planning.se3 import Array
-from .assist import BracketCycle, Loop, bracket_cycles, direct_axes, pair_axes
 from .mixer import Mixer
-from .sticks import AXES, CENTRED, ROTATION_AXES, Sticks
+from .sticks import CENTRED, Sticks
 
 SLEW_PER_S = 2.0  # of an axis's top rate a direct demand may grow by each second
 LEVEL_INTEGRAL = 1.0  # of the borrowed axes' summed drift taken back at each cycle's start

@@ -15,7 +15,8 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .sticks import AXES, CENTRED, AllStop, Quit, Sticks
+from ..planning.axes import AXES
+from .sticks import CENTRED, AllStop, Quit, Sticks
 
 if TYPE_CHECKING:
     from .session import HandSession

@@ -30,8 +30,9 @@ from textual.binding import BindingType
 from textual.events import Key
 from textual.widgets import Footer, RichLog, Static
 
+from ..planning.axes import AXES
 from ..runtime.lockstep import lockstep_loop_factory
-from .sticks import AXES, AllStop, InputLost, KeySticks, PilotInput, Quit, axis_unit, in_axis_units
+from .sticks import AllStop, InputLost, KeySticks, PilotInput, Quit, axis_unit, in_axis_units
 
 if TYPE_CHECKING:
     from textual.pilot import Pilot

@@ -23,7 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .sticks import AXES, CENTRED, AllStop, InputLost, PilotInput, Quit, Sticks
+from ..planning.axes import AXES
+from .sticks import CENTRED, AllStop, InputLost, PilotInput, Quit, Sticks
 
 if TYPE_CHECKING:
     from .session import HandSession

@@ -21,6 +21,7 @@ from protocol.vehicle import DEFAULT_BAUD, Calibration
 from scamp_cli import package_version
 from scamp_cli.keys import SigningKey
 
+from ..planning.axes import AXES
 from ..planning.prop_specs import VehicleProfile
 from ..runtime.frame_log import FrameLog
 from ..runtime.link import VehicleLink
@@ -36,7 +37,7 @@ from ..sim_process import SimProcess, embedded_vehicle_words
 from .faults import PilotFault
 from .flight import DEFAULT_PERIOD_S, CycleBook, HandFlight
 from .mixer import Mixer
-from .sticks import AXES, AllStop, InputLost, PilotInput, Quit, Sticks, in_axis_units
+from .sticks import AllStop, InputLost, PilotInput, Quit, Sticks, in_axis_units
 
 STATUS_MS = 100
 POSE_MS = 100
@@ -578,7 +579,7 @@ class HandSession:
 
 
 def _direct(flight: HandFlight) -> tuple[str, ...]:
-    from .assist import direct_axes
+    from ..planning.bracket_cycles import direct_axes
 
     return direct_axes(flight.prop_ok)
 

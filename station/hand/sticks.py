@@ -13,12 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..planning.axes import AXES, ROTATION_AXES
 from ..planning.se3 import Array
-
-#: the axes in the order of the paper's twist (A1..A6): rotations, then translations
-AXES = ("roll", "pitch", "yaw", "surge", "sway", "heave")
-TRANSLATION_AXES = ("surge", "sway", "heave")
-ROTATION_AXES = ("roll", "pitch", "yaw")
 
 
 def axis_unit(axis: str) -> str:

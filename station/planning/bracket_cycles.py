@@ -21,9 +21,9 @@ import numpy as np
 
 from protocol.vehicle import COMMAND_MAX, N_PAIRS, ROTATION_AXIS, TRANSLATION_AXIS, Calibration
 
-from ..planning import se3
-from ..planning.se3 import Array
-from .sticks import AXES, ROTATION_AXES
+from . import se3
+from .axes import AXES, ROTATION_AXES
+from .se3 import Array
 
 CYCLE_STEPS = 480  # integration steps of one cycle's exact flow
 COMMAND_SHARE = 0.95  # of 8 bits a cycle may use at full stick (the rest: the leveling)
