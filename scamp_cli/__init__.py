@@ -21,13 +21,15 @@ EXIT_PASSED = 0  # it ran, and every check passed
 EXIT_FAILED = 1  # it ran, and a check failed (or the session stopped short of its end)
 EXIT_BAD_INPUT = 2  # bad input, or nothing could be started (no vehicle answered)
 EXIT_LINK_FAILED = 3  # the link failed mid-session
+EXIT_INFEASIBLE = 4  # physics forbids the run: the props left cannot hold the vehicle
 EXIT_INTERRUPTED = 130  # Ctrl-C (SIGINT)
 EXIT_TERMINATED = 143  # SIGTERM (systemd, docker stop, a batch scheduler)
 EXIT_HUNG_UP = 129  # SIGHUP (the terminal closed)
 
 EXIT_STATUSES = (
     "exit status: 0 passed, 1 a check failed, 2 bad input or nothing could be started, "
-    "3 the link failed mid-session, 130/143/129 stopped by SIGINT (Ctrl-C)/SIGTERM/SIGHUP"
+    "3 the link failed mid-session, 4 infeasible (physics forbids the run), 130/143/129 "
+    "stopped by SIGINT (Ctrl-C)/SIGTERM/SIGHUP"
 )
 
 #: the signals that stop a console script the way Ctrl-C does, and the status each gives

@@ -14,6 +14,7 @@ from pathlib import Path
 from scamp_cli import (
     EXIT_BAD_INPUT,
     EXIT_FAILED,
+    EXIT_INFEASIBLE,
     EXIT_INTERRUPTED,
     EXIT_LINK_FAILED,
     EXIT_PASSED,
@@ -99,6 +100,7 @@ EXIT_OF_ENDING: dict[Ending, int] = {
     Ending.LINK_FAILED: EXIT_LINK_FAILED,
     Ending.FOLDER_FAILED: EXIT_BAD_INPUT,  # the results folder stopped taking the record
     Ending.INTERRUPTED: EXIT_INTERRUPTED,
+    Ending.INFEASIBLE: EXIT_INFEASIBLE,
 }
 
 

@@ -385,3 +385,25 @@ def test_a_signed_campaign_on_a_tls_cluster_elsewhere(tmp_path) -> None:
     assert row["error"] == "", row
     frames = (Path(row["folder"]) / "frames.jsonl").read_text().splitlines()
     assert '"HELLO_SIGNED"' in frames[0]
+
+
+def test_the_report_counts_infeasible_runs_apart(tmp_path, monkeypatch) -> None:
+    """Runs physics forbade (verdict infeasible) are neither passed nor failed ones of the
+    station's: the report gives feasible, infeasible and passed, and each key's table too."""
+    import pyarrow as pa
+
+    from station.campaign import report
+
+    monkeypatch.setattr(report, "_save", lambda fig, path: None)
+    campaign = load_campaign(bundled("campaigns")["level2-robustness"])
+    verdicts = ["infeasible", "infeasible", "feasible", "feasible", "feasible", "feasible"]
+    rows = [dict(r.values) | {"index": r.index, "seed": r.seed, "passed": i == 2,
+                              "verdict": verdicts[i], "position_error_mm": 1.0,
+                              "attitude_error_deg": 0.1, "net_yaw_deg": 0.0, "error": "",
+                              "folder": "", "failed_checks": ""}
+            for i, r in enumerate(campaign.runs[:6])]  # fmt: skip
+    text = report.write_report(campaign, tmp_path, pa.Table.from_pylist(rows)).read_text()
+    assert "**1 of 6 runs passed**" in text
+    assert "4 were feasible, 2 infeasible" in text
+    assert "of the feasible ones **1 passed** (25.0%)" in text
+    assert "| value | runs | feasible | passed |" in text

@@ -1,6 +1,6 @@
 """One convention of exit statuses for every console script: 0 passed, 1 a check failed,
-2 bad input or nothing could be started, 3 the link failed mid-session, 130 interrupted;
-each script's --help says so."""
+2 bad input or nothing could be started, 3 the link failed mid-session, 4 infeasible, 130
+interrupted; each script's --help says so."""
 
 import os
 import pty

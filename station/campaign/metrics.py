@@ -65,6 +65,9 @@ def row_of(
     passed, failing = decided(result, decide)
     return values | {
         "vehicle_s": _number(result.clock.get("vehicle_s")),
+        # the feasibility verdict: "infeasible" when physics forbade the run (it is not
+        # counted as failed), else "feasible"
+        "verdict": str((result.verdict or {}).get("verdict", "feasible")),
         "passed": passed,
         "failed_checks": failing,
         "error": result.error or "",

@@ -221,6 +221,12 @@ def _rotation_only(session: Session) -> bool:
     )
 
 
+def _counts(members: list[dict[str, Any]]) -> str:
+    """'runs | feasible | passed' for a table row."""
+    feasible = sum(m.get("verdict", "feasible") != "infeasible" for m in members)
+    return f"{len(members)} | {feasible} | {sum(m['passed'] for m in members)}"
+
+
 def write_report(campaign: Campaign, out: Path, table: Any) -> Path:
     """report/ (plots) and report.md in `out`; returns report.md's path."""
     rows = _rows(table)
@@ -252,13 +258,18 @@ def write_report(campaign: Campaign, out: Path, table: Any) -> Path:
     except ImportError:
         plots = []
     passed = sum(r["passed"] for r in rows)
+    feasible = [r for r in rows if r.get("verdict", "feasible") != "infeasible"]
+    feasible_passed = sum(r["passed"] for r in feasible)
     lines = [
         f"# Campaign {campaign.name}",
         "",
         campaign.description,
         "",
         f"Base session `{campaign.base_name}`, seed {campaign.seed}: **{passed} of "
-        f"{len(rows)} runs passed** ({100 * passed / max(1, len(rows)):.1f}%).",
+        f"{len(rows)} runs passed** ({100 * passed / max(1, len(rows)):.1f}%). "
+        f"{len(feasible)} were feasible, {len(rows) - len(feasible)} infeasible (physics "
+        "forbade them: docs/station.md, 'Feasibility'); of the feasible ones "
+        f"**{feasible_passed} passed** ({100 * feasible_passed / max(1, len(feasible)):.1f}%).",
         "",
         "A run passes when it flew to its end and "
         + (
@@ -275,20 +286,23 @@ def write_report(campaign: Campaign, out: Path, table: Any) -> Path:
         lines += [f"![{name}](report/{name})", ""]
     lines += ["## Each varied key", ""]
     for key in campaign.keys:
-        lines += [f"### {key}", "", "| value | runs | passed |", "|---|---|---|"]
+        lines += [
+            f"### {key}",
+            "",
+            "| value | runs | feasible | passed |",
+            "|---|---|---|---|",
+        ]
         if _numeric(rows, key) and len({r[key] for r in rows}) > BINS:
             x = np.array([r[key] for r in rows])
             edges = np.linspace(x.min(), x.max(), BINS + 1)
             which = np.clip(np.digitize(x, edges) - 1, 0, BINS - 1)
             for b in range(BINS):
                 members = [rows[i] for i in np.flatnonzero(which == b)]
-                share = sum(m["passed"] for m in members)
-                lines.append(f"| {edges[b]:.4g} .. {edges[b + 1]:.4g} | {len(members)} | {share} |")
+                lines.append(f"| {edges[b]:.4g} .. {edges[b + 1]:.4g} | {_counts(members)} |")
         else:
             for value in sorted({str(r[key]) for r in rows}):
                 members = [r for r in rows if str(r[key]) == value]
-                share = sum(m["passed"] for m in members)
-                lines.append(f"| {value} | {len(members)} | {share} |")
+                lines.append(f"| {value} | {_counts(members)} |")
         lines.append("")
     lines += ["## The worst runs", "", "Failed runs first, then the largest final position errors.",
               ""]  # fmt: skip

@@ -132,6 +132,13 @@ class BracketCycle:
         speeds = np.array([cal.speeds_from_twist(x) for x in u + self.lag_s * du])
         return float(np.abs(speeds).max())
 
+    def rate_at(self, r: float) -> float:
+        """The exact rate along the axis of a cycle of size r, run the way that moves it
+        forward, without closing offsets (they change it by well under 1 %): one cycle's
+        flow, integrated."""
+        nets = [self._nets(np.array([r]), turn, np.zeros((1, 2)))[0] for turn in (1.0, -1.0)]
+        return max(abs(float(n[AXES.index(self.axis)])) for n in nets) / self.period_s
+
     @cached_property
     def r_max(self) -> float:
         """The largest loop whose commands fit in COMMAND_SHARE of 8 bits (they grow with r)."""

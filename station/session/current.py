@@ -118,6 +118,12 @@ class StillWaterCurrent:
         scatter = np.sqrt(np.maximum(spp - v * stp, 0.0) / dof)
         return v, scatter / np.sqrt(stt), scatter
 
+    def estimate(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The drift fitted so far and its standard error (world frame, m/s), or None
+        before a still spell long enough; unlike `velocity`, not rounded to still water."""
+        fit = self._fit()
+        return None if fit is None else (fit[0], fit[1])
+
     def velocity(self) -> np.ndarray:
         """The current (world frame, m/s): zero until a still spell has been seen, in still
         water, and where the drift is within the tracking noise's reach."""

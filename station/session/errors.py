@@ -7,3 +7,12 @@ import protocol as p
 
 class SessionAbort(p.ScampError):
     """The session cannot go on (uncontrollable after a failure, link lost): motors zeroed."""
+
+
+class Infeasible(SessionAbort):
+    """Physics forbids the rest of the run (planning.feasibility): the props left cannot
+    hold the vehicle against what pushes it. Not a failure of the station's."""
+
+    def __init__(self, reason: str, verdict: dict[str, object]) -> None:
+        super().__init__(reason)
+        self.verdict = verdict

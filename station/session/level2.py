@@ -11,13 +11,16 @@ from protocol import ALL_PROPS_OK
 from protocol.vehicle import N_PROPS, Calibration
 
 from ..planning.authority import Authority, controllability
+from ..planning.feasibility import Verdict
 from .authority_left import authority_left
-from .errors import SessionAbort
+from .errors import Infeasible, SessionAbort
 from .health import HealthMonitor, failed_and_recovered
 from .result import Switch
 from .stuck import stuck_push
 
 Say = Callable[[str, str], None]
+#: the feasibility verdict for a health (STATUS's prop_ok), naming the change it is for
+Judge = Callable[[int, str], Verdict]
 
 
 def health_change_text(before: int, ok: int) -> str:
@@ -30,9 +33,11 @@ class Level2:
     """The session's authority (`declared`: a name, a list, or `props`) as the props' health
     leaves it. `authority` and `planned_ok` are what the next plan is made for."""
 
-    def __init__(self, declared: str, say: Say) -> None:
+    def __init__(self, declared: str, say: Say, judge: Judge | None = None) -> None:
         self.declared = declared
         self.say = say
+        self.judge = judge
+        self.verdict: Verdict | None = None  # the last one: before the flight, or a switch's
         self.authority: Authority = authority_left(declared)
         self.planned_ok = ALL_PROPS_OK
         self.switches: list[Switch] = []
@@ -63,8 +68,26 @@ class Level2:
             self._adopt(before, ok, old)
             await settle()
         health.adopted(ok)
+        self._judge(ok, f"after {health_change_text(before, ok)}")
         self._refuse_a_stuck_prop(health, ok, calibration)
         return self.switches[-1]
+
+    def _judge(self, ok: int, what: str) -> None:
+        """The feasibility verdict for health `ok`, kept; raises Infeasible when physics
+        forbids the rest of the run (said in one line)."""
+        if self.judge is None:
+            return
+        verdict = self.judge(ok, what)
+        self.verdict = verdict
+        if not verdict.feasible:
+            assert verdict.reason is not None
+            self.say(f"infeasible: {verdict.reason}", "error")
+            raise Infeasible(verdict.reason, verdict.summary())
+
+    def judge_now(self, ok: int, what: str) -> None:
+        """The verdict before the flight (or at any other moment): kept, and raised as
+        Infeasible when it forbids the run."""
+        self._judge(ok, what)
 
     def _adopt(self, before: int, ok: int, old: Authority) -> None:
         """The authority for prop health `ok`, checked and taken; the switch says why."""
@@ -74,6 +97,7 @@ class Level2:
         self.say(f"Level 2: {reason}: all commands zeroed; authority {old} -> {new}", "warning")
         c = controllability(new)
         if not c.controllable:
+            self._judge(ok, f"after {reason}")  # physics, when the props left cannot either
             raise SessionAbort(
                 f"after {reason} the authority {new} is not controllable (never reaches "
                 f"{', '.join(c.unreachable)}): session stopped"

@@ -62,8 +62,12 @@ TELEMETRY_COLUMNS = (
 
 def summary_lines(result: dict[str, Any]) -> list[str]:
     """summary.txt: the verdict, the final pose, the checks, the events that matter."""
-    lines = [f"session {result['session']}: {'PASS' if result.get('passed') else 'FAIL'}"]
-    if "error" in result:
+    infeasible = result.get("ended") == "infeasible"
+    verdict = "INFEASIBLE" if infeasible else "PASS" if result.get("passed") else "FAIL"
+    lines = [f"session {result['session']}: {verdict}"]
+    if infeasible:
+        lines.append(f"physics forbids the run (not a failure of the station's): {result['error']}")
+    elif "error" in result:
         lines.append(f"error: {result['error']}")
     final = result.get("final")
     if final:

@@ -16,6 +16,7 @@ import protocol as p
 from ..planning.actuators import PropModel, VehiclePlan
 from ..planning.authority import attitude_only, controllability
 from ..planning.errors import PlanningError
+from ..planning.feasibility import Verdict, verdict
 from ..planning.prop_specs import VehicleProfile
 from ..runtime.link import VehicleLink
 from ..runtime.streamer import CommandStreamer
@@ -94,7 +95,7 @@ class LinkPilot:
             m.script not in ("general", "yaw", "experiment") for m in session.maneuvers
         )
         self.level1 = Level1(session.level1, self.aim, self, paper_form)
-        self.level2 = Level2(session.authority, self.say)
+        self.level2 = Level2(session.authority, self.say, self.judge)
         self.faults = FaultInjector(link, session.faults, self.say)
         self.first_leg = asyncio.Event()  # set when the first leg starts, at t_start
         self.t_start = 0.0  # vehicle time the first leg started (until then: armed)
@@ -112,6 +113,30 @@ class LinkPilot:
         link.add_listener(self.on_message)
 
     # ----------------------------------------------------------------------- the Pilot
+    def judge(self, prop_ok: int, what: str) -> Verdict:
+        """The feasibility verdict for the props of `prop_ok`: the current as estimated so
+        far (with its standard error), seen from the maneuver's target attitude, and the
+        push of any failed prop that still spins."""
+        estimate = self.current.estimate()
+        current, sigma = estimate if estimate is not None else (None, None)
+        target = self.maneuver_target
+        speeds = self.health.last_speeds
+        push = None
+        if speeds is not None:
+            failed = [speeds[i] if not prop_ok >> i & 1 else 0 for i in range(6)]
+            if any(failed):
+                push = np.array(self.calibration.twist_from_speeds(failed))
+        return verdict(
+            prop_ok,
+            self.calibration,
+            self.props.lag_s,
+            current,
+            sigma,
+            target[:3, :3] if target is not None else None,
+            push,
+            what,
+        )
+
     def now(self) -> float:
         return self.link.clock.now()
 

@@ -19,6 +19,7 @@ class Ending(StrEnum):
     LINK_FAILED = "link-failed"  # the link to the vehicle failed
     FOLDER_FAILED = "folder-failed"  # the session folder stopped taking the record
     INTERRUPTED = "interrupted"  # Ctrl-C, SIGTERM or SIGHUP
+    INFEASIBLE = "infeasible"  # physics forbids the run (planning.feasibility): not a failure
 
 
 @dataclass(frozen=True, slots=True)
@@ -123,6 +124,7 @@ class SessionResult:
     props_seen: dict[str, Any] | None = None
     prop_model: dict[str, Any] | None = None  # the props as the plans modelled them
     t_start: float = 0.0  # vehicle time the first leg began: fault times count from it
+    verdict: dict[str, Any] | None = None  # the feasibility verdict: the last one made
     checks: tuple[CheckOutcome, ...] = ()
     summary_lines: tuple[str, ...] = ()  # summary.txt, also printed by the CLIs
 
@@ -172,6 +174,8 @@ class SessionResult:
             out["props_seen"] = self.props_seen
         if self.prop_model is not None:
             out["prop_model"] = self.prop_model
+        if self.verdict is not None:
+            out["verdict"] = self.verdict
         out |= {
             "t_start": self.t_start,
             "checks": [asdict(c) for c in self.checks],

@@ -40,7 +40,7 @@ from ..sim_process import SimProcess, embedded_vehicle_words
 from .authority_left import authority_left
 from .checks import evaluate
 from .config import Session, SessionError
-from .errors import SessionAbort
+from .errors import Infeasible, SessionAbort
 from .folder_writes import FolderWrites
 from .foxglove_record import FoxgloveRecord
 from .leg_planner import preferred_script
@@ -200,7 +200,7 @@ class SessionRunner:
                     finally:
                         self.phases.go(Phase.FINISHING, link.clock.now())
             except (p.ScampError, PlanningError) as err:
-                fields = self._stopped(err, self._ending_of(link))
+                fields = self._stopped(err, self._ending_of(link, err))
             except Exception as err:  # a fault of the station's own: said, and kept
                 with contextlib.suppress(OSError):  # a folder that takes nothing more
                     (self.folder / "error.txt").write_text(traceback.format_exc())
@@ -270,6 +270,7 @@ class SessionRunner:
             await link.arm()
             pilot.t_start = link.clock.now()  # until the first leg starts
             self.start_pose, _ = await pilot.measure()
+            pilot.level2.judge_now(pilot.health.prop_ok, "before the flight")
             faults = asyncio.create_task(
                 pilot.faults.run(pilot.first_leg, lambda: pilot.t_start, info.simulator)
             )
@@ -311,12 +312,14 @@ class SessionRunner:
         self._say(f"session stopped: {err}", "error")
         return {"ok": False, "error": str(err), "ending": ending}
 
-    def _ending_of(self, link: VehicleLink) -> Ending:
+    def _ending_of(self, link: VehicleLink, err: Exception) -> Ending:
         """Why a ScampError stopped the session: nothing started (no vehicle answered, or
         not as asked), the link failed, the folder failed, or the session stopped short (a
         plan refused, an authority left uncontrollable)."""
         if self.pilot is None:
             return Ending.NOT_STARTED
+        if isinstance(err, Infeasible):
+            return Ending.INFEASIBLE
         if link.error is not None:
             return Ending.LINK_FAILED
         if self.writes.error is not None:
@@ -648,6 +651,7 @@ def _with_pilot(
         faults_not_injected=tuple(pilot.faults.not_injected),
         faults=tuple(pilot.faults.injected),
         plans=tuple(pilot.plans),
+        verdict=pilot.level2.verdict.summary() if pilot.level2.verdict is not None else None,
         props_seen=seen,
         prop_model=_prop_model(pilot),
         t_start=pilot.t_start,
