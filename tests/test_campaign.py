@@ -228,7 +228,7 @@ def test_a_bad_campaign_file_is_one_line_before_anything_runs(tmp_path, extra, m
 
 def test_the_bundled_campaigns_read_and_expand(tmp_path) -> None:
     campaigns = bundled("campaigns")
-    assert set(campaigns) == {"level2-robustness", "tank-experiment"}
+    assert set(campaigns) == {"level2-robustness", "level2-gentle", "tank-experiment"}
     tank = load_campaign(campaigns["tank-experiment"])
     # the paper's question, decided by the yaw check alone at the paper's 10 degrees
     assert tank.decide == ("net yaw, open loop and uncompensated",)
@@ -236,6 +236,9 @@ def test_the_bundled_campaigns_read_and_expand(tmp_path) -> None:
     robustness = load_campaign(campaigns["level2-robustness"])
     assert len(robustness.runs) == 1000
     assert len(load_campaign(campaigns["tank-experiment"]).runs) == 25
+    gentle = load_campaign(campaigns["level2-gentle"])
+    assert len(gentle.runs) == 200
+    assert all(0 <= dict(r.values)["current.speed_mm_s"] <= 3 for r in gentle.runs)
     (tmp_path / "no-base.toml").write_text("runs = 3\n")
     with pytest.raises(CampaignError, match="base: is required"):
         load_campaign(tmp_path / "no-base.toml")

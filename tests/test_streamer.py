@@ -25,7 +25,8 @@ async def station_link() -> AsyncIterator[tuple[VehicleLink, int]]:
     master, slave = pty.openpty()
     tty.setraw(slave)
     os.set_blocking(master, False)
-    link = VehicleLink(os.ttyname(slave), 9600)
+    # the other end never answers: the link's silence watchdog is not what these test
+    link = VehicleLink(os.ttyname(slave), 9600, silence_s=60.0)
     await link.open()
     try:
         yield link, master
@@ -73,16 +74,18 @@ async def test_a_stall_is_carried_but_a_new_source_starts_from_zero() -> None:
     skipped are owed to the next one. Then the source changes (a Level 2 switch zeroes the
     props): what was owed is dropped, and zeros go out at once."""
     async with station_link() as (link, master):
-        streamer = CommandStreamer(link, 10.0)  # 100 ms slots: only the stall skips
+        # 200 ms slots: only the stall skips (on four test workers over two cores a 100 ms
+        # slot was now and then missed besides it, as in the test below)
+        streamer = CommandStreamer(link, 5.0)
         stalled = []
 
         def flight(t: float) -> tuple[int, ...]:
-            if not stalled and t > streamer.t0 + 0.25:
+            if not stalled and t > streamer.t0 + 0.5:
                 stalled.append(t)
                 import time
 
-                time.sleep(0.35)  # the stall itself; nothing is timed against it
-            return (round((t - streamer.t0) * 10),) * 6  # the slot number: a ramp
+                time.sleep(0.7)  # the stall itself (3.5 periods); nothing is timed against it
+            return (round((t - streamer.t0) * 5),) * 6  # the slot number: a ramp
 
         streamer.source = flight
         task = asyncio.create_task(streamer.run())
