@@ -121,3 +121,20 @@ def test_a_session_physics_allows_keeps_flying_with_its_verdict(tmp_path) -> Non
     assert summary["ended"] != "infeasible"
     assert summary["verdict"]["verdict"] == "feasible"
     assert summary["verdict"]["reach"]["sway"]["how"] == "brackets of roll and heave"
+
+
+def test_the_pitch_pair_lost_from_example_a_is_flown_on_the_props_own_authority(tmp_path) -> None:
+    """park-yaw-failure with the pitch pair failing instead: what is left of Example (a),
+    {A1, A3}, is not controllable, but the roll and yaw pairs push {A1, A3, A5, A6}: Level 2
+    flies that (it used to stop), and the vehicle parks within the session's 2 mm."""
+    run = subprocess.run(
+        [sys.executable, "-m", "station", "run", "park-yaw-failure", "--set",
+         "fault[1].props=[3,4]", "--out", str(tmp_path)],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stdout + run.stderr
+    (folder,) = tmp_path.iterdir()
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["switches"][0]["new"] == "{A1, A3, A5, A6}"
+    assert summary["final"]["position_error_mm"] < 2.0
+    assert "the session's authority {A1, A3} is not controllable" in run.stdout

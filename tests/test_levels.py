@@ -130,15 +130,31 @@ def test_level2_takes_the_authority_the_healthy_props_leave() -> None:
     assert not level2.stale(tank.health)
 
 
-def test_level2_refuses_an_authority_that_is_not_controllable() -> None:
+def test_level2_flies_the_props_own_authority_where_the_declared_one_is_lost() -> None:
+    """Example (a) loses its pitch pair: {A1, A3} is left of it, never controllable, but the
+    roll and yaw pairs still push {A1, A3, A5, A6}, which is: Level 2 takes that."""
     tank = Tank()
-    level2 = Level2("a", lambda text, level: None)
-    for prop in (3, 4):  # a pitch-heave pair: only {A1, A3} are left
+    said: list[str] = []
+    level2 = Level2("a", lambda text, level: said.append(text))
+    for prop in (3, 4):
         tank.send(p.SimFault(prop, p.FaultKind.DEAD))
     tank.run_for(0.2)
-    with pytest.raises(SessionAbort, match=r"the authority \{A1, A3\} is not controllable"):
+    switch = asyncio.run(level2.switch(tank.health, tank.now, _settled(tank), Calibration()))
+    assert str(level2.authority) == "{A1, A3, A5, A6}" and switch.new == "{A1, A3, A5, A6}"
+    assert any("the session's authority {A1, A3} is not controllable" in s for s in said)
+
+
+def test_level2_refuses_an_authority_that_is_not_controllable() -> None:
+    """The pitch and yaw pairs lost: the roll pair alone pushes {A1, A6}, and its bracket
+    A5; never controllable, whatever authority the session declared."""
+    tank = Tank()
+    level2 = Level2("a", lambda text, level: None)
+    for prop in (3, 4, 5, 6):
+        tank.send(p.SimFault(prop, p.FaultKind.DEAD))
+    tank.run_for(0.2)
+    with pytest.raises(SessionAbort, match=r"the authority \{A1\} is not controllable"):
         asyncio.run(level2.switch(tank.health, tank.now, _settled(tank), Calibration()))
-    assert level2.switches[-1].reason == "prop 3 failed, prop 4 failed"
+    assert level2.switches[-1].reason.startswith("prop 3 failed, prop 4 failed")
     assert str(level2.authority) == "{A1, A2, A3, A4}"  # not taken
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from station.hand.faults import parse_fault
-from station.hand.keys_app import fly_with_test_pilot
+from station.hand.keys_app import SessionThread, fly_with_test_pilot
 from station.hand.session import HandSession, PilotOptions, PilotResult
 from station.runtime.lockstep import lockstep_loop_factory
 from tests.pilot_helpers import Flown, heading_deg
@@ -61,7 +61,12 @@ def _fly_keys(
 ) -> tuple[HandSession, PilotResult]:
     """The keys' screen under Textual's test pilot, the session on its own thread."""
     session = HandSession(_options(tmp_path, faults))
-    flight = asyncio.run(fly_with_test_pilot(session, drive))
+
+    async def bounded() -> SessionThread:
+        async with asyncio.timeout(180):  # a bound on waiting, not a timing claim
+            return await fly_with_test_pilot(session, drive)
+
+    flight = asyncio.run(bounded())
     assert flight.error is None, flight.error
     assert flight.result is not None
     return session, flight.result

@@ -287,11 +287,14 @@ async def fly_with_test_pilot(
     flight = SessionThread(session)
     app = PilotApp(flight)
     flight.start()
-    async with app.run_test(size=size) as pilot:
-        while session.board is None and not flight.done.is_set():
-            await asyncio.sleep(0.05)
-        await drive(pilot)
-        while not flight.done.is_set():
-            await asyncio.sleep(0.05)
-    flight.join()
+    try:
+        async with app.run_test(size=size) as pilot:
+            while session.board is None and not flight.done.is_set():
+                await asyncio.sleep(0.05)
+            await drive(pilot)
+            while not flight.done.is_set():
+                await asyncio.sleep(0.05)
+    finally:  # a drive that failed or was cancelled: the session stopped as by Ctrl-C
+        flight.interrupt()
+        await asyncio.to_thread(flight.join)
     return flight

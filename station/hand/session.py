@@ -323,15 +323,18 @@ class HandSession:
         feeding: asyncio.Task[None] | None = None
         faults: asyncio.Task[None] | None = None
         try:
-            await link.arm()
-            self._t_armed = link.clock.now()
             self.flight = flight = HandFlight(mixer, self.book)
-            for line in flight.describe():
-                self.say(line)
             link.add_listener(self._heard)
-            self._armed.set()
+            # the stream runs before the vehicle is armed (HEARTBEAT, nothing to command yet),
+            # so that its watchdog is fed from the moment it is
             streamer.source = self._source
             stream = asyncio.create_task(streamer.run(), name="scamp-pilot-stream")
+            await link.arm()
+            self._t_armed = link.clock.now()
+            for line in flight.describe():
+                self.say(line)
+            self.board = self.dashboard()
+            self._armed.set()
             faults = asyncio.create_task(self._inject_faults(link), name="scamp-pilot-faults")
             feeding = asyncio.create_task(self._feed(source), name="scamp-pilot-input")
             ended = await self._follow_input(link)
@@ -404,14 +407,19 @@ class HandSession:
     def _source(self, t: float) -> tuple[float, ...] | None:
         """The stream's source: the flight's command at each deadline while the input is
         alive; nothing at all (not even HEARTBEAT) once it is not."""
+        self._deadlines += 1
+        if self._deadlines % BOARD_EVERY == 0 and self._armed.is_set():
+            self.board = self.dashboard()
         flight = self.flight
-        if flight is None or not self._alive or self._failsafe_at is not None:
-            return None  # (tripped: HEARTBEAT only, until the pilot centres and it re-arms)
+        if (
+            flight is None
+            or not self._armed.is_set()
+            or not self._alive
+            or self._failsafe_at is not None
+        ):
+            return None  # HEARTBEAT only: not armed yet, or tripped until the pilot centres
         command = flight.next_command(t)
         self._log_demand(t, "flying")
-        self._deadlines += 1
-        if self._deadlines % BOARD_EVERY == 0:
-            self.board = self.dashboard()
         return command
 
     async def _let_watchdog_trip(self, link: VehicleLink, streamer: CommandStreamer) -> None:

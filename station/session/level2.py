@@ -90,12 +90,25 @@ class Level2:
         self._judge(ok, what)
 
     def _adopt(self, before: int, ok: int, old: Authority) -> None:
-        """The authority for prop health `ok`, checked and taken; the switch says why."""
+        """The authority for prop health `ok`, checked and taken; the switch says why. The
+        session's declared authority, as the props left leave it; where that is no longer
+        controllable but what the props left push is (a declared Example (a) losing its
+        pitch pair keeps {A1, A3}, while the roll and yaw pairs still push {A1, A3, A5,
+        A6}), the props' own: physics allows the run, and the general planner flies it."""
         new = authority_left(self.declared, ok)
         reason = health_change_text(before, ok)
+        c = controllability(new)
+        if not c.controllable and self.declared != "props":
+            own = authority_left("props", ok)
+            if controllability(own).controllable:
+                self.say(
+                    f"Level 2: the session's authority {new} is not controllable after "
+                    f"{reason}; flying what the props left push, {own}",
+                    "warning",
+                )
+                new, c = own, controllability(own)
         self.switches[-1] = replace(self.switches[-1], reason=reason, new=str(new))
         self.say(f"Level 2: {reason}: all commands zeroed; authority {old} -> {new}", "warning")
-        c = controllability(new)
         if not c.controllable:
             self._judge(ok, f"after {reason}")  # physics, when the props left cannot either
             raise SessionAbort(
