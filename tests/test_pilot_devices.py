@@ -23,6 +23,9 @@ from tests.pilot_helpers import Flown, heading_deg
 from tests.session_helpers import ROOT
 from tests.terminal_helpers import read_to_the_end, read_until
 
+# real time on the wall clock: on one worker with the other such tests (pyproject's addopts)
+pytestmark = pytest.mark.xdist_group("wallclock")
+
 ROT_TOP_DEG_S = 127 / 163 * 180 / 3.141592653589793
 TIME_SCALE = 2  # the 500 ms watchdog is 250 ms of wall time, which a screen redrawn keeps
 

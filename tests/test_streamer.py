@@ -16,7 +16,8 @@ from station.runtime.link import VehicleLink
 from station.runtime.streamer import CommandStreamer
 from tests.processes import resume, stop
 
-pytestmark = pytest.mark.asyncio
+# real time on the wall clock: on one worker with the other such tests (pyproject's addopts)
+pytestmark = [pytest.mark.asyncio, pytest.mark.xdist_group("wallclock")]
 
 
 @contextlib.asynccontextmanager

@@ -54,7 +54,7 @@ KEYMAP: dict[str, tuple[str, int]] = {
     "j": ("yaw", -1),
     "l": ("yaw", 1),
 }
-REFRESH_S = 0.1  # wall seconds between screen updates
+REFRESH_S = 0.2  # wall seconds between screen updates (a frame costs 30 to 60 ms)
 
 
 def keys_of(axis: str) -> str:
