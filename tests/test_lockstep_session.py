@@ -21,14 +21,23 @@ def _without_wall_clock(value: object) -> object:
     """A summary with what the wall clock decides taken out: fields named for it, the folder
     (named for the second it started), the vehicle's real-time tick lateness, the port the
     vehicle was on (the pty the operating system gave it, or sim://), and the bytes dropped
-    before the first frame: scamp-sim on a pty runs in real time until the station engages
-    it, and the station's flush at open can cut a STATUS it sent then in two."""
+    before the first frame, and so the frames received: scamp-sim on a pty runs in real time
+    until the station engages it, and a STATUS it sent then is flushed at open, cut in two
+    by the flush, or (on a loaded machine, the station slower to engage) received whole."""
     if isinstance(value, dict):
         return {
             k: _without_wall_clock(v)
             for k, v in value.items()
             if "wall" not in k
-            and k not in {"folder", "tick_jitter_ms", "late_ticks", "port", "dropped_bytes"}
+            and k
+            not in {
+                "folder",
+                "tick_jitter_ms",
+                "late_ticks",
+                "port",
+                "dropped_bytes",
+                "frames_received",
+            }
         }
     if isinstance(value, list):
         return [_without_wall_clock(v) for v in value]

@@ -12,21 +12,29 @@ import shutil
 import time
 from collections.abc import Callable
 from contextlib import AsyncExitStack
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
 import protocol as p
 from protocol.vehicle import DEFAULT_BAUD, Calibration
-from scamp_cli import package_version
+from scamp_cli import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_LINK_FAILED,
+    EXIT_PASSED,
+    package_version,
+)
 from scamp_cli.keys import SigningKey
 
 from ..planning.axes import AXES
+from ..planning.bracket_cycles import direct_axes
 from ..planning.prop_specs import VehicleProfile
 from ..runtime.frame_log import FrameLog
 from ..runtime.link import VehicleLink
 from ..runtime.ports import in_process_url
 from ..runtime.streamer import CommandStreamer
+from ..session.config import SessionError
 from ..session.folder import SessionFolder
 from ..session.folder_writes import FolderWrites
 from ..session.foxglove_record import FoxgloveRecord
@@ -104,11 +112,6 @@ class InputSource(Protocol):
     async def feed(self, session: HandSession) -> None: ...
 
 
-@dataclass
-class _Log:
-    lines: list[str] = field(default_factory=list)
-
-
 class HandSession:
     def __init__(self, options: PilotOptions, say: Callable[[str], None] | None = None) -> None:
         self.options = options
@@ -164,7 +167,7 @@ class HandSession:
         if flight is None:
             return None
         status = self._status
-        direct = _direct(flight)
+        direct = direct_axes(flight.prop_ok)
         assisted = {a.axis: a for a in flight.assisted()}
 
         def how(axis: str) -> str:
@@ -199,8 +202,6 @@ class HandSession:
         async with AsyncExitStack() as station:
             live = None
             if options.foxglove_port is not None:
-                from ..session.config import SessionError
-
                 try:
                     live = LiveView.start(
                         options.foxglove_port, options.name, options.foxglove_host
@@ -316,8 +317,7 @@ class HandSession:
             self.book = CycleBook(mixer.calibration, options.period_s, options.lag_s)
             await asyncio.to_thread(self.book.prepare)
         await link.set_rates(STATUS_MS, POSE_MS)
-        self._outputs = outputs = SessionOutputs(self.folder, self.writes, plot=False)
-        del outputs
+        self._outputs = SessionOutputs(self.folder, self.writes, plot=False)
         streamer = CommandStreamer(link, STREAM_HZ)
         stream: asyncio.Task[None] | None = None
         feeding: asyncio.Task[None] | None = None
@@ -538,8 +538,6 @@ class HandSession:
                 self.writes.fail("session.mcap", err)
 
     def _close(self, link: VehicleLink, ended: str) -> PilotResult:
-        from scamp_cli import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_LINK_FAILED, EXIT_PASSED
-
         status = {
             "quit": EXIT_PASSED,
             "link failed": EXIT_LINK_FAILED,
@@ -584,12 +582,6 @@ class HandSession:
         if self.writes.error is not None:
             lines.append(f"note: {self.writes.error}")
         return PilotResult(self.folder, ended, status, tuple(lines))
-
-
-def _direct(flight: HandFlight) -> tuple[str, ...]:
-    from ..planning.bracket_cycles import direct_axes
-
-    return direct_axes(flight.prop_ok)
 
 
 @dataclass(frozen=True)
