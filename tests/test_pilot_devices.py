@@ -113,8 +113,7 @@ def test_the_keys_screen_flies_the_vehicle_and_shows_what_it_does(tmp_path) -> N
     # props' delay and lag settled 1.5 s after the press), about as fast as asked. In real
     # time on a loaded machine (the suite's other workers) commands miss their ticks (and are
     # paid back later) and the vehicle's own ticks run late: the rate itself is held to 1 % in
-    # lockstep by
-    # test_pilot.py, which flies the same flight code
+    # lockstep by test_pilot.py, which flies the same flight code
     assert centred - pressed > 4.0
     rate = _between(flown, pressed + 1.5, centred) / (centred - pressed - 1.5)
     assert 0.5 * 0.4 * ROT_TOP_DEG_S < rate < 1.15 * 0.4 * ROT_TOP_DEG_S, rate
