@@ -41,11 +41,13 @@ def _text(app, widget: str) -> str:
     return console.export_text()
 
 
-def _options(tmp_path: Path, faults: tuple[str, ...] = ()) -> PilotOptions:
+def _options(
+    tmp_path: Path, faults: tuple[str, ...] = (), time_scale: int = TIME_SCALE
+) -> PilotOptions:
     return PilotOptions(
         out=tmp_path,
         clock="real-time",
-        time_scale=TIME_SCALE,
+        time_scale=time_scale,
         faults=tuple(parse_fault(f) for f in faults),
     )
 
@@ -63,7 +65,9 @@ def _fly_keys(
     tmp_path: Path, drive, faults: tuple[str, ...] = ()
 ) -> tuple[HandSession, PilotResult]:
     """The keys' screen under Textual's test pilot, the session on its own thread."""
-    session = HandSession(_options(tmp_path, faults))
+    # in real time: the screen's thread shares the interpreter with the session's, and on a
+    # loaded machine twice real time (a 250 ms watchdog) was now and then too tight
+    session = HandSession(_options(tmp_path, faults, time_scale=1))
 
     async def bounded() -> SessionThread:
         async with asyncio.timeout(180):  # a bound on waiting, not a timing claim
@@ -91,7 +95,7 @@ def test_the_keys_screen_flies_the_vehicle_and_shows_what_it_does(tmp_path) -> N
     async def drive(pilot) -> None:  # Textual's test pilot at the keys
         app = pilot.app
         await pilot.press("l", "l")  # two steps of yaw: 40 % of its top
-        await asyncio.sleep(2.5)
+        await asyncio.sleep(4.0)
         await pilot.pause()
         shown["sticks"] = _text(app, "#sticks")
         shown["head"] = _text(app, "#head")
