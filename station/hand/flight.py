@@ -24,7 +24,7 @@ from protocol.vehicle import Calibration
 
 from ..planning import se3
 from ..planning.axes import AXES, ROTATION_AXES
-from ..planning.bracket_cycles import BracketCycle, Loop, bracket_cycles, direct_axes, pair_axes
+from ..planning.bracket_cycles import BracketCycle, Loop, bracket_cycles, direct_axes
 from ..planning.se3 import Array
 from .mixer import Mixer
 from .sticks import CENTRED, Sticks
@@ -314,13 +314,6 @@ class HandFlight:
     @property
     def levelling(self) -> bool:
         return self.levelling_since is not None
-
-    def lost_pairs(self) -> list[tuple[str, str]]:
-        return [
-            pair_axes(k)
-            for k in range(3)
-            if not (self.prop_ok >> (2 * k) & 1 and self.prop_ok >> (2 * k + 1) & 1)
-        ]
 
 
 def _slew(now: float, goal: float, step: float) -> float:

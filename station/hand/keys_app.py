@@ -142,7 +142,6 @@ class PilotApp(App[None]):
         self.session = flight.session
         self.keys = KeySticks()
         self._shown_events = 0
-        self.interrupted = False
 
     def compose(self) -> ComposeResult:
         yield Static("meeting the vehicle ...", id="head")
@@ -165,7 +164,6 @@ class PilotApp(App[None]):
             self.flight.put(self.keys.press(*move))
 
     def interrupt(self) -> None:
-        self.interrupted = True
         self.flight.interrupt()
 
     def action_centre(self) -> None:

@@ -42,8 +42,9 @@ class Mixer:
         for pair in range(N_PAIRS):
             if not (prop_ok >> (2 * pair) & 1 and prop_ok >> (2 * pair + 1) & 1):
                 s[2 * pair : 2 * pair + 2] = 0.0
-        if _over(self._curve(s)) <= 1.0:
-            return tuple(float(v) for v in self._curve(s)), 1.0
+        commands = self._curve(s)
+        if _over(commands) <= 1.0:
+            return tuple(float(v) for v in commands), 1.0
         if self.profile is None:
             kept = 1.0 / _over(s)
         else:  # a measured curve is not linear: the largest share that fits, by bisection

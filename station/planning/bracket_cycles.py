@@ -59,7 +59,6 @@ class Loop:
     turn: float
     offset: tuple[float, float]
     rate: float  # along the assisted axis, per second of cycle (signed)
-    rest: tuple[float, ...]  # what else a cycle does, per second (a twist)
 
 
 @dataclass(frozen=True)
@@ -181,9 +180,7 @@ class BracketCycle:
         along = np.abs(rates[:, i])
         r = float(np.interp(min(abs(rate), self.top), along, sizes))
         off = (float(np.interp(r, sizes, offsets[:, 0])), float(np.interp(r, sizes, offsets[:, 1])))
-        each = [float(np.interp(r, sizes, rates[:, k])) for k in range(6)]
-        rest = tuple(0.0 if k == i else v for k, v in enumerate(each))
-        return Loop(r, turn, off, each[i], rest)
+        return Loop(r, turn, off, float(np.interp(r, sizes, rates[:, i])))
 
 
 def bracket_cycles(

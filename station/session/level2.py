@@ -68,13 +68,13 @@ class Level2:
             self._adopt(before, ok, old)
             await settle()
         health.adopted(ok)
-        self._judge(ok, f"after {health_change_text(before, ok)}")
+        self.judge_health(ok, f"after {health_change_text(before, ok)}")
         self._refuse_a_stuck_prop(health, ok, calibration)
         return self.switches[-1]
 
-    def _judge(self, ok: int, what: str) -> None:
-        """The feasibility verdict for health `ok`, kept; raises Infeasible when physics
-        forbids the rest of the run (said in one line)."""
+    def judge_health(self, ok: int, what: str) -> None:
+        """The feasibility verdict for health `ok` (before the flight, at a switch), kept;
+        raises Infeasible when physics forbids the rest of the run (said in one line)."""
         if self.judge is None:
             return
         verdict = self.judge(ok, what)
@@ -83,11 +83,6 @@ class Level2:
             assert verdict.reason is not None
             self.say(f"infeasible: {verdict.reason}", "error")
             raise Infeasible(verdict.reason, verdict.summary())
-
-    def judge_now(self, ok: int, what: str) -> None:
-        """The verdict before the flight (or at any other moment): kept, and raised as
-        Infeasible when it forbids the run."""
-        self._judge(ok, what)
 
     def _adopt(self, before: int, ok: int, old: Authority) -> None:
         """The authority for prop health `ok`, checked and taken; the switch says why. The
@@ -110,7 +105,7 @@ class Level2:
         self.switches[-1] = replace(self.switches[-1], reason=reason, new=str(new))
         self.say(f"Level 2: {reason}: all commands zeroed; authority {old} -> {new}", "warning")
         if not c.controllable:
-            self._judge(ok, f"after {reason}")  # physics, when the props left cannot either
+            self.judge_health(ok, f"after {reason}")  # physics, when the props left cannot either
             raise SessionAbort(
                 f"after {reason} the authority {new} is not controllable (never reaches "
                 f"{', '.join(c.unreachable)}): session stopped"

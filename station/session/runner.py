@@ -270,7 +270,7 @@ class SessionRunner:
             await link.arm()
             pilot.t_start = link.clock.now()  # until the first leg starts
             self.start_pose, _ = await pilot.measure()
-            pilot.level2.judge_now(pilot.health.prop_ok, "before the flight")
+            pilot.level2.judge_health(pilot.health.prop_ok, "before the flight")
             faults = asyncio.create_task(
                 pilot.faults.run(pilot.first_leg, lambda: pilot.t_start, info.simulator)
             )
