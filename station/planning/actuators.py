@@ -19,11 +19,69 @@ from protocol.vehicle import COMMAND_MAX, COMMAND_MIN, N_PROPS, Calibration
 
 from . import se3
 from .authority import Authority
+from .body_response import BodyResponse, attitudes_up
 from .commands import held_speeds_gamma, prop_speeds, stretch, to_commands
+from .errors import PlanningError
 from .lag_filter import first_order_lag
 from .prop_specs import PropSpec, VehicleProfile
 from .script import MotionScript
 from .se3 import Array
+
+BODY_SUBSTEPS = 4  # a body's forecast: 5 ms steps at 50 Hz (its fastest mode is ~1 s)
+
+
+def _mixing(calibration: Calibration | None) -> Array:
+    """(6, 6): prop speeds (rows) to the steady twist they hold, the pair mixing."""
+    cal = calibration or Calibration()
+    return np.array([cal.twist_from_speeds(row.tolist()) for row in np.eye(6)])
+
+
+#: how the props are steered to keep a body's impulse: the prop speed sent toward what is
+#: wanted with this time constant (a tenth of a second: fast beside the body, gentle on
+#: the props, which a one-interval inverse of their lag would drive from end to end), and
+#: what is owed paid back over this many seconds
+IMPULSE_TRACK_S = 0.1
+IMPULSE_PAYBACK_S = 0.2
+
+
+def _impulse_kept(
+    speeds: Array,
+    lag_s: float,
+    rate_hz: float,
+    substeps: int,
+    kicks: dict[int, Array] | None = None,
+) -> Array:
+    """Whole commands, each held for 1/rate_hz, under which each lagged prop's thrust (n|n|)
+    keeps the impulse of the thrust of `speeds` (rows in time): chosen interval by interval
+    from the speed the prop has reached and the impulse owed so far. On a body in water an
+    impulse lost is a speed kept for good: a thrust through zero asks a prop's speed for a
+    cusp (n ~ sqrt|thrust|) that no lag can follow, and the 8 bits' rounding adds a bias of
+    its own (thrust is a square); both are owed, and paid back, so the body's momentum
+    follows the plan's. `kicks`: impulses (thrust x intervals, per prop) owed from the
+    interval they are keyed by. Limited to the 8 bits, or to the speeds' own peak where
+    that is beyond them (so that a script too fast for the props still says so)."""
+    decay = math.exp(-1.0 / (rate_hz * lag_s)) if lag_s > 0 else 0.0
+    gain = max(1.0, lag_s / IMPULSE_TRACK_S)
+    payback = 1.0 / max(1.0, IMPULSE_PAYBACK_S * rate_hz)
+    # the prop's speed at the end of each of the forecast's substeps, per unit of (c - n0)
+    fractions = 1.0 - decay ** ((np.arange(substeps) + 1.0) / substeps)
+    low = min(float(np.floor(speeds.min())), float(COMMAND_MIN))
+    high = max(float(np.ceil(speeds.max())), float(COMMAND_MAX))
+    want = speeds * np.abs(speeds)
+    out = np.empty_like(speeds)
+    n = np.zeros(speeds.shape[1])
+    owed = np.zeros(speeds.shape[1])  # thrust x intervals
+    for k in range(len(speeds)):
+        if kicks and k in kicks:
+            owed += kicks[k]
+        thrust = want[k] + owed * payback
+        goal = np.sign(thrust) * np.sqrt(np.abs(thrust))
+        c = np.clip(np.rint(n + gain * (goal - n)), low, high)
+        out[k] = c
+        path = n + np.outer(fractions, c - n)  # (substeps, props)
+        owed += want[k] - np.mean(path * np.abs(path), axis=0)
+        n = path[-1]
+    return out
 
 
 @dataclass(frozen=True)
@@ -35,6 +93,9 @@ class PropModel:
     lag_s: float = 0.0
     delay_s: float = 0.0
     props: tuple[PropSpec, ...] | None = None
+    #: the vehicle as a body in water (body_response.py): the props' thrust drives each
+    #: axis's speed through inertia, drag and the pendulum; None, the paper's kinematics
+    body: BodyResponse | None = None
 
     #: lag time constants the props take to spin down to nothing worth counting (e^-5)
     SETTLE_TAUS = 5.0
@@ -42,12 +103,14 @@ class PropModel:
     @classmethod
     def from_profile(cls, profile: VehicleProfile) -> PropModel:
         """Each prop as measured; `lag_s` and `delay_s` the slowest of them."""
-        return cls(profile.max_lag_s, profile.max_delay_s, profile.props)
+        return cls(profile.max_lag_s, profile.max_delay_s, profile.props, profile.response)
 
     @property
     def settle_s(self) -> float:
-        """Vehicle seconds for the props to spin down once the commands stop."""
-        return self.delay_s + self.SETTLE_TAUS * self.lag_s
+        """Vehicle seconds for the props to spin down once the commands stop (and, on a body
+        in water, for it to coast to what is left of its speed)."""
+        tail = self.body.TAIL_S if self.body is not None else 0.0
+        return self.delay_s + self.SETTLE_TAUS * self.lag_s + tail
 
     @property
     def _uniform(self) -> bool:
@@ -79,6 +142,8 @@ class PropModel:
         """The commands before rounding and saturation."""
         n = max(1, round(script.t_f * rate_hz))
         mid: Array = (np.arange(n, dtype=float) + 0.5) / rate_hz
+        if self.body is not None:
+            return self._body_commands(script, authority, rate_hz, calibration, mid, compensate)
         if compensate and not self._uniform:
             return self._profile_commands(script, authority, rate_hz, calibration, n)
         speeds = prop_speeds(script, authority, mid, calibration)
@@ -90,6 +155,63 @@ class PropModel:
             ) / (2 * h)
             speeds = speeds + self.lag_s * ds
         return speeds
+
+    def _body_commands(
+        self,
+        script: MotionScript,
+        authority: Authority,
+        rate_hz: float,
+        calibration: Calibration | None,
+        mid: Array,
+        compensate: bool,
+    ) -> Array:
+        """The commands that hold a body in water on the script's twist: the prop speeds its
+        inertia, drag, pendulum and couplings ask for (body_response.py), then those whose
+        lagged thrust keeps their impulse (`_impulse_kept`), running on after the script
+        until the props have stopped the body. Uncompensated, the kinematic speeds."""
+        assert self.body is not None
+        if not compensate:
+            return prop_speeds(script, authority, mid, calibration)
+        mixing = _mixing(calibration)
+        h = 0.25 / rate_hz
+        twist = prop_speeds(script, authority, mid, calibration) @ mixing
+        rate = (
+            (
+                prop_speeds(script, authority, mid + h, calibration)
+                - prop_speeds(script, authority, mid - h, calibration)
+            )
+            @ mixing
+            / (2 * h)
+        )
+        # the body must be brought to rest after the script (what the props can still do
+        # while they spin down), and set going where the script starts under way: a speed
+        # the script starts or ends with is an impulse of drive at that end
+        # the body must be brought to rest after the script (while the props spin down),
+        # and set going where the script starts under way: a speed the script starts or ends
+        # with is an impulse at that end, owed from there and paid as the 8 bits allow
+        ends = prop_speeds(script, authority, np.array([0.0, script.t_f]), calibration) @ mixing
+        stop = round(self.SETTLE_TAUS * self.lag_s * rate_hz) + 1
+        twist = np.vstack([twist, np.zeros((stop, 6))])
+        rate = np.vstack([rate, np.zeros((stop, 6))])
+        up = attitudes_up(twist, 1.0 / rate_hz)
+        speeds = self.body.speeds_for(twist, rate, up, calibration)
+        inertia = self.body.inertia()
+        steps = [(0, ends[0]), (len(mid), -ends[1])]
+        # ... and a script of pieces may step its speeds where one piece meets the next
+        for b in script.breaks[1:-1]:
+            pair = prop_speeds(script, authority, np.array([b - 1e-9, b + 1e-9]), calibration)
+            steps.append((min(len(mid) - 1, round(b * rate_hz)), (pair[1] - pair[0]) @ mixing))
+        kicks: dict[int, Array] = {}
+        for k, jump in steps:
+            kick = self.body.thrust_of_drive(inertia @ jump, calibration) * rate_hz
+            kicks[k] = kicks.get(k, 0.0) + kick
+        # only the props the authority flies: the others may have failed (what they would
+        # have cancelled of the body's couplings is left to the forecast and Level 1)
+        used = np.any(authority.speeds_per_unit(calibration) != 0, axis=0)
+        speeds[:, ~used] = 0.0
+        for kick in kicks.values():
+            kick[~used] = 0.0
+        return _impulse_kept(speeds, self.lag_s, rate_hz, BODY_SUBSTEPS, kicks)
 
     def _profile_commands(
         self,
@@ -176,8 +298,14 @@ class PropModel:
     ) -> Array:
         """gamma of X at the end of the commands (plus settle_s of zeros), through the props."""
         extra = np.zeros((round(settle_s * rate_hz), 6), dtype=int)
+        if self.body is not None:
+            substeps = BODY_SUBSTEPS
         _, s = self.speeds(np.vstack([commands, extra]), rate_hz, substeps)
-        return held_speeds_gamma(s, 1.0 / (rate_hz * substeps), calibration)
+        dt = 1.0 / (rate_hz * substeps)
+        if self.body is not None:
+            twists = self.body.twists(s, dt, calibration, substeps)
+            return se3.gamma(se3.product(se3.exp(dt * substeps * twists)))
+        return held_speeds_gamma(s, dt, calibration)
 
 
 @dataclass(frozen=True)
@@ -221,12 +349,31 @@ def fit_and_predict(
     aim = np.asarray(gamma_goal, dtype=float)
     best: VehiclePlan | None = None
     settle = props.settle_s
+    factor = 1.0
     for k in range(1, iterations + 1):
-        script, authority = make_script(aim)
-        raw = props.raw_commands(script, authority, rate_hz, calibration, compensate)
-        peak = max(float(raw.max()) / COMMAND_MAX, float(raw.min()) / COMMAND_MIN)
-        if peak > 1.0:
+        try:
+            script, authority = make_script(aim)
+        except PlanningError:
+            if best is None:
+                raise
+            break  # an aim past a large predicted miss may be beyond one script: the best so far
+        if props.body is not None and factor > 1.0:
+            # a body's rounds keep the stretch the first needed, so that the aim compares
+            # like with like (its misses do not change smoothly with the stretch)
+            script = stretch(script, factor)
+        # stretched until the commands fit; on a body in water they shrink as 1/stretch only
+        # roughly, and not at all where they hold the vehicle against its pendulum: stretched
+        # again while that still helps, the 8 bits left to clip the rest (the forecast says
+        # what that costs)
+        before = math.inf
+        for _ in range(4 if props.body is not None else 1):
+            raw = props.raw_commands(script, authority, rate_hz, calibration, compensate)
+            peak = max(float(raw.max()) / COMMAND_MAX, float(raw.min()) / COMMAND_MIN)
+            if peak <= 1.0 or peak > 0.8 * before:
+                break
             script = stretch(script, peak * 1.02)
+            factor *= peak * 1.02
+            before = peak
         cmds = props.commands(script, authority, rate_hz, calibration, compensate)
         pred = props.predicted_gamma(cmds, rate_hz, calibration, settle_s=settle)
         miss = predicted_miss(goal, pred, attitude_only)

@@ -19,6 +19,7 @@ import numpy as np
 
 from protocol.vehicle import COMMAND_MAX, N_PROPS
 
+from .body_response import BodyResponse, BodyResponseError
 from .se3 import Array
 
 #: a vehicle profile's prop keys -> PropSpec fields
@@ -108,6 +109,8 @@ class VehicleProfile:
     rot_units_per_rad_s: float | None = None
     trans_units_per_m_s: float | None = None
     source: str = ""
+    #: [response]: the vehicle as a body in water (body_response.py), where measured
+    response: BodyResponse | None = None
 
     @classmethod
     def from_tables(cls, data: Mapping[str, Any], source: str = "") -> VehicleProfile:
@@ -121,7 +124,16 @@ class VehicleProfile:
                 raise VehicleProfileError(f"{source}: prop.{n}: missing (each prop its own table)")
             props.append(_spec(table, f"{source}: prop.{n}."))
         rot, trans = _calibration(data.get("calibration", {}), source)
-        return cls(tuple(props), rot, trans, source)
+        response = None
+        if "response" in data:
+            table = data["response"]
+            if not isinstance(table, Mapping):
+                raise VehicleProfileError(f"{source}: response: must be a table")
+            try:
+                response = BodyResponse.from_table(table)
+            except BodyResponseError as err:
+                raise VehicleProfileError(f"{source}: {err}") from None
+        return cls(tuple(props), rot, trans, source, response)
 
     @classmethod
     def load(cls, path: Path) -> VehicleProfile:

@@ -10,6 +10,7 @@ import math
 import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,7 @@ import protocol as p
 from protocol import FaultKind, ScampError
 from protocol.vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
 
+from ..planning.body_response import BodyResponse, BodyResponseError
 from ..planning.planner import SCRIPT_NAMES
 from ..planning.prop_specs import VehicleProfile, VehicleProfileError
 from . import overrides as ov
@@ -79,6 +81,8 @@ class Session:
     delay: float = 0.1
     compensate: bool = True
     profile: VehicleProfile | None = None  # [vehicle] profile: each prop as measured
+    # [vehicle] response: the vehicle as a body in water (planning/body_response.py)
+    response: BodyResponse | None = None
     identify: bool = False  # [vehicle] identify: measure the vehicle before flying
     authority: str = "full"
     current_mm_s: tuple[int, int, int] = (0, 0, 0)
@@ -255,6 +259,25 @@ def _profile(vehicle: _Reader, session_path: Path, identify: bool) -> VehiclePro
     return profile
 
 
+def _response(vehicle: _Reader, session_path: Path) -> BodyResponse | None:
+    """[vehicle] response = "response.toml": the vehicle as a body in water, as the station
+    is to plan for it (over a profile's own [response]), relative to the session file and
+    kept resolved, as profile is; or a bundled body's by its name ("scamp")."""
+    name = vehicle.get("response", str, None)
+    if name is None:
+        return None
+    path = (session_path.parent / name).resolve()
+    bundled = resources.files("station") / "bundled" / "vehicles" / f"{name}-response.toml"
+    if not path.exists() and not Path(name).suffix and bundled.is_file():
+        path = Path(str(bundled))  # a bundled body's, by its name: "scamp"
+    try:
+        response = BodyResponse.load(path)
+    except BodyResponseError as err:
+        raise vehicle._fail("response", str(err)) from None
+    vehicle.table["response"] = str(path)
+    return response
+
+
 def _sim_prop_profile(sim: _Reader, session_path: Path) -> tuple[str, ...]:
     """[sim] prop_profile = "file": the embedded vehicle's props (scamp-sim --prop-profile),
     relative to the session file."""
@@ -424,6 +447,7 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         compensate=vehicle.get("compensate", bool, _SESSION.compensate),
         identify=identify,
         profile=_profile(vehicle, path, identify),
+        response=_response(vehicle, path),
         current_mm_s=_current(current),
         sim_time_scale=int(sim.value("time_scale", _SESSION.sim_time_scale, positive=True)),
         sim_args=(

@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Callable
 from concurrent.futures import BrokenExecutor, Executor
+from dataclasses import replace
 
 import numpy as np
 
@@ -73,11 +74,14 @@ class LinkPilot:
         self._say = say
         # the props as measured (a profile, or identified by the session) or as declared
         self.profile = profile
-        self.props = (
+        props = (
             PropModel.from_profile(profile)
             if profile is not None
             else PropModel(session.lag, session.delay)
         )
+        if session.response is not None:  # [vehicle] response over a profile's own
+            props = replace(props, body=session.response)
+        self.props = props
         # prop speed to body rate, as the vehicle reports it. A profile's gains already
         # carry command to speed; its Figure-11 lines (command to rate) hold the gains too,
         # and a lag longer than their steady second bends them: they are kept, not used
