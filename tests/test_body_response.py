@@ -139,7 +139,7 @@ def test_the_forecast_follows_the_emulators_body() -> None:
 def test_the_plan_keeps_the_bodys_impulse_and_fits_8_bits() -> None:
     """Park's leg planned for the scamp body: stretched to fit 8 bits (a body needs more
     thrust than the kinematics to start and stop each swing), predicted to land within
-    5 mm, and its commands smooth (no command-to-command swing from end to end)."""
+    0.1 mm, and its commands smooth (no command-to-command swing from end to end)."""
     from protocol.vehicle import Calibration
     from station.session.leg_planner import LegRequest, best_leg
 
@@ -151,7 +151,7 @@ def test_the_plan_keeps_the_bodys_impulse_and_fits_8_bits() -> None:
     )  # fmt: skip
     vp = best_leg(request)
     assert vp.script.t_f > 2 * 16
-    assert vp.predicted_error < 5e-3
+    assert vp.predicted_error < 1e-4
     assert np.abs(np.diff(vp.commands, axis=0)).mean() < 3
     # the kinematic plan of the same leg, flown on the body, is predicted far off
     kinematic = PropModel(0.3, 0.1).commands(leg.script, leg.authority, RATE_HZ)
@@ -231,7 +231,7 @@ async def test_park_on_the_body_passes_when_the_station_is_told_its_response(
 ) -> None:
     """docs/station.md's table, park on the scamp body: planned on the paper's kinematics it
     ends 78.9 mm and 14.6 degrees off; planned for the body's response its leg is stretched
-    to fit the 8 bits (68 s for 16) and the session passes, 0.80 mm and 0.016 degree off."""
+    to fit the 8 bits (73 s for 16) and the session passes, 0.32 mm and 0.007 degree off."""
     from session_helpers import final_pose, run_session, truth
 
     kinematic = await run_session("park", tmp_path / "kinematic", edit=_park_on_the_body(None))
@@ -239,7 +239,7 @@ async def test_park_on_the_body_passes_when_the_station_is_told_its_response(
     target = np.array([0.0, 0.05, 0.0])
     for summary, (low_mm, high_mm), (low_deg, high_deg), passed in (
         (kinematic, (70, 90), (10, 20), False),
-        (told, (0.6, 1.0), (0.0, 0.05), True),
+        (told, (0.2, 0.5), (0.0, 0.05), True),
     ):
         position, attitude = final_pose(truth(summary))
         off_mm = 1e3 * float(np.linalg.norm(position - target))
@@ -247,4 +247,35 @@ async def test_park_on_the_body_passes_when_the_station_is_told_its_response(
         assert low_mm <= off_mm <= high_mm, (summary["session"], off_mm)
         assert low_deg <= off_deg <= high_deg, (summary["session"], off_deg)
         assert summary["passed"] is passed
-    assert 60 < told["plans"][0]["t_f"] < 75
+    assert 70 < told["plans"][0]["t_f"] < 75
+
+
+def test_identify_measures_the_bodys_response_and_finds_none_on_the_kinematics() -> None:
+    """`scamp-station identify` on the scamp body fits its response to the Figure-11 POSEs:
+    the inertia lengths within 1 %, roll and pitch's linear drag within 5 %, the righting
+    and the pairs' reactions within 1 %, the swing on pitch within 2 % (docs/station.md;
+    the swing on surge the experiments barely see, and it is not held); the profile carries
+    it, and its Figure-11 lines (not at steady state on a body) are not flagged. On the
+    paper's kinematic vehicle a body fits no better: no [response]."""
+    import asyncio
+
+    from station.identify.identification import identify
+    from station.runtime.lockstep import lockstep_loop_factory
+
+    with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
+        body = runner.run(identify(None, ["--body", "scamp"]))
+        kinematic = runner.run(identify(None, []))
+    assert body.response is not None and body.response.is_body
+    got, true = body.response.response, SCAMP_RESPONSE
+    np.testing.assert_allclose(got.inertia_length, true.inertia_length, rtol=0.01)
+    np.testing.assert_allclose(got.linear[:2], true.linear[:2], rtol=0.05)
+    assert got.righting == pytest.approx(true.righting, rel=0.01)
+    np.testing.assert_allclose(got.reaction, true.reaction, rtol=0.01)
+    assert got.swing[0] == pytest.approx(true.swing[0], rel=0.02)
+    assert body.flagged() == []
+    profile = VehicleProfile.from_tables(body.tables(), "identified")
+    assert profile.response is not None  # as written: six digits
+    np.testing.assert_allclose(profile.response.inertia_length, got.inertia_length, atol=1e-6)
+    assert kinematic.response is not None and not kinematic.response.is_body
+    assert "response" not in kinematic.tables()
+    assert VehicleProfile.from_tables(kinematic.tables(), "identified").response is None

@@ -21,6 +21,7 @@ from protocol.vehicle import COMMAND_MAX, N_PAIRS, N_PROPS, ROTATION_AXIS
 from scamp_cli import package_version
 from scamp_cli.keys import SigningKey
 
+from ..planning.actuators import PropModel
 from ..planning.prop_specs import PropSpec
 from ..runtime.link import VehicleLink
 from ..runtime.ports import in_process_url
@@ -35,6 +36,7 @@ from .experiments import (
     STEP_COMMAND,
     Experimenter,
     Readings,
+    Schedule,
     calibration_schedule,
     prop_schedule,
     props_status_ms,
@@ -44,6 +46,7 @@ from .experiments import (
     tilt_over,
 )
 from .homing import TOLERANCE_DEG, TOLERANCE_MM, Homecoming, Homing
+from .response_fit import NAMES, RATE_HZ, Flown, ResponseFit, fit_response
 from .step_fit import Figure, deadband, fit_step, gain
 
 STREAM_HZ = 25.0  # MOTOR_CMD rate: room on the line for STATUS every 30 ms
@@ -86,6 +89,7 @@ class Identification:
     translation: tuple[LineFit, ...]  # command units per m/s, per pair
     vehicle_s: float
     homecomings: tuple[Homecoming, ...] = ()  # flights back, on a vehicle not reset
+    response: ResponseFit | None = None  # the body in water fitted to the Figure-11 POSEs
 
     def tables(self) -> dict[str, Any]:
         """The vehicle profile: [prop.N] in a scamp-sim profile's keys, [uncertainty.prop.N]
@@ -96,8 +100,16 @@ class Identification:
             props[str(n)] = {k: round(getattr(figures, k).value, 6) for k in PropFigures.KEYS}
             sigmas[str(n)] = {k: round(getattr(figures, k).sigma, 6) for k in PropFigures.KEYS}
         calibration: dict[str, Any] = {}
+        body = self.response is not None and self.response.is_body
         for k in range(N_PAIRS):
             rot, trans = self.rotation[k], self.translation[k]
+            if body:  # not at steady state: the points for the record, no line
+                calibration[f"pair{k + 1}"] = {
+                    "steady": False,
+                    "rot_points": _points(rot),
+                    "trans_points": _points(trans),
+                }
+                continue
             calibration[f"pair{k + 1}"] = {
                 "rot_units_per_rad_s": round(rot.units_per_rate.value, 3),
                 "rot_units_per_rad_s_sigma": round(rot.units_per_rate.sigma, 3),
@@ -108,15 +120,37 @@ class Identification:
                 "trans_straight": trans.straight,
                 "trans_points": _points(trans),
             }
-        return {
+        tables: dict[str, Any] = {
             "prop": props,
             "uncertainty": {"prop": sigmas},
             "calibration": calibration,
         }
+        fit = self.response
+        if fit is not None and fit.is_body:
+            r = fit.response
+            tables["response"] = {
+                "inertia_length": [round(v, 6) for v in r.inertia_length],
+                "linear": [round(v, 6) for v in r.linear],
+                "righting": round(r.righting, 6),
+                "swing": [round(v, 6) for v in r.swing],
+                "reaction": [round(v, 6) for v in r.reaction],
+            }
+            tables["uncertainty"]["response"] = {
+                name: round(sigma, 6) for name, sigma in zip(NAMES, fit.sigma, strict=True)
+            }
+            loose = fit.loose()
+            if loose:
+                tables["uncertainty"]["response"]["not_separated"] = loose
+        return tables
 
     def flagged(self) -> list[str]:
         """The fits this identification flags, one phrase each (a calibration line that is
-        not straight): a profile written from them is in doubt."""
+        not straight): a profile written from them is in doubt. On a body in water the
+        Figure-11 windows are not at steady state (a body takes tens of seconds to reach
+        it), so their lines are not straight by nature: the response fit explains those
+        POSEs instead, and the lines are not flagged."""
+        if self.response is not None and self.response.is_body:
+            return []
         return [
             f"pair {k + 1}'s {kind} calibration is not straight"
             for k in range(N_PAIRS)
@@ -133,12 +167,34 @@ class Identification:
             )
         for k in range(N_PAIRS):
             rot, trans = self.rotation[k], self.translation[k]
+            if self.response is not None and self.response.is_body:
+                out.append(
+                    f"pair {k + 1}: its Figure-11 windows are not at steady state on a body in "
+                    "water (the response below explains them): no line"
+                )
+                continue
             out.append(
                 f"pair {k + 1}: {rot.units_per_rate} units per rad/s"
                 f"{'' if rot.straight else ' (not straight: see the points)'}, "
                 f"{trans.units_per_rate} units per m/s"
                 f"{'' if trans.straight else ' (not straight: see the points)'}"
             )
+        fit = self.response
+        if fit is not None:
+            ratio = fit.cost_kinematic / max(fit.cost_body, 1e-12)
+            if fit.is_body:
+                loose = fit.loose()
+                out.append(
+                    f"{fit.response.describe()} (its fit explains the POSEs "
+                    f"{ratio:.0f} times better than the kinematics'"
+                    + (f"; not separated: {', '.join(loose)}" if loose else "")
+                    + ")"
+                )
+            else:
+                out.append(
+                    "it answers as the paper's kinematics: a body in water fits its POSEs no "
+                    f"better ({ratio:.2g} times the kinematics'), so the profile has no [response]"
+                )
         if self.homecomings:
             last = self.homecomings[-1]
             out.append(
@@ -247,6 +303,7 @@ async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identificati
     props: list[PropFigures] = []
     rotation: list[LineFit] = []
     translation: list[LineFit] = []
+    flights: list[Flown] = []
     try:
         if homing is not None:
             await homing.note_home()
@@ -265,6 +322,7 @@ async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identificati
                 schedule = calibration_schedule(pair, rotating, settle_s)
                 readings, times = await experimenter.play(schedule)
                 out.append(analyse_pair(pair, rotating, readings, times, settle_s, props))
+                flights.append(flown(schedule, times, readings))
                 await experimenter.put_back(settle_s)
     finally:
         streamer.stop()
@@ -277,6 +335,12 @@ async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identificati
                 await experimenter.rates(0, 0)
                 if reset:  # left where it was found
                     await link.expect_ok(p.SimReset())
+    specs = tuple(f.spec() for f in props)
+    model = PropModel(
+        max(max(s.lag_forward_s, s.lag_reverse_s) for s in specs),
+        max(s.delay_s for s in specs),
+        specs,
+    )
     return Identification(
         link.info.firmware_id,
         tuple(props),
@@ -284,6 +348,22 @@ async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identificati
         tuple(translation),
         experimenter.vehicle_s,
         tuple(homing.flights) if homing is not None else (),
+        fit_response(flights, model, link.calibration),
+    )
+
+
+def flown(schedule: Schedule, times: list[float], readings: Readings) -> Flown:
+    """A Figure-11 experiment as the response fit takes it: its commands a firmware tick
+    each from its start, and its POSEs from the first (the vehicle at rest there)."""
+    start, end = times[0], times[-1]
+    ticks = start + np.arange(round((end - start) * RATE_HZ) + 1) / RATE_HZ
+    entry = np.clip(np.searchsorted(times, ticks, side="right") - 1, 0, len(schedule) - 1)
+    commands = np.array([schedule[i][1] for i in entry], dtype=float)
+    first = np.linalg.inv(readings.poses[0][1])
+    return Flown(
+        commands,
+        np.array([t - start for t, _ in readings.poses]),
+        np.array([first @ x for _, x in readings.poses]),
     )
 
 

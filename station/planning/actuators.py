@@ -27,10 +27,16 @@ from .prop_specs import PropSpec, VehicleProfile
 from .script import MotionScript
 from .se3 import Array
 
+#: the most a body's leg is stretched to fit 8 bits: past it the commands are clipped
+#: (the forecast says what that costs) rather than a leg flown for many minutes
+MAX_BODY_STRETCH = 12.0
+#: the share of the 8 bits a body's inverse may ask of a prop: the rest is left for the
+#: impulses kept at a script's ends and at each thrust's cusp through zero
+BODY_HEADROOM = 0.8
 BODY_SUBSTEPS = 4  # a body's forecast: 5 ms steps at 50 Hz (its fastest mode is ~1 s)
 
 
-def _mixing(calibration: Calibration | None) -> Array:
+def mixing_matrix(calibration: Calibration | None = None) -> Array:
     """(6, 6): prop speeds (rows) to the steady twist they hold, the pair mixing."""
     cal = calibration or Calibration()
     return np.array([cal.twist_from_speeds(row.tolist()) for row in np.eye(6)])
@@ -46,7 +52,7 @@ IMPULSE_PAYBACK_S = 0.2
 
 def _impulse_kept(
     speeds: Array,
-    lag_s: float,
+    lags_s: Array,
     rate_hz: float,
     substeps: int,
     kicks: dict[int, Array] | None = None,
@@ -57,14 +63,15 @@ def _impulse_kept(
     impulse lost is a speed kept for good: a thrust through zero asks a prop's speed for a
     cusp (n ~ sqrt|thrust|) that no lag can follow, and the 8 bits' rounding adds a bias of
     its own (thrust is a square); both are owed, and paid back, so the body's momentum
-    follows the plan's. `kicks`: impulses (thrust x intervals, per prop) owed from the
-    interval they are keyed by. Limited to the 8 bits, or to the speeds' own peak where
-    that is beyond them (so that a script too fast for the props still says so)."""
-    decay = math.exp(-1.0 / (rate_hz * lag_s)) if lag_s > 0 else 0.0
-    gain = max(1.0, lag_s / IMPULSE_TRACK_S)
+    follows the plan's. `lags_s`: each prop's lag; `kicks`: impulses (thrust x intervals,
+    per prop) owed from the interval they are keyed by. Limited to the 8 bits, or to the
+    speeds' own peak where that is beyond them (so that a script too fast still says so)."""
+    lags = np.asarray(lags_s, dtype=float)
+    decay = np.where(lags > 0, np.exp(-1.0 / (rate_hz * np.maximum(lags, 1e-9))), 0.0)
+    gain = np.maximum(1.0, lags / IMPULSE_TRACK_S)
     payback = 1.0 / max(1.0, IMPULSE_PAYBACK_S * rate_hz)
-    # the prop's speed at the end of each of the forecast's substeps, per unit of (c - n0)
-    fractions = 1.0 - decay ** ((np.arange(substeps) + 1.0) / substeps)
+    # each prop's speed at the end of each of the forecast's substeps, per unit of (c - n0)
+    fractions = 1.0 - decay[None, :] ** ((np.arange(substeps)[:, None] + 1.0) / substeps)
     low = min(float(np.floor(speeds.min())), float(COMMAND_MIN))
     high = max(float(np.ceil(speeds.max())), float(COMMAND_MAX))
     want = speeds * np.abs(speeds)
@@ -78,7 +85,7 @@ def _impulse_kept(
         goal = np.sign(thrust) * np.sqrt(np.abs(thrust))
         c = np.clip(np.rint(n + gain * (goal - n)), low, high)
         out[k] = c
-        path = n + np.outer(fractions, c - n)  # (substeps, props)
+        path = n + fractions * (c - n)  # (substeps, props)
         owed += want[k] - np.mean(path * np.abs(path), axis=0)
         n = path[-1]
     return out
@@ -172,7 +179,7 @@ class PropModel:
         assert self.body is not None
         if not compensate:
             return prop_speeds(script, authority, mid, calibration)
-        mixing = _mixing(calibration)
+        mixing = mixing_matrix(calibration)
         h = 0.25 / rate_hz
         twist = prop_speeds(script, authority, mid, calibration) @ mixing
         rate = (
@@ -183,9 +190,6 @@ class PropModel:
             @ mixing
             / (2 * h)
         )
-        # the body must be brought to rest after the script (what the props can still do
-        # while they spin down), and set going where the script starts under way: a speed
-        # the script starts or ends with is an impulse of drive at that end
         # the body must be brought to rest after the script (while the props spin down),
         # and set going where the script starts under way: a speed the script starts or ends
         # with is an impulse at that end, owed from there and paid as the 8 bits allow
@@ -211,7 +215,47 @@ class PropModel:
         speeds[:, ~used] = 0.0
         for kick in kicks.values():
             kick[~used] = 0.0
-        return _impulse_kept(speeds, self.lag_s, rate_hz, BODY_SUBSTEPS, kicks)
+        if self.props is None:
+            return _impulse_kept(speeds, np.full(6, self.lag_s), rate_hz, BODY_SUBSTEPS, kicks)
+        # each prop as measured: its own lag (the mean of its two), and those with less
+        # delay than the slowest started later by the difference, so that every prop's
+        # thrust comes in step (their curves' gains and deadbands are not inverted here)
+        lags = np.array([0.5 * (p.lag_forward_s + p.lag_reverse_s) for p in self.props])
+        out = _impulse_kept(speeds, lags, rate_hz, BODY_SUBSTEPS, kicks)
+        shifts = [round((self.delay_s - p.delay_s) * rate_hz) for p in self.props]
+        late = np.zeros((len(out) + max(shifts), 6))
+        for i, shift in enumerate(shifts):
+            late[shift : shift + len(out), i] = out[:, i]
+        return late
+
+    def body_demand(
+        self,
+        script: MotionScript,
+        authority: Authority,
+        rate_hz: float,
+        calibration: Calibration | None = None,
+    ) -> float:
+        """The largest prop speed a body in water asks of the props along the script (its
+        inverse alone, before the impulses kept at its ends and cusps): what decides how
+        far a body's leg is stretched, with BODY_HEADROOM of the 8 bits left for those."""
+        assert self.body is not None
+        n = max(1, round(script.t_f * rate_hz))
+        mid: Array = (np.arange(n, dtype=float) + 0.5) / rate_hz
+        mixing = mixing_matrix(calibration)
+        h = 0.25 / rate_hz
+        twist = prop_speeds(script, authority, mid, calibration) @ mixing
+        rate = (
+            (
+                prop_speeds(script, authority, mid + h, calibration)
+                - prop_speeds(script, authority, mid - h, calibration)
+            )
+            @ mixing
+            / (2 * h)
+        )
+        up = attitudes_up(twist, 1.0 / rate_hz)
+        speeds = self.body.speeds_for(twist, rate, up, calibration)
+        used = np.any(authority.speeds_per_unit(calibration) != 0, axis=0)
+        return float(np.abs(speeds[:, used]).max()) if used.any() else 0.0
 
     def _profile_commands(
         self,
@@ -350,13 +394,20 @@ def fit_and_predict(
     best: VehiclePlan | None = None
     settle = props.settle_s
     factor = 1.0
+    last_aim: Array | None = None
+    best_aim = aim
     for k in range(1, iterations + 1):
         try:
             script, authority = make_script(aim)
         except PlanningError:
             if best is None:
                 raise
-            break  # an aim past a large predicted miss may be beyond one script: the best so far
+            if props.body is None or last_aim is None:
+                break  # an aim past a large predicted miss may be beyond one script
+            # a body's aim went too far: half the step, once per round
+            aim, last_aim = 0.5 * (aim + last_aim), None
+            continue
+        last_aim = aim
         if props.body is not None and factor > 1.0:
             # a body's rounds keep the stretch the first needed, so that the aim compares
             # like with like (its misses do not change smoothly with the stretch)
@@ -365,14 +416,25 @@ def fit_and_predict(
         # roughly, and not at all where they hold the vehicle against its pendulum: stretched
         # again while that still helps, the 8 bits left to clip the rest (the forecast says
         # what that costs)
-        before = math.inf
-        for _ in range(4 if props.body is not None else 1):
-            raw = props.raw_commands(script, authority, rate_hz, calibration, compensate)
-            peak = max(float(raw.max()) / COMMAND_MAX, float(raw.min()) / COMMAND_MIN)
-            if peak <= 1.0 or peak > 0.8 * before:
+        before, more = math.inf, 1.0
+        for _ in range(6 if props.body is not None else 1):
+            if props.body is not None and compensate:
+                peak = props.body_demand(script, authority, rate_hz, calibration) / (
+                    BODY_HEADROOM * COMMAND_MAX
+                )
+            else:
+                raw = props.raw_commands(script, authority, rate_hz, calibration, compensate)
+                peak = max(float(raw.max()) / COMMAND_MAX, float(raw.min()) / COMMAND_MIN)
+            # stretched on while each stretch wins at least half the fall it asked for
+            if peak <= 1.0 or peak > before / math.sqrt(more):
                 break
-            script = stretch(script, peak * 1.02)
-            factor *= peak * 1.02
+            more = peak * 1.02
+            if props.body is not None:
+                more = min(more, MAX_BODY_STRETCH / factor)
+                if more <= 1.0:
+                    break
+            script = stretch(script, more)
+            factor *= more
             before = peak
         cmds = props.commands(script, authority, rate_hz, calibration, compensate)
         pred = props.predicted_gamma(cmds, rate_hz, calibration, settle_s=settle)
@@ -381,6 +443,13 @@ def fit_and_predict(
             best = VehiclePlan(script, cmds, pred, miss, k)
         if miss < tol:
             break
+        if props.body is not None and miss > 2.0 * best.predicted_error and k > 1:
+            # the aim overshot (a body's misses are not smooth in the aim): half way back
+            # towards the best round's aim
+            aim = 0.5 * (aim + best_aim)
+            continue
+        if miss <= best.predicted_error:
+            best_aim = aim
         aim = se3.gamma_near(se3.from_gamma(aim) @ np.linalg.inv(se3.from_gamma(pred)) @ goal, aim)
     assert best is not None
     return best

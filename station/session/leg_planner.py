@@ -120,7 +120,7 @@ def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
             rate_hz,
             calibration,
             True,
-            iterations=3,
+            iterations=3 if props.body is None else 6,
             attitude_only=rotations_only,
         )
     scr, a = make(gamma)
