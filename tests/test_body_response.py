@@ -256,7 +256,8 @@ def test_identify_measures_the_bodys_response_and_finds_none_on_the_kinematics()
     and the pairs' reactions within 1 %, the swing on pitch within 2 % (docs/station.md;
     the swing on surge the experiments barely see, and it is not held); the profile carries
     it, and its Figure-11 lines (not at steady state on a body) are not flagged. On the
-    paper's kinematic vehicle a body fits no better: no [response]."""
+    paper's kinematic vehicle, its props ideal or each its own, the kinematics follow the
+    translations within 2 mm RMS: no body is fitted, and no [response]."""
     import asyncio
 
     from station.identify.identification import identify
@@ -265,6 +266,11 @@ def test_identify_measures_the_bodys_response_and_finds_none_on_the_kinematics()
     with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
         body = runner.run(identify(None, ["--body", "scamp"]))
         kinematic = runner.run(identify(None, []))
+        asymmetric = runner.run(
+            identify(
+                None, ["--prop-profile", str(_bundled_response().with_name("asymmetric.toml"))]
+            )
+        )
     assert body.response is not None and body.response.is_body
     got, true = body.response.response, SCAMP_RESPONSE
     np.testing.assert_allclose(got.inertia_length, true.inertia_length, rtol=0.01)
@@ -276,6 +282,8 @@ def test_identify_measures_the_bodys_response_and_finds_none_on_the_kinematics()
     profile = VehicleProfile.from_tables(body.tables(), "identified")
     assert profile.response is not None  # as written: six digits
     np.testing.assert_allclose(profile.response.inertia_length, got.inertia_length, atol=1e-6)
-    assert kinematic.response is not None and not kinematic.response.is_body
-    assert "response" not in kinematic.tables()
-    assert VehicleProfile.from_tables(kinematic.tables(), "identified").response is None
+    for vehicle in (kinematic, asymmetric):
+        assert vehicle.response is None
+        assert "response" not in vehicle.tables()
+        assert VehicleProfile.from_tables(vehicle.tables(), "identified").response is None
+        assert "it answers as the paper's kinematics" in vehicle.lines()[-1]

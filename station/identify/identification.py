@@ -46,7 +46,7 @@ from .experiments import (
     tilt_over,
 )
 from .homing import TOLERANCE_DEG, TOLERANCE_MM, Homecoming, Homing
-from .response_fit import NAMES, RATE_HZ, Flown, ResponseFit, fit_response
+from .response_fit import KINEMATIC_SHARE, NAMES, RATE_HZ, Flown, ResponseFit, fit_response
 from .step_fit import Figure, deadband, fit_step, gain
 
 STREAM_HZ = 25.0  # MOTOR_CMD rate: room on the line for STATUS every 30 ms
@@ -193,8 +193,14 @@ class Identification:
             else:
                 out.append(
                     "it answers as the paper's kinematics: a body in water fits its POSEs no "
-                    f"better ({ratio:.2g} times the kinematics'), so the profile has no [response]"
+                    f"better (cost {fit.cost_body:.3g} against the kinematics' "
+                    f"{fit.cost_kinematic:.3g}), so the profile has no [response]"
                 )
+        else:
+            out.append(
+                "it answers as the paper's kinematics: they follow its translations within "
+                f"{KINEMATIC_SHARE:.0%} of the distance flown, so the profile has no [response]"
+            )
         if self.homecomings:
             last = self.homecomings[-1]
             out.append(
@@ -322,7 +328,7 @@ async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identificati
                 schedule = calibration_schedule(pair, rotating, settle_s)
                 readings, times = await experimenter.play(schedule)
                 out.append(analyse_pair(pair, rotating, readings, times, settle_s, props))
-                flights.append(flown(schedule, times, readings))
+                flights.append(flown(schedule, times, readings, not rotating))
                 await experimenter.put_back(settle_s)
     finally:
         streamer.stop()
@@ -352,9 +358,10 @@ async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identificati
     )
 
 
-def flown(schedule: Schedule, times: list[float], readings: Readings) -> Flown:
+def flown(schedule: Schedule, times: list[float], readings: Readings, translation: bool) -> Flown:
     """A Figure-11 experiment as the response fit takes it: its commands a firmware tick
-    each from its start, and its POSEs from the first (the vehicle at rest there)."""
+    each from its start, and its POSEs from the first (the vehicle at rest there);
+    `translation`, a pair pushed together."""
     start, end = times[0], times[-1]
     ticks = start + np.arange(round((end - start) * RATE_HZ) + 1) / RATE_HZ
     entry = np.clip(np.searchsorted(times, ticks, side="right") - 1, 0, len(schedule) - 1)
@@ -364,6 +371,7 @@ def flown(schedule: Schedule, times: list[float], readings: Readings) -> Flown:
         commands,
         np.array([t - start for t, _ in readings.poses]),
         np.array([first @ x for _, x in readings.poses]),
+        translation,
     )
 
 

@@ -30,7 +30,16 @@ from ..planning.se3 import Array
 RATE_HZ = 50.0  # the firmware's tick: commands held a tick each, as the vehicle takes them
 TRANSLATION_WEIGHT = 10.0  # a residual of 1 cm counts as one of 0.1 rad (5.7 degrees)
 BODY_MARGIN = 10.0  # the body is kept where its fit's cost is this many times below the kinematics'
+#: the fit's bound on its rounds (each a Jacobian of 14 flights' worth): the scamp body's
+#: converges in 9; a vehicle the model cannot explain stops here rather than search for minutes
+MAX_EVALUATIONS = 30
+RUNAWAY = 10.0  # each residual of a trial under which the body runs away
 LOOSE_SHARE = 0.5  # a figure whose standard error is above this share of it is not separated
+#: the kinematics already follow the translation flights' POSEs within this share of the
+#: distance they flew (both RMS): the vehicle answers as the paper's, and no body is fitted.
+#: Measured: a body in water 110 % (the scamp body); a kinematic vehicle 0.2 % (its props as
+#: the spec has them), 2.2 % (lag 0.6 s, delay 0.2 s: what the lag's model leaves)
+KINEMATIC_SHARE = 0.1
 #: the figures fitted, in the parameter vector's order (inertia lengths by their logarithm)
 NAMES = (
     *(f"inertia_length[{j}]" for j in range(6)),
@@ -56,6 +65,7 @@ class Flown:
     commands: Array
     pose_times: Array
     poses: Array  # (m, 4, 4)
+    translation: bool = False  # a pair pushed together (a translation), not opposed
 
 
 @dataclass(frozen=True)
@@ -122,36 +132,64 @@ def _misses(path: Array, flown: Flown) -> Array:
     return out
 
 
+def kinematic_share(flights: Sequence[Flown], props: PropModel, calibration: Calibration) -> float:
+    """How far the translation flights' POSEs are from where the paper's kinematics through
+    `props` put the vehicle, as a share of how far they flew (both RMS)."""
+    translations = [f for f in flights if f.translation]
+    if not translations:
+        return 0.0
+    misses = [
+        _misses(_kinematic_path(f, props, calibration), f).reshape(-1, 6)[:, 3:]
+        for f in translations
+    ]
+    metres = np.concatenate(misses) / TRANSLATION_WEIGHT
+    flown = np.concatenate([f.poses[:, :3, 3] for f in translations])
+    miss = float(np.sqrt(np.mean(np.sum(metres**2, axis=1))))
+    distance = float(np.sqrt(np.mean(np.sum(flown**2, axis=1))))
+    return miss / distance if distance > 0 else 0.0
+
+
+def _kinematic_path(flown: Flown, props: PropModel, calibration: Calibration) -> Array:
+    """(m + 1, 4, 4): the poses the paper's kinematics give the flight through `props`."""
+    speeds = props.speeds(flown.commands, RATE_HZ, BODY_SUBSTEPS)[1]
+    return _path(speeds.reshape(-1, BODY_SUBSTEPS, 6).mean(axis=1) @ mixing_matrix(calibration))
+
+
 def fit_response(
     flights: Sequence[Flown], props: PropModel, calibration: Calibration
-) -> ResponseFit:
+) -> ResponseFit | None:
     """The body's response fitted to the flights (each flown from rest through `props`),
-    and the kinematics' cost on the same POSEs."""
+    and the kinematics' cost on the same POSEs; None where the kinematics already follow
+    the translation flights within KINEMATIC_SHARE (nothing for a body to explain)."""
     from scipy.optimize import least_squares
 
+    if kinematic_share(flights, props, calibration) <= KINEMATIC_SHARE:
+        return None
     dt = 1.0 / (RATE_HZ * BODY_SUBSTEPS)
     speeds = [props.speeds(f.commands, RATE_HZ, BODY_SUBSTEPS)[1] for f in flights]
     total = sum(6 * len(f.pose_times) for f in flights)
 
     def residuals(theta: Array) -> Array:
+        # a trial figure may make the body run away (its twists overflow): that trial
+        # is as far off as a residual can be, not an error of the fit
         try:
             response = _response(theta)
-        except BodyResponseError:
-            return np.full(total, 10.0)
-        parts = [
-            _misses(_path(response.twists(s, dt, calibration, BODY_SUBSTEPS)), f)
-            for s, f in zip(speeds, flights, strict=True)
-        ]
-        return np.concatenate(parts)
+            with np.errstate(over="ignore", invalid="ignore"):
+                parts = [
+                    _misses(_path(response.twists(s, dt, calibration, BODY_SUBSTEPS)), f)
+                    for s, f in zip(speeds, flights, strict=True)
+                ]
+        except (BodyResponseError, ValueError, OverflowError):
+            return np.full(total, RUNAWAY)
+        out = np.concatenate(parts)
+        return out if np.all(np.isfinite(out)) else np.full(total, RUNAWAY)
 
-    mixing = mixing_matrix(calibration)
     kinematic = np.concatenate(
-        [
-            _misses(_path(s.reshape(-1, BODY_SUBSTEPS, 6).mean(axis=1) @ mixing), f)
-            for s, f in zip(speeds, flights, strict=True)
-        ]
+        [_misses(_kinematic_path(f, props, calibration), f) for f in flights]
     )
-    result = least_squares(residuals, START, bounds=(LOW, HIGH), x_scale="jac")
+    result = least_squares(
+        residuals, START, bounds=(LOW, HIGH), x_scale="jac", max_nfev=MAX_EVALUATIONS
+    )
     theta = result.x
     dof = max(1, total - len(theta))
     variance = 2.0 * float(result.cost) / dof

@@ -64,16 +64,16 @@ def _impulse_kept(
     cusp (n ~ sqrt|thrust|) that no lag can follow, and the 8 bits' rounding adds a bias of
     its own (thrust is a square); both are owed, and paid back, so the body's momentum
     follows the plan's. `lags_s`: each prop's lag; `kicks`: impulses (thrust x intervals,
-    per prop) owed from the interval they are keyed by. Limited to the 8 bits, or to the
-    speeds' own peak where that is beyond them (so that a script too fast still says so)."""
+    per prop) owed from the interval they are keyed by. Limited to the 8 bits: the
+    stretch before it (`fit_and_predict`) keeps the speeds inside them, and what still
+    clips the forecast counts."""
     lags = np.asarray(lags_s, dtype=float)
     decay = np.where(lags > 0, np.exp(-1.0 / (rate_hz * np.maximum(lags, 1e-9))), 0.0)
     gain = np.maximum(1.0, lags / IMPULSE_TRACK_S)
     payback = 1.0 / max(1.0, IMPULSE_PAYBACK_S * rate_hz)
     # each prop's speed at the end of each of the forecast's substeps, per unit of (c - n0)
     fractions = 1.0 - decay[None, :] ** ((np.arange(substeps)[:, None] + 1.0) / substeps)
-    low = min(float(np.floor(speeds.min())), float(COMMAND_MIN))
-    high = max(float(np.ceil(speeds.max())), float(COMMAND_MAX))
+    low, high = float(COMMAND_MIN), float(COMMAND_MAX)
     want = speeds * np.abs(speeds)
     out = np.empty_like(speeds)
     n = np.zeros(speeds.shape[1])
@@ -163,22 +163,19 @@ class PropModel:
             speeds = speeds + self.lag_s * ds
         return speeds
 
-    def _body_commands(
+    def _body_path(
         self,
         script: MotionScript,
         authority: Authority,
         rate_hz: float,
         calibration: Calibration | None,
         mid: Array,
-        compensate: bool,
+        tail: int = 0,
     ) -> Array:
-        """The commands that hold a body in water on the script's twist: the prop speeds its
-        inertia, drag, pendulum and couplings ask for (body_response.py), then those whose
-        lagged thrust keeps their impulse (`_impulse_kept`), running on after the script
-        until the props have stopped the body. Uncompensated, the kinematic speeds."""
+        """The prop speeds a body's inertia, drag, pendulum and couplings ask for to follow
+        the script's twist at each interval's middle, and `tail` intervals of rest after it
+        (body_response.py)."""
         assert self.body is not None
-        if not compensate:
-            return prop_speeds(script, authority, mid, calibration)
         mixing = mixing_matrix(calibration)
         h = 0.25 / rate_hz
         twist = prop_speeds(script, authority, mid, calibration) @ mixing
@@ -190,15 +187,46 @@ class PropModel:
             @ mixing
             / (2 * h)
         )
+        if tail:
+            twist = np.vstack([twist, np.zeros((tail, 6))])
+            rate = np.vstack([rate, np.zeros((tail, 6))])
+        up = attitudes_up(twist, 1.0 / rate_hz)
+        speeds: Array = self.body.speeds_for(twist, rate, up, calibration)
+        return speeds
+
+    @staticmethod
+    def _used(
+        authority: Authority, calibration: Calibration | None
+    ) -> np.ndarray[tuple[int], np.dtype[np.bool_]]:
+        """The props the authority flies (the others may have failed)."""
+        used: np.ndarray[tuple[int], np.dtype[np.bool_]] = np.any(
+            authority.speeds_per_unit(calibration) != 0, axis=0
+        )
+        return used
+
+    def _body_commands(
+        self,
+        script: MotionScript,
+        authority: Authority,
+        rate_hz: float,
+        calibration: Calibration | None,
+        mid: Array,
+        compensate: bool,
+    ) -> Array:
+        """The commands that hold a body in water on the script's twist: the prop speeds its
+        inertia, drag, pendulum and couplings ask for (`_body_path`), then those whose
+        lagged thrust keeps their impulse (`_impulse_kept`), running on after the script
+        until the props have stopped the body. Uncompensated, the kinematic speeds."""
+        assert self.body is not None
+        if not compensate:
+            return prop_speeds(script, authority, mid, calibration)
+        mixing = mixing_matrix(calibration)
         # the body must be brought to rest after the script (while the props spin down),
         # and set going where the script starts under way: a speed the script starts or ends
         # with is an impulse at that end, owed from there and paid as the 8 bits allow
         ends = prop_speeds(script, authority, np.array([0.0, script.t_f]), calibration) @ mixing
         stop = round(self.SETTLE_TAUS * self.lag_s * rate_hz) + 1
-        twist = np.vstack([twist, np.zeros((stop, 6))])
-        rate = np.vstack([rate, np.zeros((stop, 6))])
-        up = attitudes_up(twist, 1.0 / rate_hz)
-        speeds = self.body.speeds_for(twist, rate, up, calibration)
+        speeds = self._body_path(script, authority, rate_hz, calibration, mid, stop)
         inertia = self.body.inertia()
         steps = [(0, ends[0]), (len(mid), -ends[1])]
         # ... and a script of pieces may step its speeds where one piece meets the next
@@ -211,7 +239,7 @@ class PropModel:
             kicks[k] = kicks.get(k, 0.0) + kick
         # only the props the authority flies: the others may have failed (what they would
         # have cancelled of the body's couplings is left to the forecast and Level 1)
-        used = np.any(authority.speeds_per_unit(calibration) != 0, axis=0)
+        used = self._used(authority, calibration)
         speeds[:, ~used] = 0.0
         for kick in kicks.values():
             kick[~used] = 0.0
@@ -238,23 +266,10 @@ class PropModel:
         """The largest prop speed a body in water asks of the props along the script (its
         inverse alone, before the impulses kept at its ends and cusps): what decides how
         far a body's leg is stretched, with BODY_HEADROOM of the 8 bits left for those."""
-        assert self.body is not None
         n = max(1, round(script.t_f * rate_hz))
         mid: Array = (np.arange(n, dtype=float) + 0.5) / rate_hz
-        mixing = mixing_matrix(calibration)
-        h = 0.25 / rate_hz
-        twist = prop_speeds(script, authority, mid, calibration) @ mixing
-        rate = (
-            (
-                prop_speeds(script, authority, mid + h, calibration)
-                - prop_speeds(script, authority, mid - h, calibration)
-            )
-            @ mixing
-            / (2 * h)
-        )
-        up = attitudes_up(twist, 1.0 / rate_hz)
-        speeds = self.body.speeds_for(twist, rate, up, calibration)
-        used = np.any(authority.speeds_per_unit(calibration) != 0, axis=0)
+        speeds = self._body_path(script, authority, rate_hz, calibration, mid)
+        used = self._used(authority, calibration)
         return float(np.abs(speeds[:, used]).max()) if used.any() else 0.0
 
     def _profile_commands(
@@ -400,9 +415,9 @@ def fit_and_predict(
         try:
             script, authority = make_script(aim)
         except PlanningError:
-            if best is None:
+            if best is None or props.body is None:
                 raise
-            if props.body is None or last_aim is None:
+            if last_aim is None:
                 break  # an aim past a large predicted miss may be beyond one script
             # a body's aim went too far: half the step, once per round
             aim, last_aim = 0.5 * (aim + last_aim), None

@@ -240,7 +240,7 @@ class BodyResponse:
         """Drag and the pendulum's righting, in drive units, for (n, 6) twists and (n, 3)
         world-up directions in body axes."""
         lam = np.asarray(self.linear)
-        out = xi * np.abs(xi) + lam * xi
+        out: Array = xi * np.abs(xi) + lam * xi
         out[..., 0] += self.righting * up[..., 1]
         out[..., 1] -= self.righting * up[..., 0]
         return out
