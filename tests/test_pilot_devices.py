@@ -41,6 +41,20 @@ def _text(app, widget: str) -> str:
     return console.export_text()
 
 
+async def _shown_once(pilot, widget: str, text: str, bound_s: float = 30.0) -> str:
+    """What a widget shows once it shows `text` (or at the bound): the screen catches up
+    with the session's thread when it can, which on a loaded machine may be seconds late,
+    so the test waits for what it checks rather than for a fixed wall time."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + bound_s
+    while True:
+        await pilot.pause()
+        shown = _text(pilot.app, widget)
+        if text in shown or loop.time() > deadline:
+            return shown
+        await asyncio.sleep(0.1)
+
+
 def _options(
     tmp_path: Path, faults: tuple[str, ...] = (), time_scale: int = TIME_SCALE
 ) -> PilotOptions:
@@ -136,9 +150,7 @@ def test_the_screen_says_what_brackets_fly_when_the_yaw_pair_is_dead(tmp_path) -
         app = pilot.app
         await asyncio.sleep(0.3)
         await pilot.press("l")  # a fifth of the assist's top rate
-        await asyncio.sleep(1.0)
-        await pilot.pause()
-        shown["sticks"] = _text(app, "#sticks")
+        shown["sticks"] = await _shown_once(pilot, "#sticks", "(flying)")
         shown["props"] = _text(app, "#props")
         shown["head"] = _text(app, "#head")
         await pilot.press("q")
