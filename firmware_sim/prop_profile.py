@@ -19,13 +19,13 @@ values under [prop.N]:
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 from protocol.vehicle import COMMAND_MAX, N_PROPS
+from scamp_cli.toml_files import read_toml
 
 MAX_SECONDS = 3600.0
 
@@ -147,14 +147,7 @@ class PropProfile:
 
     @classmethod
     def load(cls, path: Path, base: PropResponse) -> PropProfile:
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except OSError as err:
-            raise ProfileError(f"cannot read {path}: {err.strerror}") from None
-        except UnicodeDecodeError:
-            raise ProfileError(f"{path}: is not a text file (a profile is TOML)") from None
-        except tomllib.TOMLDecodeError as err:
-            raise ProfileError(f"{path}: not TOML ({err})") from None
+        data = read_toml(path, "a profile", ProfileError)
         try:
             return cls.from_tables(data, base)
         except ProfileError as err:

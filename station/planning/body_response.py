@@ -38,7 +38,6 @@ borrowed (the station may not import it).
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from protocol.vehicle import N_PAIRS, ROTATION_AXIS, TRANSLATION_AXIS, Calibration
+from scamp_cli.toml_files import read_toml
 
 from .se3 import Array
 
@@ -148,14 +148,7 @@ class BodyResponse:
     @classmethod
     def load(cls, path: Path) -> BodyResponse:
         """A response file: TOML with the keys above at its top, or under [response]."""
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except OSError as err:
-            raise BodyResponseError(f"cannot read {path}: {err.strerror or err}") from None
-        except UnicodeDecodeError:
-            raise BodyResponseError(f"{path}: is not a text file (a response is TOML)") from None
-        except tomllib.TOMLDecodeError as err:
-            raise BodyResponseError(f"{path}: not TOML ({err})") from None
+        data = read_toml(path, "a response", BodyResponseError)
         table = data.get("response", data)
         if not isinstance(table, Mapping):
             raise BodyResponseError(f"{path}: response: must be a table")

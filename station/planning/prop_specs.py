@@ -9,7 +9,6 @@ not borrowed (the station may not import it)."""
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from protocol.vehicle import COMMAND_MAX, N_PROPS
+from scamp_cli.toml_files import read_toml
 
 from .body_response import BodyResponse, BodyResponseError
 from .se3 import Array
@@ -137,14 +137,7 @@ class VehicleProfile:
 
     @classmethod
     def load(cls, path: Path) -> VehicleProfile:
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except OSError as err:
-            raise VehicleProfileError(f"cannot read {path}: {err.strerror or err}") from None
-        except UnicodeDecodeError:
-            raise VehicleProfileError(f"{path}: is not a text file (a profile is TOML)") from None
-        except tomllib.TOMLDecodeError as err:
-            raise VehicleProfileError(f"{path}: not TOML ({err})") from None
+        data = read_toml(path, "a profile", VehicleProfileError)
         return cls.from_tables(data, str(path.resolve()))
 
     @property
