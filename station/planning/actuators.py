@@ -64,7 +64,7 @@ def _impulse_kept(
     cusp (n ~ sqrt|thrust|) that no lag can follow, and the 8 bits' rounding adds a bias of
     its own (thrust is a square); both are owed, and paid back, so the body's momentum
     follows the plan's. `lags_s`: each prop's lag; `kicks`: impulses (thrust x intervals,
-    per prop) owed from the interval they are keyed by. Limited to the 8 bits: the
+    per prop) owed from the interval they are keyed by. Limited to +-127 of the 8 bits: the
     stretch before it (`fit_and_predict`) keeps the speeds inside them, and what still
     clips the forecast counts."""
     lags = np.asarray(lags_s, dtype=float)
@@ -73,7 +73,9 @@ def _impulse_kept(
     payback = 1.0 / max(1.0, IMPULSE_PAYBACK_S * rate_hz)
     # each prop's speed at the end of each of the forecast's substeps, per unit of (c - n0)
     fractions = 1.0 - decay[None, :] ** ((np.arange(substeps)[:, None] + 1.0) / substeps)
-    low, high = float(COMMAND_MIN), float(COMMAND_MAX)
+    # symmetric: an opposed pair at -128 and +127 would push the body with the thrust of
+    # 128^2 - 127^2, and against quadratic drag that is a drift of 16 units (3 cm/s)
+    low, high = -float(COMMAND_MAX), float(COMMAND_MAX)
     want = speeds * np.abs(speeds)
     out = np.empty_like(speeds)
     n = np.zeros(speeds.shape[1])
