@@ -56,14 +56,25 @@ async def _shown_once(pilot, widget: str, text: str, bound_s: float = 30.0) -> s
 
 
 def _options(
-    tmp_path: Path, faults: tuple[str, ...] = (), time_scale: int = TIME_SCALE
+    tmp_path: Path,
+    faults: tuple[str, ...] = (),
+    time_scale: int = TIME_SCALE,
+    sim_args: tuple[str, ...] = (),
 ) -> PilotOptions:
     return PilotOptions(
         out=tmp_path,
         clock="real-time",
         time_scale=time_scale,
         faults=tuple(parse_fault(f) for f in faults),
+        sim_args=sim_args,
     )
+
+
+#: the keys' screen tests check what the screen shows and what the vehicle did, not the
+#: watchdog (test_pilot.py and the watchdog tests hold that): the screen's thread shares
+#: the interpreter with the session's, and under a clean-clone CI run's load a 500 ms
+#: watchdog tripped even in real time, so their vehicle waits 2 s
+SCREEN_SIM_ARGS = ("--watchdog-ms", "2000")
 
 
 def _fly(
@@ -81,7 +92,7 @@ def _fly_keys(
     """The keys' screen under Textual's test pilot, the session on its own thread."""
     # in real time: the screen's thread shares the interpreter with the session's, and on a
     # loaded machine twice real time (a 250 ms watchdog) was now and then too tight
-    session = HandSession(_options(tmp_path, faults, time_scale=1))
+    session = HandSession(_options(tmp_path, faults, time_scale=1, sim_args=SCREEN_SIM_ARGS))
 
     async def bounded() -> SessionThread:
         async with asyncio.timeout(180):  # a bound on waiting, not a timing claim
