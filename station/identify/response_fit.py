@@ -132,27 +132,18 @@ def _misses(path: Array, flown: Flown) -> Array:
     return out
 
 
-def kinematic_share(flights: Sequence[Flown], props: PropModel, calibration: Calibration) -> float:
-    """How far the translation flights' POSEs are from where the paper's kinematics through
-    `props` put the vehicle, as a share of how far they flew (both RMS)."""
-    translations = [f for f in flights if f.translation]
-    if not translations:
+def kinematic_share(flights: Sequence[Flown], kinematic_misses: Sequence[Array]) -> float:
+    """How far the translation flights' POSEs are from where the paper's kinematics put
+    the vehicle (`kinematic_misses`, each flight's `_misses`), as a share of how far they
+    flew (both RMS)."""
+    pairs = [(f, m) for f, m in zip(flights, kinematic_misses, strict=True) if f.translation]
+    if not pairs:
         return 0.0
-    misses = [
-        _misses(_kinematic_path(f, props, calibration), f).reshape(-1, 6)[:, 3:]
-        for f in translations
-    ]
-    metres = np.concatenate(misses) / TRANSLATION_WEIGHT
-    flown = np.concatenate([f.poses[:, :3, 3] for f in translations])
+    metres = np.concatenate([m.reshape(-1, 6)[:, 3:] for _, m in pairs]) / TRANSLATION_WEIGHT
+    flown = np.concatenate([f.poses[:, :3, 3] for f, _ in pairs])
     miss = float(np.sqrt(np.mean(np.sum(metres**2, axis=1))))
     distance = float(np.sqrt(np.mean(np.sum(flown**2, axis=1))))
     return miss / distance if distance > 0 else 0.0
-
-
-def _kinematic_path(flown: Flown, props: PropModel, calibration: Calibration) -> Array:
-    """(m + 1, 4, 4): the poses the paper's kinematics give the flight through `props`."""
-    speeds = props.speeds(flown.commands, RATE_HZ, BODY_SUBSTEPS)[1]
-    return _path(speeds.reshape(-1, BODY_SUBSTEPS, 6).mean(axis=1) @ mixing_matrix(calibration))
 
 
 def fit_response(
@@ -163,10 +154,16 @@ def fit_response(
     the translation flights within KINEMATIC_SHARE (nothing for a body to explain)."""
     from scipy.optimize import least_squares
 
-    if kinematic_share(flights, props, calibration) <= KINEMATIC_SHARE:
-        return None
     dt = 1.0 / (RATE_HZ * BODY_SUBSTEPS)
     speeds = [props.speeds(f.commands, RATE_HZ, BODY_SUBSTEPS)[1] for f in flights]
+    # the kinematics: each tick's mean prop speed held through the pair mixing
+    mixing = mixing_matrix(calibration)
+    kinematic_misses = [
+        _misses(_path(s.reshape(-1, BODY_SUBSTEPS, 6).mean(axis=1) @ mixing), f)
+        for s, f in zip(speeds, flights, strict=True)
+    ]
+    if kinematic_share(flights, kinematic_misses) <= KINEMATIC_SHARE:
+        return None
     total = sum(6 * len(f.pose_times) for f in flights)
 
     def residuals(theta: Array) -> Array:
@@ -184,9 +181,7 @@ def fit_response(
         out = np.concatenate(parts)
         return out if np.all(np.isfinite(out)) else np.full(total, RUNAWAY)
 
-    kinematic = np.concatenate(
-        [_misses(_kinematic_path(f, props, calibration), f) for f in flights]
-    )
+    kinematic = np.concatenate(kinematic_misses)
     result = least_squares(
         residuals, START, bounds=(LOW, HIGH), x_scale="jac", max_nfev=MAX_EVALUATIONS
     )
