@@ -32,17 +32,27 @@ def end_with_parent(sig: int = signal.SIGTERM) -> None:
         _LIBC.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
 
 
-def planning_worker_init(parent_pid: int, niceness: int) -> None:
-    """The planning worker's start: end with the station, yield the CPU to its stream, and
-    import what planning needs now, while the station meets its vehicle."""
+def planning_worker_init(parent_pid: int) -> None:
+    """The planning worker's start: end with the station, and import what planning needs
+    now, while the station meets its vehicle. It starts at the station's own priority
+    (`yield_to_stream` lowers it for a session in real time)."""
     # it ignores SIGTERM (below), so the station's death is a SIGKILL to it: a worker only
     # computes, and has nothing to leave tidy
     end_with_parent(signal.SIGKILL)
     if os.getppid() != parent_pid:  # the station died before the request took hold
         os._exit(1)
-    os.nice(niceness)
     ignore_stop_signals()
     from .session import leg_planner  # noqa: F401
+
+
+def yield_to_stream(niceness: int) -> None:
+    """In the planning worker, for a session in real time: planning bursts must not take
+    the CPU from the stream, so the worker runs `niceness` below the station. Not in
+    lockstep, where vehicle time stands still while a plan is computed: there the plan is
+    what the whole session waits for, and a worker at nice 10 beside busy neighbours got a
+    tenth of a core (park-yaw-failure beside three CPU hogs held 12.3 s of wall time for
+    plans that take 0.75 s on a quiet machine)."""
+    os.nice(niceness)
 
 
 STOP_SIGNALS = tuple(scamp_cli.STOP_SIGNALS)  # the signals every console script stops on

@@ -20,7 +20,7 @@ from station.sim_process import SimProcess
 
 with SimProcess("--time-scale", "1") as sim:
     pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"),
-                               initializer=planning_worker_init, initargs=(os.getpid(), 10))
+                               initializer=planning_worker_init, initargs=(os.getpid(),))
     worker = pool.submit(os.getpid).result()
     print(sim._proc.pid, worker, flush=True)
     time.sleep(60)

@@ -29,7 +29,7 @@ from scamp_cli import package_version, stop_signal, stop_words
 from scamp_cli.keys import KeyFileError, SigningKey, read_key
 
 from ..identify.props_seen import props_seen, props_seen_each
-from ..lifetime import planning_worker_init, stop_signals_blocked
+from ..lifetime import planning_worker_init, stop_signals_blocked, yield_to_stream
 from ..planning.errors import PlanningError
 from ..planning.prop_specs import VehicleProfile
 from ..runtime.frame_log import FrameLog
@@ -67,16 +67,19 @@ def interrupted_why() -> str:
     )
 
 
+PLANNING_NICENESS = 10  # how far below the station a real-time session's planning runs
+
+
 def new_planning_pool() -> ProcessPoolExecutor:
-    """One planning worker process, started now. Planning bursts must not take the CPU from
-    the stream (or the emulator): it runs at a lower priority, ends with the station, and
-    leaves stop signals to it."""
+    """One planning worker process, started now, at the station's priority (a session in
+    real time lowers it: `_yield_planning_to_stream`); it ends with the station and leaves
+    stop signals to it."""
     with stop_signals_blocked():
         pool = ProcessPoolExecutor(
             max_workers=1,
             mp_context=mp.get_context("spawn"),
             initializer=planning_worker_init,
-            initargs=(os.getpid(), 10),
+            initargs=(os.getpid(),),
         )
         pool.submit(int)  # the worker process starts here, with the signals blocked
     return pool
@@ -219,12 +222,22 @@ class SessionRunner:
             raise interrupted
         return result
 
+    def _yield_planning_to_stream(self) -> None:
+        """In real time the stream must not lose the CPU to a planning burst: this station's
+        own worker process runs PLANNING_NICENESS below it from now on (the request goes
+        ahead of any plan: the pool has one worker, which takes its work in order). A pool
+        handed in (a campaign worker's thread, in lockstep) is left as it is."""
+        if self._own_pool:
+            self.pool.submit(yield_to_stream, PLANNING_NICENESS)
+
     async def _fly(self, link: VehicleLink, outputs: SessionOutputs) -> dict[str, Any]:
         """Meet the vehicle, arm, fly every maneuver, hold and measure the final pose."""
         self.phases.go(Phase.MEETING)
         if self.live is not None:
             self._say(f"Foxglove live view: connect to {self.live.url}", timed=False)
         info = await link.meet(self.port is None, self.clock_choice, self.session.plan_s)
+        if not link.engaged:
+            self._yield_planning_to_stream()
         pace = (
             "lockstep (its clock moves only as the station grants it time)"
             if link.engaged
