@@ -157,9 +157,9 @@ def build_parser() -> OneLineParser:
         default=None,
         help="poll instead of sleeping for the last MS of wall time before each tick: a "
         "sleeping process can wake tens of ms late. Default: the whole tick at time scale 1 "
-        "or below, as the firmware's own loop runs (tick within a fraction of a ms, for one "
-        "core); above it 6 ms, at most 30%% of the wall-clock tick, leaving the CPU to the "
-        "station. 0: always sleep",
+        "or below while armed, as the firmware's own loop runs (tick within a fraction of a "
+        "ms, for one core); above it, and disarmed, 6 ms, at most 30%% of the wall-clock "
+        "tick, leaving the CPU to the station. 0: always sleep",
     )
     ap.add_argument(
         "--strict", action="store_true", help="exit 1 if the station committed any spec violation"

@@ -37,11 +37,14 @@ LOCKSTEP_FALLBACK_S = 2.0
 LOCKSTEP_POLL_S = 0.05  # how often an engaged vehicle with nothing to read checks to go on
 
 
-def default_spin_s(wall_tick: float, time_scale: float) -> float:
-    """Wall seconds polled before each tick: the whole tick in real time (the firmware's own
-    loop never sleeps), a bounded share of it on a faster clock, where the station and its
-    planner need the CPU more than the tick needs sub-ms precision."""
-    if time_scale <= 1:
+def default_spin_s(wall_tick: float, time_scale: float, armed: bool = True) -> float:
+    """Wall seconds polled before each tick: the whole tick in real time while armed (the
+    firmware's own loop never sleeps, and the props' timing is what a station measures), a
+    bounded share of it on a faster clock, where the station and its planner need the CPU
+    more than the tick needs sub-ms precision, and while disarmed (a vehicle waiting for a
+    station, or for one to engage its lockstep, has no props to time: polling the whole
+    tick there cost a core for as long as it waited)."""
+    if time_scale <= 1 and armed:
         return wall_tick
     return min(DEFAULT_SPIN_S, MAX_SPIN_FRACTION * wall_tick)
 
@@ -105,9 +108,15 @@ class PtyServer:
         # the last spin_s before a deadline is spent polling, not sleeping: a sleeping
         # process can wake tens of ms late on a loaded or virtual machine
         wall_tick = emulator.config.tick_s / emulator.config.time_scale
+        self._spin_given = spin_s is not None
         if spin_s is None:
             spin_s = default_spin_s(wall_tick, emulator.config.time_scale)
         self.spin_s = min(spin_s, wall_tick)
+        self._idle_spin_s = (
+            self.spin_s
+            if self._spin_given
+            else min(self.spin_s, default_spin_s(wall_tick, emulator.config.time_scale, False))
+        )
         self.master, self._slave = pty.openpty()
         tty.setraw(self._slave)
         self.path = os.ttyname(self._slave)
@@ -267,7 +276,8 @@ class PtyServer:
             left = deadline - now
             if left <= 0:
                 return True
-            wait = left - self.spin_s
+            armed = self.emulator.mode is p.Mode.ARMED
+            wait = left - (self.spin_s if armed else self._idle_spin_s)
             if due is not None:  # wake when the next frame out is whole on the line
                 wait = min(wait, due - now)
             if wait > 0:

@@ -226,3 +226,21 @@ def test_a_stall_shows_in_the_summary_as_late_ticks_at_its_moment(tmp_path) -> N
     # vehicle time runs with the wall clock at time scale 1
     offsets = [t["vehicle_s"] - t["monotonic_s"] for t in in_stall]
     assert max(offsets) - min(offsets) < 0.002, offsets
+
+
+def _cpu_seconds(pid: int) -> float:
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def test_a_disarmed_vehicle_at_time_scale_1_does_not_poll_the_whole_tick() -> None:
+    """Waiting for its station (or for one to engage its lockstep), scamp-sim polls the last
+    6 ms of each 20 ms tick, not all of it: 30% of a core at most, where it was a whole core
+    (a loaded machine gives it less, never more)."""
+    with SimProcess("--lockstep") as sim:
+        pid = sim._proc.pid
+        time.sleep(0.5)
+        before, started = _cpu_seconds(pid), time.monotonic()
+        time.sleep(3.0)
+        share = (_cpu_seconds(pid) - before) / (time.monotonic() - started)
+    assert share < 0.5, f"{share:.0%} of a core"
