@@ -37,7 +37,7 @@ from benchmarks.machine import (
 )
 from firmware_sim import Emulator, EmulatorConfig
 from firmware_sim.body import BodyModel
-from station.lifetime import end_with_parent
+from station.runtime.lifetime import end_with_parent
 
 
 def virtual_speed(vehicle_seconds: float, body: str | None = None) -> float:

@@ -33,7 +33,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks.machine import describe
-from station.run_cli import DEMO_SESSIONS
+from station.commands.run import DEMO_SESSIONS
 
 
 def pty_round_trip_us(n: int = 2000) -> float:

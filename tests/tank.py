@@ -15,10 +15,10 @@ from firmware_sim import Emulator, EmulatorConfig
 from protocol.vehicle import Calibration
 from station.planning.actuators import PropModel, VehiclePlan
 from station.planning.authority import Authority, attitude_only
+from station.planning.poses import pose_matrix
 from station.session.health import HealthMonitor
 from station.session.leg_planner import best_leg
 from station.session.level1 import LegAsk
-from station.session.poses import pose_matrix
 
 RATE_HZ = 50.0
 ZERO = (0,) * 6

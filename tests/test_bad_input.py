@@ -9,7 +9,7 @@ import pytest
 
 from conformance.cli import main as conformance_main
 from firmware_sim.cli import main as sim_main
-from station.cli import main as station_main
+from station.commands.main import main as station_main
 
 NOT_TEXT = "/bin/sh"  # a file that is not text
 A_FOLDER = "/"

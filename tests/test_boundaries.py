@@ -3,6 +3,7 @@ nothing of ours; scamp_cli, the console scripts' shared helpers, is above it and
 rest; conformance checks any vehicle through protocol alone."""
 
 import ast
+import importlib.util
 from pathlib import Path
 
 import pytest
@@ -45,3 +46,34 @@ def test_the_codec_does_no_io_and_holds_no_cli() -> None:
     for path in (ROOT / "protocol").rglob("*.py"):
         assert not _imports(path) & io_modules, path.name
     assert not (ROOT / "protocol" / "conformance").exists()
+
+
+def _draw_rooms():
+    spec = importlib.util.spec_from_file_location("draw_rooms", ROOT / "tools" / "draw_rooms.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_no_room_imports_a_room_that_imports_it_back() -> None:
+    """Each package folder is a room; the rooms' imports run one way (docs/architecture.md)."""
+    rooms = _draw_rooms()
+    graph = rooms.room_graph()
+    assert {"station.commands", "station.session", "station.identify"} <= set(graph)
+    assert rooms.cycles(graph) == []
+
+
+def test_the_architecture_page_draws_todays_imports() -> None:
+    """docs/architecture.md's drawing is what tools/draw_rooms.py draws of the code now."""
+    rooms = _draw_rooms()
+    page = (ROOT / "docs" / "architecture.md").read_text()
+    drawn = page.split("```mermaid\n", 1)[1].split("```", 1)[0].strip()
+    assert drawn == rooms.mermaid(rooms.room_graph()), "run: python3 tools/draw_rooms.py"
+
+
+def test_the_commands_are_one_room() -> None:
+    """What scamp-station runs by name lives in station/commands; station's top holds only
+    its package files."""
+    top = sorted(f.name for f in (ROOT / "station").glob("*.py"))
+    assert top == ["__init__.py", "__main__.py"]

@@ -13,7 +13,7 @@ import protocol as p
 from conformance import run_suite
 from firmware_sim import Emulator, EmulatorConfig
 from firmware_sim.pty_server import PtyServer
-from station.sim_process import SimProcess
+from station.runtime.sim_process import SimProcess
 
 
 def _conformance(*words: str) -> subprocess.CompletedProcess:

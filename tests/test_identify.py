@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from firmware_sim.prop_profile import PropProfile, PropResponse
-from station.cli import main
+from station.commands.main import main
 
 PROFILE = """
 delay = 0.2

@@ -5,7 +5,7 @@ import json
 import signal
 import time
 
-from station.sim_process import SimProcess
+from station.runtime.sim_process import SimProcess
 from tests.session_helpers import session_folder, station_run_to_first_leg
 
 

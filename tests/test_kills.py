@@ -103,7 +103,7 @@ def test_a_results_folder_that_fills_up_stops_the_session_in_one_line(tmp_path) 
     refused, prints the summary it could not write, and exits 2."""
     import subprocess
 
-    from station.sim_process import SimProcess
+    from station.runtime.sim_process import SimProcess
 
     full = tmp_path / "full"
     if not _tiny_folder(full, "200k"):

@@ -15,6 +15,7 @@ from protocol.vehicle import Calibration
 from station.planning import se3
 from station.planning.actuators import PropModel
 from station.planning.authority import Authority
+from station.planning.poses import errors
 from station.session.aim import Aim
 from station.session.config import Level1Settings, Maneuver
 from station.session.current import StillWaterCurrent
@@ -22,7 +23,6 @@ from station.session.errors import SessionAbort
 from station.session.health import Failsafe, HealthMonitor, PropHealthChanged
 from station.session.level1 import Level1
 from station.session.level2 import Level2
-from station.session.poses import errors
 from tests.tank import Tank, TankPilot
 
 PARK = Maneuver(script="park-a", gamma=(0, 0, 0, 0, 0.05, 0), tf=16, eps=0.05, m=7)

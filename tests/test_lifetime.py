@@ -15,8 +15,8 @@ PARENT = r"""
 import sys, time
 from concurrent.futures import ProcessPoolExecutor
 import multiprocessing as mp, os
-from station.lifetime import planning_worker_init
-from station.sim_process import SimProcess
+from station.session.planning_pool import planning_worker_init
+from station.runtime.sim_process import SimProcess
 
 with SimProcess("--time-scale", "1") as sim:
     pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"),

@@ -5,7 +5,7 @@ and its parting zero and disarm reach the vehicle once it hears again."""
 import json
 import time
 
-from station.sim_process import SimProcess
+from station.runtime.sim_process import SimProcess
 from tests.processes import resume, stop
 from tests.session_helpers import session_folder, station_run_to_first_leg
 

@@ -19,7 +19,7 @@ import protocol as p
 import station.runtime.lockstep as lockstep
 from protocol.out_of_band import OutOfBandSplitter
 from station.runtime.link import VehicleLink
-from station.sim_process import SimProcess
+from station.runtime.sim_process import SimProcess
 
 pytestmark = pytest.mark.asyncio
 

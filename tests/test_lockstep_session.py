@@ -10,7 +10,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from station.sim_process import SimProcess
+from station.runtime.sim_process import SimProcess
 from tests.processes import children, resume, stop
 from tests.session_helpers import session_folder, station_run_to_first_leg
 

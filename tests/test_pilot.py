@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from station.sim_process import SimProcess
+from station.runtime.sim_process import SimProcess
 from tests.pilot_helpers import euler_deg, fly, heading_deg, script
 from tests.rfc2217_server import rfc2217_server
 from tests.session_helpers import ROOT

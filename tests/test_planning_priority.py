@@ -5,7 +5,8 @@ session); PLANNING_NICENESS below it in real time, where the stream must keep th
 import os
 
 from station.session.config import load
-from station.session.runner import PLANNING_NICENESS, SessionRunner, new_planning_pool
+from station.session.planning_pool import PLANNING_NICENESS, new_planning_pool
+from station.session.runner import SessionRunner
 from tests.session_helpers import SESSIONS
 
 

@@ -12,7 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from station.sim_process import SimProcess
+from station.runtime.sim_process import SimProcess
 from tests.rfc2217_server import rfc2217_server
 from tests.session_helpers import ROOT
 

@@ -8,7 +8,7 @@ import pytest
 
 import protocol as p
 from station.planning import paper_scripts, se3
-from station.session.poses import mean_pose, pose_matrix, relative_gamma
+from station.planning.poses import mean_pose, pose_matrix, relative_gamma
 
 
 def _pose(t_ms: int, xyz: tuple[float, float, float], yaw_deg: float) -> p.Pose:

@@ -7,12 +7,13 @@ import json
 import os
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
 import protocol as p
 from firmware_sim.pty_reader import WriterPace, presumed_writes
-from station.sim_process import SimProcess
+from station.runtime.sim_process import SimProcess
 from tests.processes import resume, stop
 
 
@@ -229,7 +230,7 @@ def test_a_stall_shows_in_the_summary_as_late_ticks_at_its_moment(tmp_path) -> N
 
 
 def _cpu_seconds(pid: int) -> float:
-    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 

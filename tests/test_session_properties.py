@@ -10,8 +10,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from station.session.bundled_files import bundled
 from station.session.config import Session, SessionError, load, loads
-from station.sessions import bundled
 
 BASES = {name: tomllib.loads(path.read_text()) for name, path in bundled().items()}
 

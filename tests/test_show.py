@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from station.cli import main
+from station.commands.main import main
 from tests.session_helpers import run_session
 
 

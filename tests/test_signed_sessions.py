@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from station.sim_process import SimProcess
+from station.runtime.sim_process import SimProcess
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -9,7 +9,7 @@ import pytest
 import serial
 
 import protocol as p
-from station.sim_process import SimProcess
+from station.runtime.sim_process import SimProcess
 
 SIM = (sys.executable, "-m", "firmware_sim")
 

@@ -153,7 +153,7 @@ async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_sho
     import json
     import time
 
-    from station.sim_process import SimProcess
+    from station.runtime.sim_process import SimProcess
 
     truth = tmp_path / "truth.jsonl"
     with SimProcess("--truth-log", str(truth), "--lag", "0", "--delay", "0") as sim:

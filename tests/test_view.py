@@ -8,7 +8,7 @@ from rich.console import Console
 
 import protocol as p
 from station.planning.authority import Authority
-from station.session.poses import target_matrix
+from station.planning.poses import target_matrix
 from station.session.progress import SessionProgress
 from station.session.view import SessionView, health_text, progress_text
 

@@ -5,7 +5,7 @@ import json
 import subprocess
 import sys
 
-from station.sim_process import SimProcess
+from station.runtime.sim_process import SimProcess
 from tests.session_helpers import ROOT, station_process
 
 

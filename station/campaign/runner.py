@@ -186,7 +186,7 @@ def _ignore_stop_signals() -> None:
     vehicle, keeps what finished and shuts the cluster down)."""
     import threading
 
-    from ..lifetime import ignore_stop_signals
+    from ..runtime.lifetime import ignore_stop_signals
 
     if threading.current_thread() is threading.main_thread():
         ignore_stop_signals()

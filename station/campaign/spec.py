@@ -36,9 +36,9 @@ import numpy as np
 
 from protocol import ScampError
 
+from ..session.bundled_files import resolve
 from ..session.config import Session, SessionError, load
 from ..session.overrides import OverrideError, split_key
-from ..sessions import resolve
 
 DRAWS = ("uniform", "normal", "loguniform", "choice")
 

@@ -29,10 +29,12 @@ from scamp_cli.keys import SigningKey
 
 from ..planning.axes import AXES
 from ..planning.bracket_cycles import direct_axes
+from ..planning.poses import pose_matrix
 from ..planning.prop_specs import VehicleProfile
 from ..runtime.frame_log import FrameLog
 from ..runtime.link import VehicleLink
 from ..runtime.ports import in_process_url
+from ..runtime.sim_process import SimProcess, embedded_vehicle_words
 from ..runtime.streamer import CommandStreamer
 from ..session.config import SessionError
 from ..session.folder import SessionFolder
@@ -40,8 +42,6 @@ from ..session.folder_writes import FolderWrites
 from ..session.foxglove_record import FoxgloveRecord
 from ..session.live_view import LiveView
 from ..session.outputs import SessionOutputs
-from ..session.poses import pose_matrix
-from ..sim_process import SimProcess, embedded_vehicle_words
 from .faults import PilotFault
 from .flight import DEFAULT_PERIOD_S, CycleBook, HandFlight
 from .mixer import Mixer

@@ -23,9 +23,9 @@ import protocol as p
 from protocol.vehicle import N_PROPS, ROTATION_AXIS, TRANSLATION_AXIS
 
 from ..planning import se3
+from ..planning.poses import pose_matrix
 from ..runtime.link import VehicleLink
 from ..runtime.streamer import CommandStreamer
-from ..session.poses import pose_matrix
 from .homing import Homing
 
 STEP_COMMAND = 100

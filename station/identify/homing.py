@@ -21,10 +21,10 @@ import protocol as p
 from protocol.vehicle import N_PROPS, Calibration
 
 from ..planning import se3
+from ..planning.poses import errors, mean_pose, pose_matrix
 from ..planning.prop_specs import PropSpec
 from ..runtime.link import VehicleLink
 from ..runtime.streamer import CommandStreamer
-from ..session.poses import errors, mean_pose, pose_matrix
 
 TOLERANCE_DEG = 1.0  # the "where it found it": within 1 degree and 5 mm
 TOLERANCE_MM = 5.0

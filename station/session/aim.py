@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..planning.poses import relative_gamma
 from .current import StillWaterCurrent
-from .poses import relative_gamma
 
 MIN_LEAD_S = 1.0  # vehicle seconds from a measured pose to the start of a flight, at least
 PLAN_BUDGET_FACTOR = 1.5  # times what the last planning took

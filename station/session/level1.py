@@ -17,10 +17,10 @@ from ..planning import se3
 from ..planning.actuators import PropModel, VehiclePlan
 from ..planning.authority import Authority
 from ..planning.planner import leg_target
+from ..planning.poses import errors, relative_gamma, target_matrix
 from .aim import Aim
 from .config import MAX_POSE_SAMPLES, Level1Settings, Maneuver
 from .leg_planner import LegRequest, preferred_script
-from .poses import errors, relative_gamma, target_matrix
 from .result import Level1Stop
 
 # of the Level 1 tolerance: the shortest correction predicted to land this close is taken

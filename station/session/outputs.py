@@ -14,9 +14,9 @@ import numpy as np
 import protocol as p
 
 from ..planning import se3
+from ..planning.poses import pose_matrix
 from .folder import SessionFolder
 from .folder_writes import FolderWrites
-from .poses import pose_matrix
 
 if TYPE_CHECKING:
     from .result import SessionResult

@@ -18,6 +18,7 @@ from ..planning.actuators import PropModel, VehiclePlan
 from ..planning.authority import attitude_only, controllability
 from ..planning.errors import PlanningError
 from ..planning.feasibility import Verdict, verdict
+from ..planning.poses import mean_pose
 from ..planning.prop_specs import VehicleProfile
 from ..runtime.link import VehicleLink
 from ..runtime.streamer import CommandStreamer
@@ -35,7 +36,6 @@ from .level1 import LegAsk, Level1
 from .level2 import Level2
 from .outputs import SessionOutputs
 from .phases import Phase, Phases
-from .poses import mean_pose
 from .progress import SessionProgress
 from .result import PlanRecord
 from .view import SessionView

@@ -9,13 +9,11 @@ import asyncio
 import contextlib
 import json
 import math
-import multiprocessing as mp
-import os
 import shutil
 import signal
 import time
 import traceback
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import AsyncExitStack
 from dataclasses import replace
@@ -29,14 +27,14 @@ from scamp_cli import package_version, stop_signal, stop_words
 from scamp_cli.keys import KeyFileError, SigningKey, read_key
 
 from ..identify.props_seen import props_seen, props_seen_each
-from ..lifetime import planning_worker_init, stop_signals_blocked, yield_to_stream
 from ..planning.errors import PlanningError
+from ..planning.poses import errors, relative_gamma
 from ..planning.prop_specs import VehicleProfile
 from ..runtime.frame_log import FrameLog
 from ..runtime.link import CLOCK_CHOICES, VehicleLink
 from ..runtime.ports import in_process_url
+from ..runtime.sim_process import SimProcess, embedded_vehicle_words
 from ..runtime.streamer import CommandStreamer
-from ..sim_process import SimProcess, embedded_vehicle_words
 from .authority_left import authority_left
 from .checks import evaluate
 from .config import Session, SessionError
@@ -48,11 +46,11 @@ from .live_view import LiveView
 from .outputs import SessionOutputs
 from .phases import Phase, Phases
 from .pilot import LinkPilot
-from .poses import errors, relative_gamma
+from .planning_pool import PLANNING_NICENESS, new_planning_pool, yield_to_stream
 from .result import Ending, FinalPose, SessionResult
 from .view import SessionView
 
-__all__ = ["SessionAbort", "SessionRunner", "interrupted_why", "new_planning_pool"]
+__all__ = ["SessionAbort", "SessionRunner", "interrupted_why"]
 
 FINAL_HELLO_TIMEOUT_S = 0.3  # wall seconds a try of the closing handshake waits
 
@@ -65,24 +63,6 @@ def interrupted_why() -> str:
         if sig == signal.SIGINT
         else f"{stop_words(sig)} (props zeroed, vehicle disarmed)"
     )
-
-
-PLANNING_NICENESS = 10  # how far below the station a real-time session's planning runs
-
-
-def new_planning_pool() -> ProcessPoolExecutor:
-    """One planning worker process, started now, at the station's priority (a session in
-    real time lowers it: `_yield_planning_to_stream`); it ends with the station and leaves
-    stop signals to it."""
-    with stop_signals_blocked():
-        pool = ProcessPoolExecutor(
-            max_workers=1,
-            mp_context=mp.get_context("spawn"),
-            initializer=planning_worker_init,
-            initargs=(os.getpid(),),
-        )
-        pool.submit(int)  # the worker process starts here, with the signals blocked
-    return pool
 
 
 def _session_key(session: Session) -> SigningKey | None:

@@ -13,8 +13,8 @@ import numpy as np
 
 from scamp_cli import number, output_file, whole_number
 
-from .planning.errors import PlanningError
-from .planning.planner import SCRIPT_NAMES, Plan, plan
+from ..planning.errors import PlanningError
+from ..planning.planner import SCRIPT_NAMES, Plan, plan
 
 EPS = number(0, 1, above=True)
 TF_S = number(0, 3600, above=True)
@@ -185,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
         d = as_dict(p, args.rate)
         wrote = write_samples(args.samples, p, args.rate) if args.samples else None
         if args.plot:
-            from .planning.figures import plot_script
+            from ..planning.figures import plot_script
 
             plot_script(p.script, args.plot)
     except PlanningError as err:

@@ -1,14 +1,13 @@
-"""Child processes that end with the station: the embedded scamp-sim and the planning
-worker. On Linux the kernel signals a child when its parent dies, even by SIGKILL
-(prctl PR_SET_PDEATHSIG), so a killed station leaves no vehicle or planner running;
-elsewhere a child outlives a killed parent, as before."""
+"""Child processes that end with the station (the embedded scamp-sim, the planning worker),
+and the stop signals every console script ends on. On Linux the kernel signals a child when
+its parent dies, even by SIGKILL (prctl PR_SET_PDEATHSIG), so a killed station leaves no
+vehicle or planner running; elsewhere a child outlives a killed parent."""
 
 from __future__ import annotations
 
 import contextlib
 import ctypes
 import ctypes.util
-import os
 import signal
 import sys
 import threading
@@ -30,29 +29,6 @@ def end_with_parent(sig: int = signal.SIGTERM) -> None:
     """Ask for `sig` when the parent process dies (Linux; a no-op elsewhere)."""
     if _LIBC is not None:
         _LIBC.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
-
-
-def planning_worker_init(parent_pid: int) -> None:
-    """The planning worker's start: end with the station, and import what planning needs
-    now, while the station meets its vehicle. It starts at the station's own priority
-    (`yield_to_stream` lowers it for a session in real time)."""
-    # it ignores SIGTERM (below), so the station's death is a SIGKILL to it: a worker only
-    # computes, and has nothing to leave tidy
-    end_with_parent(signal.SIGKILL)
-    if os.getppid() != parent_pid:  # the station died before the request took hold
-        os._exit(1)
-    ignore_stop_signals()
-    from .session import leg_planner  # noqa: F401
-
-
-def yield_to_stream(niceness: int) -> None:
-    """In the planning worker, for a session in real time: planning bursts must not take
-    the CPU from the stream, so the worker runs `niceness` below the station. Not in
-    lockstep, where vehicle time stands still while a plan is computed: there the plan is
-    what the whole session waits for, and a worker at nice 10 beside busy neighbours got a
-    tenth of a core (park-yaw-failure beside three CPU hogs held 12.3 s of wall time for
-    plans that take 0.75 s on a quiet machine)."""
-    os.nice(niceness)
 
 
 STOP_SIGNALS = tuple(scamp_cli.STOP_SIGNALS)  # the signals every console script stops on

@@ -6,7 +6,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from .session.config import SessionError
+from .config import SessionError
 
 _BUNDLED = resources.files("station") / "bundled"
 

@@ -22,12 +22,12 @@ from scamp_cli import (
 )
 from scamp_cli.keys import add_key_arguments, key_words, signing_key
 
-from .runtime.link import VehicleLink
-from .session.config import SessionError
-from .session.foxglove_record import FoxgloveRecord
-from .session.live_view import LiveView, add_foxglove_argument
-from .session.view import health_text, props_text
-from .sim_process import SimProcess
+from ..runtime.link import VehicleLink
+from ..runtime.sim_process import SimProcess
+from ..session.config import SessionError
+from ..session.foxglove_record import FoxgloveRecord
+from ..session.live_view import LiveView, add_foxglove_argument
+from ..session.view import health_text, props_text
 
 PERIOD_MS = whole_number(0, 65535)  # SET_RATE's period, a u16
 

@@ -12,7 +12,7 @@ from pathlib import Path
 from scamp_cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_PASSED, add_port_argument, output_file
 from scamp_cli.keys import add_key_arguments, signing_key
 
-from .runtime.lockstep import lockstep_loop_factory
+from ..runtime.lockstep import lockstep_loop_factory
 
 
 def _sim_options(text: str) -> str:
@@ -52,7 +52,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     # imported here: the fits need scipy.optimize (half a second), which no other
     # command of scamp-station should wait for
-    from .identify.identification import identify, write
+    from ..identify.identification import identify, write
 
     if args.port is not None and args.sim:
         print("scamp-station identify: --sim is for the embedded vehicle", file=sys.stderr)

@@ -27,9 +27,14 @@ from scamp_cli import (
 )
 from scamp_cli.keys import KeyFileError, add_key_arguments, write_key
 
-from . import identify_cli, pilot_cli, plan_cli, run_cli, show_cli, watch_cli
-from .campaign import cli as campaign_cli
-from .sim_process import SimProcess
+from ..campaign import cli as campaign_cli
+from ..runtime.sim_process import SimProcess
+from . import identify as identify_cli
+from . import pilot as pilot_cli
+from . import plan as plan_cli
+from . import run as run_cli
+from . import show as show_cli
+from . import watch as watch_cli
 
 
 def cmd_conformance_demo(args: argparse.Namespace) -> int:
@@ -48,7 +53,7 @@ def cmd_conformance_demo(args: argparse.Namespace) -> int:
 
 def cmd_sessions(args: argparse.Namespace) -> int:
     """The bundled sessions (or campaigns) with their descriptions, or one of them whole."""
-    from .sessions import bundled, description
+    from ..session.bundled_files import bundled, description
 
     kind = "campaigns" if args.campaigns else "sessions"
     files = bundled(kind)
@@ -73,7 +78,7 @@ def cmd_sessions(args: argparse.Namespace) -> int:
 
 
 def cmd_figures(args: argparse.Namespace) -> int:
-    from .planning.figures import paper_figures
+    from ..planning.figures import paper_figures
 
     for path in paper_figures(args.folder):
         print(path)
@@ -81,7 +86,7 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
 
 def cmd_accuracy(args: argparse.Namespace) -> int:
-    from .planning.figures import accuracy_table, plot_accuracy, slope
+    from ..planning.figures import accuracy_table, plot_accuracy, slope
 
     rows = accuracy_table()
     print("eps       script (a), gamma_f = eps*g   script (b), gamma_f = eps^2*g")

@@ -9,7 +9,7 @@ import numpy as np
 
 import protocol as p
 
-from ..planning import se3
+from . import se3
 
 
 def pose_matrix(pose: p.Pose) -> np.ndarray:

@@ -18,13 +18,13 @@ from scamp_cli import (
 )
 from scamp_cli.keys import KeyFileError, add_key_arguments, signing_key
 
-from .hand.faults import FaultSpecError, parse_fault
-from .hand.flight import DEFAULT_PERIOD_S
-from .hand.scripted import ScriptedInput, ScriptError, read_script
-from .hand.session import HandSession, InputSource, PilotError, PilotOptions, PilotResult
-from .planning.prop_specs import VehicleProfile, VehicleProfileError
-from .runtime.lockstep import lockstep_loop_factory
-from .session.live_view import add_foxglove_argument
+from ..hand.faults import FaultSpecError, parse_fault
+from ..hand.flight import DEFAULT_PERIOD_S
+from ..hand.scripted import ScriptedInput, ScriptError, read_script
+from ..hand.session import HandSession, InputSource, PilotError, PilotOptions, PilotResult
+from ..planning.prop_specs import VehicleProfile, VehicleProfileError
+from ..runtime.lockstep import lockstep_loop_factory
+from ..session.live_view import add_foxglove_argument
 
 
 def _fault(text: str) -> object:
@@ -164,7 +164,7 @@ def _source(args: argparse.Namespace) -> InputSource | None:
         except ScriptError as err:
             raise PilotError(str(err)) from None
     if args.gamepad:
-        from .hand.gamepad import GamepadError, GamepadInput, open_pad, read_map
+        from ..hand.gamepad import GamepadError, GamepadInput, open_pad, read_map
 
         try:
             mapping = read_map(args.gamepad_map)
@@ -183,7 +183,7 @@ def _fly(session: HandSession, source: InputSource | None) -> PilotResult:
     if source is not None:
         with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
             return runner.run(session.run(source))
-    from .hand.keys_app import fly_with_keys
+    from ..hand.keys_app import fly_with_keys
 
     flight = fly_with_keys(session)
     for line in session.events:  # what the screen showed, kept on the terminal
@@ -198,7 +198,7 @@ def _fly(session: HandSession, source: InputSource | None) -> PilotResult:
 
 def run(args: argparse.Namespace) -> int:
     if args.gamepad_map_show:
-        from .hand.gamepad import default_map_text
+        from ..hand.gamepad import default_map_text
 
         sys.stdout.write(default_map_text())
         return 0

@@ -1,0 +1,1 @@
+"""scamp-station's commands: each one's arguments and what it runs (`main` dispatches)."""
