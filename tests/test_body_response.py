@@ -146,8 +146,9 @@ def test_the_plan_keeps_the_bodys_impulse_and_fits_8_bits() -> None:
     props = PropModel(0.3, 0.1, None, SCAMP_RESPONSE)
     leg = plan("park-a", (0, 0, 0, 0, 0.05, 0), 16, 0.05, 7, ignore_limits=True)
     request = LegRequest(
-        ((16.0, (0, 0, 0, 0, 0.05, 0)),), "park-a", leg.authority, props, RATE_HZ,
-        Calibration(), True, 0.05, 7, True, 0.0,
+        candidates=((16.0, (0, 0, 0, 0, 0.05, 0)),), script="park-a", authority=leg.authority,
+        props=props, rate_hz=RATE_HZ, calibration=Calibration(), compensate=True, eps=0.05,
+        periods=7, refined=True, good_enough=0.0,
     )  # fmt: skip
     vp = best_leg(request)
     assert vp.script.t_f > 2 * 16

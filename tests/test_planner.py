@@ -210,12 +210,12 @@ def test_a_small_level_1_correction_is_predicted_to_land_within_a_tenth_of_a_mm(
     gamma = (0, 0, 0, 0, 0.002, 0)
     vp = best_leg(
         LegRequest(
-            ((48.0, gamma),),
-            "b",
-            Authority.parse("b"),
-            PropModel(0.3, 0.1),
-            50.0,
-            Calibration(),
+            candidates=((48.0, gamma),),
+            script="b",
+            authority=Authority.parse("b"),
+            props=PropModel(0.3, 0.1),
+            rate_hz=50.0,
+            calibration=Calibration(),
             compensate=True,
             refined=True,
         )

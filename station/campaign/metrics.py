@@ -67,7 +67,7 @@ def row_of(
         "vehicle_s": _number(result.clock.get("vehicle_s")),
         # the feasibility verdict: "infeasible" when physics forbade the run (it is not
         # counted as failed), else "feasible"
-        "verdict": str((result.verdict or {}).get("verdict", "feasible")),
+        "verdict": "infeasible" if result.verdict and not result.verdict.feasible else "feasible",
         "passed": passed,
         "failed_checks": failing,
         "error": result.error or "",

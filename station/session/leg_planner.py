@@ -33,7 +33,7 @@ class LegError(PlanningError):
     """Why a leg could not be planned (one sentence)."""
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class LegRequest:
     """Everything a worker process needs to plan one leg. `candidates`: (duration, relative
     target) pairs to try; the shortest predicted to land within `good_enough` (radians and

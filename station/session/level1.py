@@ -59,17 +59,17 @@ class LegAsk:
             script = preferred_script(authority)
             eps, periods = None, None
         return LegRequest(
-            self.candidates,
-            script,
-            authority,
-            props,
-            rate_hz,
-            calibration,
-            compensate,
-            eps,
-            periods,
-            self.refined,
-            self.good_enough,
+            candidates=self.candidates,
+            script=script,
+            authority=authority,
+            props=props,
+            rate_hz=rate_hz,
+            calibration=calibration,
+            compensate=compensate,
+            eps=eps,
+            periods=periods,
+            refined=self.refined,
+            good_enough=self.good_enough,
         )
 
 

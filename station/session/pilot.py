@@ -50,6 +50,7 @@ class LinkPilot:
 
     def __init__(
         self,
+        *,
         session: Session,
         link: VehicleLink,
         streamer: CommandStreamer,

@@ -6,7 +6,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 from enum import StrEnum
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from ..planning.feasibility import Verdict
 
 
 class Ending(StrEnum):
@@ -97,6 +100,17 @@ class CheckOutcome:
 
 
 @dataclass(frozen=True, slots=True)
+class FlightReport:
+    """What flying the session came to: flown to the end, with the final pose measured; or
+    stopped short, with why and how it ended."""
+
+    ok: bool = False
+    final: FinalPose | None = None
+    error: str | None = None
+    ending: Ending | None = None
+
+
+@dataclass(frozen=True, slots=True)
 class SessionResult:
     """One session's outcome. `ok`: flown to the end (the checks may still fail)."""
 
@@ -124,7 +138,7 @@ class SessionResult:
     props_seen: dict[str, Any] | None = None
     prop_model: dict[str, Any] | None = None  # the props as the plans modelled them
     t_start: float = 0.0  # vehicle time the first leg began: fault times count from it
-    verdict: dict[str, Any] | None = None  # the feasibility verdict: the last one made
+    verdict: Verdict | None = None  # the feasibility verdict: the last one made
     checks: tuple[CheckOutcome, ...] = ()
     summary_lines: tuple[str, ...] = ()  # summary.txt, also printed by the CLIs
 
@@ -175,7 +189,7 @@ class SessionResult:
         if self.prop_model is not None:
             out["prop_model"] = self.prop_model
         if self.verdict is not None:
-            out["verdict"] = self.verdict
+            out["verdict"] = self.verdict.summary()
         out |= {
             "t_start": self.t_start,
             "checks": [asdict(c) for c in self.checks],

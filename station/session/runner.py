@@ -16,7 +16,7 @@ import traceback
 from concurrent.futures import Executor
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import AsyncExitStack
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -47,7 +47,7 @@ from .outputs import SessionOutputs
 from .phases import Phase, Phases
 from .pilot import LinkPilot
 from .planning_pool import PLANNING_NICENESS, new_planning_pool, yield_to_stream
-from .result import Ending, FinalPose, SessionResult
+from .result import Ending, FinalPose, FlightReport, SessionResult
 from .view import SessionView
 
 __all__ = ["SessionAbort", "SessionRunner", "interrupted_why"]
@@ -174,16 +174,16 @@ class SessionRunner:
                 raise SessionError(
                     f"cannot write {self.folder / 'telemetry.csv'}: {err.strerror or err}"
                 ) from None
-            fields: dict[str, Any] = {}
+            report = FlightReport()
             interrupted: asyncio.CancelledError | None = None
             try:
                 async with vehicle:
                     try:
-                        fields = await self._fly(link, outputs)
+                        report = await self._fly(link, outputs)
                     finally:
                         self.phases.go(Phase.FINISHING, link.clock.now())
             except (p.ScampError, PlanningError) as err:
-                fields = self._stopped(err, self._ending_of(link, err))
+                report = self._stopped(err, self._ending_of(link, err))
             except Exception as err:  # a fault of the station's own: said, and kept
                 with contextlib.suppress(OSError):  # a folder that takes nothing more
                     (self.folder / "error.txt").write_text(traceback.format_exc())
@@ -191,11 +191,11 @@ class SessionRunner:
                     f"internal error ({type(err).__name__}: {err}); the traceback is in "
                     f"{self.folder / 'error.txt'}"
                 )
-                fields = self._stopped(why, Ending.STOPPED)
+                report = self._stopped(why, Ending.STOPPED)
             except asyncio.CancelledError as err:  # Ctrl-C: asyncio.run cancels the session
-                fields = self._stopped(interrupted_why(), Ending.INTERRUPTED)
+                report = self._stopped(interrupted_why(), Ending.INTERRUPTED)
                 interrupted = err
-            result = await self._result(link, fields)
+            result = await self._result(link, report)
             result = replace(result, summary_lines=outputs.close(result))
             self.phases.go(Phase.ENDED, link.clock.now())
         if interrupted is not None:
@@ -210,8 +210,37 @@ class SessionRunner:
         if self._own_pool:
             self.pool.submit(yield_to_stream, PLANNING_NICENESS)
 
-    async def _fly(self, link: VehicleLink, outputs: SessionOutputs) -> dict[str, Any]:
+    async def _fly(self, link: VehicleLink, outputs: SessionOutputs) -> FlightReport:
         """Meet the vehicle, arm, fly every maneuver, hold and measure the final pose."""
+        met = await self._meet(link)
+        streamer = CommandStreamer(link, self.session.stream_hz)
+        pilot = LinkPilot(
+            session=self.session,
+            link=link,
+            streamer=streamer,
+            pool=self.pool,
+            phases=self.phases,
+            outputs=outputs,
+            writes=self.writes,
+            record=self.record,
+            view=self.view,
+            say=self._say,
+            profile=met.profile,
+        )
+        self.pilot = pilot
+        await pilot.measure()
+        stream = asyncio.create_task(streamer.run(), name="scamp-stream")
+        try:
+            await self._arm(link, pilot)
+            await self._fly_maneuvers(pilot, met.info.simulator)
+            return await self._hold(pilot)
+        finally:
+            pilot.flight.hold()
+            await self._finish(link, streamer, stream)
+
+    async def _meet(self, link: VehicleLink) -> Met:
+        """The handshake and the clock (lockstep or real time), the vehicle said; identified
+        if the session asks; a simulator reset and given the session's current; the rates."""
         self.phases.go(Phase.MEETING)
         if self.live is not None:
             self._say(f"Foxglove live view: connect to {self.live.url}", timed=False)
@@ -241,48 +270,37 @@ class SessionRunner:
             if any(self.session.current_mm_s):
                 await link.expect_ok(p.SimCurrent(self.session.current_mm_s))
         await link.set_rates(self.session.status_ms, self.session.pose_ms)
-        streamer = CommandStreamer(link, self.session.stream_hz)
-        pilot = LinkPilot(
-            self.session,
-            link,
-            streamer,
-            self.pool,
-            self.phases,
-            outputs,
-            self.writes,
-            self.record,
-            self.view,
-            self._say,
-            profile,
+        return Met(info, profile)
+
+    async def _arm(self, link: VehicleLink, pilot: LinkPilot) -> None:
+        """ARM, the start pose measured, and the props' health judged before the flight."""
+        self.phases.go(Phase.ARMING, link.clock.now())
+        await link.arm()
+        pilot.t_start = link.clock.now()  # until the first leg starts
+        self.start_pose, _ = await pilot.measure()
+        pilot.level2.judge_health(pilot.health.prop_ok, "before the flight")
+
+    async def _fly_maneuvers(self, pilot: LinkPilot, simulator: bool) -> None:
+        """Each maneuver through Level 1, the session's faults injected meanwhile."""
+        faults = asyncio.create_task(
+            pilot.faults.run(pilot.first_leg, lambda: pilot.t_start, simulator)
         )
-        self.pilot = pilot
-        await pilot.measure()
-        stream = asyncio.create_task(streamer.run(), name="scamp-stream")
         try:
-            self.phases.go(Phase.ARMING, link.clock.now())
-            await link.arm()
-            pilot.t_start = link.clock.now()  # until the first leg starts
-            self.start_pose, _ = await pilot.measure()
-            pilot.level2.judge_health(pilot.health.prop_ok, "before the flight")
-            faults = asyncio.create_task(
-                pilot.faults.run(pilot.first_leg, lambda: pilot.t_start, info.simulator)
-            )
-            try:
-                for i, maneuver in enumerate(self.session.maneuvers, 1):
-                    pilot.begin_maneuver()
-                    await pilot.level1.maneuver(maneuver, i)
-            finally:
-                faults.cancel()
-            pilot.faults.note_the_rest(link.clock.now() - pilot.t_start)
-            self.phases.go(Phase.HOLDING, link.clock.now())
-            pilot.activity = "holding"
-            final, pose_t = await pilot.measure()
-            if pilot.maneuver_target is not None:
-                pilot.level1.held(final, pilot.maneuver_target, pose_t)
-            return {"ok": True, "final": self._final(final, pose_t)}
+            for i, maneuver in enumerate(self.session.maneuvers, 1):
+                pilot.begin_maneuver()
+                await pilot.level1.maneuver(maneuver, i)
         finally:
-            pilot.flight.hold()
-            await self._finish(link, streamer, stream)
+            faults.cancel()
+        pilot.faults.note_the_rest(pilot.now() - pilot.t_start)
+
+    async def _hold(self, pilot: LinkPilot) -> FlightReport:
+        """Every maneuver flown: props at zero, the final pose measured and judged."""
+        self.phases.go(Phase.HOLDING, pilot.now())
+        pilot.activity = "holding"
+        final, pose_t = await pilot.measure()
+        if pilot.maneuver_target is not None:
+            pilot.level1.held(final, pilot.maneuver_target, pose_t)
+        return FlightReport(ok=True, final=self._final(final, pose_t))
 
     async def _identify(self, link: VehicleLink) -> VehicleProfile:
         """`[vehicle] identify = true`: the experiments of `scamp-station identify` on the
@@ -300,10 +318,10 @@ class SessionRunner:
             self._say(line)
         return VehicleProfile.from_tables(found.tables(), "identified by the session")
 
-    def _stopped(self, err: Exception | str, ending: Ending) -> dict[str, Any]:
+    def _stopped(self, err: Exception | str, ending: Ending) -> FlightReport:
         """The session stopped short: why, said and kept."""
         self._say(f"session stopped: {err}", "error")
-        return {"ok": False, "error": str(err), "ending": ending}
+        return FlightReport(ok=False, error=str(err), ending=ending)
 
     def _ending_of(self, link: VehicleLink, err: Exception) -> Ending:
         """Why a ScampError stopped the session: nothing started (no vehicle answered, or
@@ -524,7 +542,7 @@ class SessionRunner:
         # on a port goes back to real time
         await link.close(zero_motors=not disarmed, leave_lockstep=self.port is not None)
 
-    async def _result(self, link: VehicleLink, fields: dict[str, Any]) -> SessionResult:
+    async def _result(self, link: VehicleLink, report: FlightReport) -> SessionResult:
         """The session's result, judged by its checks, once the vehicle and link are closed."""
         pilot = self.pilot
         link_stats: dict[str, Any] = link.counters() | {
@@ -546,7 +564,10 @@ class SessionRunner:
             seed=self.seed if self.port is None else None,
             link=link_stats,
             vehicle=self._vehicle_summary(),
-            **fields,
+            ok=report.ok,
+            error=report.error,
+            ending=report.ending,
+            final=report.final,
         )
         if pilot is not None:
             result = _with_pilot(result, pilot, await self._props_seen(pilot))
@@ -644,7 +665,7 @@ def _with_pilot(
         faults_not_injected=tuple(pilot.faults.not_injected),
         faults=tuple(pilot.faults.injected),
         plans=tuple(pilot.plans),
-        verdict=pilot.level2.verdict.summary() if pilot.level2.verdict is not None else None,
+        verdict=pilot.level2.verdict,
         props_seen=seen,
         prop_model=_prop_model(pilot),
         t_start=pilot.t_start,
@@ -665,6 +686,15 @@ def _prop_model(pilot: LinkPilot) -> dict[str, Any]:
     else:
         out["source"] = "declared ([vehicle] lag and delay)"
     return out
+
+
+@dataclass(frozen=True, slots=True)
+class Met:
+    """The meeting's outcome: what the vehicle said of itself, and the props as measured
+    (the session's profile, or identify's), if any."""
+
+    info: p.HelloAck
+    profile: VehicleProfile | None
 
 
 def _hello_fields(info: p.HelloAck) -> dict[str, object]:
