@@ -84,7 +84,7 @@ async def stream_for(path: str, rate: float, seconds: float, log: Path) -> Comma
     await link.handshake()
     await asyncio.sleep(0.3)  # a few STATUS to sync the clock
     streamer = CommandStreamer(link, rate)
-    streamer.source = lambda t: (10, -10, 0, 0, 0, 0)
+    streamer.hand(lambda t: (10, -10, 0, 0, 0, 0))
     task = asyncio.create_task(streamer.run())
     await asyncio.sleep(seconds)
     streamer.stop()

@@ -88,10 +88,10 @@ async def test_a_stall_is_carried_but_a_new_source_starts_from_zero() -> None:
                 time.sleep(0.7)  # the stall itself (3.5 periods); nothing is timed against it
             return (round((t - streamer.t0) * 5),) * 6  # the slot number: a ramp
 
-        streamer.source = flight
+        streamer.hand(flight)
         task = asyncio.create_task(streamer.run())
         sent = await _sent_commands(master, 8)
-        streamer.source = lambda t: (0,) * 6
+        streamer.hand(lambda t: (0,) * 6)
         await asyncio.sleep(0)
         after = await _sent_commands(master, 3)
         streamer.stop()
@@ -128,10 +128,10 @@ async def test_zeroing_mid_stall_drops_what_was_owed() -> None:
                 import time
 
                 time.sleep(0.7)  # slots 4 and 5 are skipped: 1 + 2 owed ...
-                streamer.source = zeros  # ... when the switch comes
+                streamer.hand(zeros)  # ... when the switch comes
             return (slot,) * 6
 
-        streamer.source = flight
+        streamer.hand(flight)
         task = asyncio.create_task(streamer.run())
         sent = await _sent_commands(master, 7)
         streamer.stop()
@@ -178,7 +178,7 @@ async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_sho
                 resume(pid)
             return (60 if 10 <= k < 60 else 0,) * 6
 
-        streamer.source = step
+        streamer.hand(step)
         task = asyncio.create_task(streamer.run())
         await link.clock.sleep(0.2)
         await link.clock.sleep_until(streamer.t0 + 2.5)
@@ -232,7 +232,7 @@ async def test_deadlines_are_absolute_so_lateness_does_not_add_up() -> None:
     by the sum of its lateness."""
     async with station_link() as (link, _master):
         streamer = CommandStreamer(link, 50.0)
-        streamer.source = lambda t: (1,) * 6
+        streamer.hand(lambda t: (1,) * 6)
         task = asyncio.create_task(streamer.run())
         await asyncio.sleep(1.0)
         streamer.stop()

@@ -327,7 +327,7 @@ class HandSession:
             link.add_listener(self._heard)
             # the stream runs before the vehicle is armed (HEARTBEAT, nothing to command yet),
             # so that its watchdog is fed from the moment it is
-            streamer.source = self._source
+            streamer.hand(self._source)
             stream = asyncio.create_task(streamer.run(), name="scamp-pilot-stream")
             await link.arm()
             self._t_armed = link.clock.now()

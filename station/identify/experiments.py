@@ -177,11 +177,11 @@ class Experimenter:
             k = int(np.searchsorted(times, t, side="right")) - 1
             return commands[k] if 0 <= k < len(commands) else (0,) * N_PROPS
 
-        self.streamer.source = source
+        self.streamer.hand(source)
         try:
             await clock.sleep_until(times[-1] + 0.2)
         finally:
-            self.streamer.source = resting
+            self.streamer.hand(resting)
             self.link.remove_listener(readings.listener)
         self.vehicle_s += times[-1] - start
         if self.link.error is not None:

@@ -127,7 +127,7 @@ class Homing:
 
         await self.rates()
         link.add_listener(on_pose)
-        self.streamer.source = lambda t: command[0]
+        self.streamer.hand(lambda t: command[0])
         try:
             while clock.now() - start < MAX_FLIGHT_S:
                 await clock.sleep(0.25)
@@ -136,7 +136,7 @@ class Homing:
                 since = inside_since[0]
                 if since is not None and clock.now() - since >= HOLD_S:
                     break
-            self.streamer.source = lambda t: (0,) * N_PROPS
+            self.streamer.hand(lambda t: (0,) * N_PROPS)
             await clock.sleep(settle_s)
         finally:
             link.remove_listener(on_pose)

@@ -302,7 +302,7 @@ async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identificati
     if reset:
         await link.expect_ok(p.SimReset())
     streamer = CommandStreamer(link, STREAM_HZ)
-    streamer.source = resting
+    streamer.hand(resting)
     task = asyncio.create_task(streamer.run(), name="identify-stream")
     homing = None if reset else Homing(link, streamer)
     experimenter = Experimenter(link, streamer, homing)

@@ -57,7 +57,7 @@ class CommandStreamer:
         self.link = link
         self.rate_hz = rate_hz
         self.period = 1.0 / rate_hz
-        self.source: CommandSource = lambda t: None
+        self._source: CommandSource = lambda t: None  # what to send, at each deadline
         self.last_command: tuple[int, ...] = (0,) * 6
         self.lateness: list[float] = []  # vehicle seconds each frame left after its deadline
         self.missed = 0  # deadlines skipped because the station woke more than a period late
@@ -71,6 +71,17 @@ class CommandStreamer:
         self.spin_s = min(SPIN_S, 0.3 * self.period) if link.clock.time_scale <= 1 else 0.0
         self._carry: list[float] = [0.0] * 6
         self.ledger: CommandLedger | None = None  # what the vehicle should be applying, per tick
+
+    @property
+    def source(self) -> CommandSource:
+        """What the stream sends at each deadline: the one handed to it last."""
+        return self._source
+
+    def hand(self, source: CommandSource) -> None:
+        """From the next deadline on, the stream sends what `source` says. The one way the
+        source changes (a flight, an experiment, the homing, a hand flight each hand theirs
+        over, and the resting one back): a new source starts owing nothing."""
+        self._source = source
 
     @property
     def transit_s(self) -> float:

@@ -67,7 +67,7 @@ class Flight:
 
     def hold(self) -> None:
         """Every prop at zero."""
-        self.streamer.source = lambda t: ZERO
+        self.streamer.hand(lambda t: ZERO)
 
     def start_after(self, t: float) -> float:
         """The first stream deadline at or after t, and at least two periods from now."""
@@ -84,7 +84,7 @@ class Flight:
             return tuple(cmds[k].tolist()) if 0 <= k < n else ZERO
 
         self.under_way = (start, plan.script.t_f)
-        self.streamer.source = source
+        self.streamer.hand(source)
         end = asyncio.ensure_future(self.clock.sleep_until(start + plan.script.t_f + self.settle_s))
         stopped = [asyncio.ensure_future(e.wait()) for e in self.stops]
         try:
