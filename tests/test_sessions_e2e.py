@@ -59,6 +59,16 @@ async def test_park_with_a_yaw_failure_parks_and_switches_within_200_ms(tmp_path
     vehicle = json.loads((Path(result["folder"]) / "sim-summary.json").read_text())
     assert vehicle["violations"] == {}
     assert_session_folder(result)
+    # where the session went, on the vehicle's clock: met, armed, planned, flew, switched
+    # at the fault, planned and flew again, held, finished
+    phases = [(ph["t"], ph["phase"]) for ph in result["phases"]]
+    names = [name for _, name in phases]
+    assert names[:4] == ["starting", "meeting", "arming", "planning"]
+    assert names[-2:] == ["holding", "finishing"]
+    assert names.count("switching") == 1 and "flying" in names
+    switched = phases[names.index("switching")][0]
+    assert switched == pytest.approx(result["switches"][0]["time_s"], abs=0.05)
+    assert [t for t, _ in phases] == sorted(t for t, _ in phases)
     with open(Path(result["folder"]) / "telemetry.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert rows[-1]["prop_ok"] == "15"  # props 5 and 6 failed: prop_ok 0b001111 to the end

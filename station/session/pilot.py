@@ -145,6 +145,11 @@ class LinkPilot:
     def now(self) -> float:
         return self.link.clock.now()
 
+    def armed(self, t: float) -> None:
+        """The vehicle armed at vehicle time t: until the first leg starts, the flight's
+        time (and the faults') counts from here."""
+        self.t_start = t
+
     def say(self, text: str, level: str = "info") -> None:
         self._say(text, level)
 

@@ -140,6 +140,8 @@ class SessionResult:
     t_start: float = 0.0  # vehicle time the first leg began: fault times count from it
     verdict: Verdict | None = None  # the feasibility verdict: the last one made
     checks: tuple[CheckOutcome, ...] = ()
+    # each phase the session entered (station/session/phases.py), with its vehicle time
+    phases: tuple[tuple[float, str], ...] = ()
     summary_lines: tuple[str, ...] = ()  # summary.txt, also printed by the CLIs
 
     @property
@@ -193,6 +195,7 @@ class SessionResult:
         out |= {
             "t_start": self.t_start,
             "checks": [asdict(c) for c in self.checks],
+            "phases": [{"t": round(t, 4), "phase": phase} for t, phase in self.phases],
             "passed": self.passed,
             "ended": str(self.ended),
         }

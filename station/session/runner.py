@@ -276,7 +276,7 @@ class SessionRunner:
         """ARM, the start pose measured, and the props' health judged before the flight."""
         self.phases.go(Phase.ARMING, link.clock.now())
         await link.arm()
-        pilot.t_start = link.clock.now()  # until the first leg starts
+        pilot.armed(link.clock.now())
         self.start_pose, _ = await pilot.measure()
         pilot.level2.judge_health(pilot.health.prop_ok, "before the flight")
 
@@ -564,6 +564,7 @@ class SessionRunner:
             seed=self.seed if self.port is None else None,
             link=link_stats,
             vehicle=self._vehicle_summary(),
+            phases=tuple((t, str(phase)) for t, phase in self.phases.history),
             ok=report.ok,
             error=report.error,
             ending=report.ending,
