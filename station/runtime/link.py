@@ -93,7 +93,18 @@ def _is_hello_ack(m: Received) -> bool:
 
 class VehicleLink:
     """`lockstep`: the link may engage lockstep (docs/protocol.md) on a vehicle that offers
-    it, and then reads lockstep's out-of-band frames; it is engaged by `engage()`."""
+    it, and then reads lockstep's out-of-band frames; it is engaged by `engage()`.
+
+    Why one class of some 30 methods: its jobs (meeting the vehicle, requests and their
+    answers, dispatch to listeners, lockstep's grants, signing, the counters) all turn on the
+    one port and the one decoder, in one order. A frame read is verified (signing), held
+    until the vehicle's SIM_CLOCK says when it arrived (lockstep), stamped on the clock,
+    counted, logged, handed to the request waiting for it and then to every listener; a frame
+    written takes the next SEQ, is signed, logged, counted, and in lockstep goes out with the
+    next grant. Split by job, each part would need the others' state (the waiters, the
+    outbox, the stepper, the SEQ counter) at every step. What stands apart does: the clock
+    (`clock.py`), lockstep's loop and stepper (`lockstep.py`), signing (`signing.py`), the
+    frame log (`frame_log.py`), the ports (`ports.py`) and the stats (`LinkStats`)."""
 
     def __init__(
         self,
