@@ -85,7 +85,7 @@ def recorder_us(n: int = 2000) -> tuple[float, float]:
     import numpy as np
 
     import protocol as p
-    from station.session.foxglove_record import FoxgloveRecord
+    from station.session.records.foxglove_record import FoxgloveRecord
 
     with tempfile.TemporaryDirectory() as d:
         record = FoxgloveRecord(Path(d) / "s.mcap")

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from station.session.config import Session, load
 from station.session.runner import SessionRunner
+from station.session.spec.config import Session, load
 
 ROOT = Path(__file__).resolve().parent.parent
 SESSIONS = ROOT / "station" / "bundled" / "sessions"

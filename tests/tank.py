@@ -9,6 +9,7 @@ from collections.abc import Callable
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+from station.session.level1 import LegAsk
 
 import protocol as p
 from firmware_sim import Emulator, EmulatorConfig
@@ -16,9 +17,8 @@ from protocol.vehicle import Calibration
 from station.planning.actuators import PropModel, VehiclePlan
 from station.planning.authority import Authority, attitude_only
 from station.planning.poses import pose_matrix
-from station.session.health import HealthMonitor
-from station.session.leg_planner import best_leg
-from station.session.level1 import LegAsk
+from station.session.control.health import HealthMonitor
+from station.session.control.leg_planner import best_leg
 
 RATE_HZ = 50.0
 ZERO = (0,) * 6

@@ -3,7 +3,7 @@ longer pushes."""
 
 import pytest
 
-from station.session.authority_left import authority_left
+from station.session.control.authority_left import authority_left
 
 
 @pytest.mark.parametrize(

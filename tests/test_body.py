@@ -247,7 +247,7 @@ def test_a_session_names_its_body_by_name_or_by_a_file_beside_it(tmp_path) -> No
     """[sim] body = "scamp" is the vehicle's bundled body; a path is the session's file,
     resolved beside it (the folder's session.toml keeps it resolved); a missing one is one
     line before anything starts."""
-    from station.session.config import SessionError, load
+    from station.session.spec.config import SessionError, load
 
     park = resources.files("station") / "bundled" / "sessions" / "park.toml"
     (tmp_path / "bodies").mkdir()

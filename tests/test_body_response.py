@@ -141,7 +141,7 @@ def test_the_plan_keeps_the_bodys_impulse_and_fits_8_bits() -> None:
     thrust than the kinematics to start and stop each swing), predicted to land within
     0.1 mm, and its commands smooth (no command-to-command swing from end to end)."""
     from protocol.vehicle import Calibration
-    from station.session.leg_planner import LegRequest, best_leg
+    from station.session.control.leg_planner import LegRequest, best_leg
 
     props = PropModel(0.3, 0.1, None, SCAMP_RESPONSE)
     leg = plan("park-a", (0, 0, 0, 0, 0.05, 0), 16, 0.05, 7, ignore_limits=True)
@@ -194,7 +194,7 @@ def test_a_session_names_the_response_by_a_bodys_name_or_a_file(tmp_path: Path) 
     """[vehicle] response = "scamp" is the bundled body's; a path is a file beside the
     session (kept resolved, as profile is); a missing or bad one is one line naming the
     key, before anything starts."""
-    from station.session.config import SessionError, load
+    from station.session.spec.config import SessionError, load
 
     park = resources.files("station") / "bundled" / "sessions" / "park.toml"
     session_file = tmp_path / "park.toml"

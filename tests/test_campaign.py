@@ -18,7 +18,7 @@ import pytest
 
 from station.campaign.report import rerun_command
 from station.campaign.spec import CampaignError, load_campaign
-from station.session.bundled_files import bundled
+from station.session.spec.bundled_files import bundled
 from tests.processes import children
 from tests.session_helpers import ROOT, station_process
 

@@ -6,7 +6,7 @@ import re
 import numpy as np
 import pytest
 
-from station.session.current import StillWaterCurrent
+from station.session.control.current import StillWaterCurrent
 
 CURRENT = np.array([0.02, -0.01, 0.0])  # m/s
 
@@ -115,9 +115,10 @@ def _level1_advice(samples: int, noise_m: float, capsys) -> str:
     """What Level 1 says of `noise_m` of tracking noise against park's 0.5 mm tolerance."""
     from dataclasses import replace
 
-    from station.session.aim import Aim
-    from station.session.config import load
     from station.session.level1 import Level1
+
+    from station.session.control.aim import Aim
+    from station.session.spec.config import load
     from tests.session_helpers import SESSIONS
 
     session = load(SESSIONS / "park.toml")

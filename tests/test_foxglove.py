@@ -19,8 +19,8 @@ from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 
 import protocol as p
-from station.session.foxglove_record import TOPICS
-from station.session.live_view import LiveView
+from station.session.records.foxglove_record import TOPICS
+from station.session.records.live_view import LiveView
 from tests.session_helpers import run_session, station_process, truth
 
 
@@ -242,7 +242,7 @@ def test_a_rotation_matrix_becomes_the_same_quaternion_scipy_gives() -> None:
     import numpy as np
     from scipy.spatial.transform import Rotation
 
-    from station.session.foxglove_record import _matrix_quaternion
+    from station.session.records.foxglove_record import _matrix_quaternion
 
     rotations = list(Rotation.random(500, random_state=1)) + [
         Rotation.from_rotvec(np.pi * axis) for axis in np.eye(3)
@@ -255,11 +255,11 @@ def test_a_rotation_matrix_becomes_the_same_quaternion_scipy_gives() -> None:
 
 
 def test_the_layout_in_docs_is_the_one_the_station_builds_and_names_its_channels() -> None:
-    from station.session.foxglove_layout import layout_json
+    from station.session.records.foxglove_layout import layout_json
     from tests.session_helpers import ROOT
 
     text = (ROOT / "docs" / "foxglove-layout.json").read_text()
-    assert text == layout_json(), "run: python -m station.session.foxglove_layout"
+    assert text == layout_json(), "run: python -m station.session.records.foxglove_layout"
     named = set(re.findall(r'"(/[a-z/]+)', text))
     assert named and named <= set(TOPICS)
 
@@ -270,7 +270,7 @@ def test_the_live_view_listens_on_loopback_unless_told_and_warns_when_told() -> 
     import contextlib
     import io
 
-    from station.session.live_view import LiveView
+    from station.session.records.live_view import LiveView
 
     quiet = io.StringIO()
     with contextlib.redirect_stderr(quiet):

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from station.session.config import load
+from station.session.records.view import SessionView
 from station.session.runner import SessionRunner
-from station.session.view import SessionView
+from station.session.spec.config import load
 from tests.session_helpers import SESSIONS
 
 pytestmark = pytest.mark.asyncio

@@ -8,6 +8,8 @@ import asyncio
 
 import numpy as np
 import pytest
+from station.session.level1 import Level1
+from station.session.level2 import Level2
 
 import protocol as p
 from firmware_sim import EmulatorConfig
@@ -16,13 +18,11 @@ from station.planning import se3
 from station.planning.actuators import PropModel
 from station.planning.authority import Authority
 from station.planning.poses import errors
-from station.session.aim import Aim
-from station.session.config import Level1Settings, Maneuver
-from station.session.current import StillWaterCurrent
-from station.session.errors import SessionAbort
-from station.session.health import Failsafe, HealthMonitor, PropHealthChanged
-from station.session.level1 import Level1
-from station.session.level2 import Level2
+from station.session.control.aim import Aim
+from station.session.control.current import StillWaterCurrent
+from station.session.control.errors import SessionAbort
+from station.session.control.health import Failsafe, HealthMonitor, PropHealthChanged
+from station.session.spec.config import Level1Settings, Maneuver
 from tests.tank import Tank, TankPilot
 
 PARK = Maneuver(script="park-a", gamma=(0, 0, 0, 0, 0.05, 0), tf=16, eps=0.05, m=7)

@@ -15,7 +15,7 @@ PARENT = r"""
 import sys, time
 from concurrent.futures import ProcessPoolExecutor
 import multiprocessing as mp, os
-from station.session.planning_pool import planning_worker_init
+from station.session.control.planning_pool import planning_worker_init
 from station.runtime.sim_process import SimProcess
 
 with SimProcess("--time-scale", "1") as sim:

@@ -205,7 +205,7 @@ def test_a_small_level_1_correction_is_predicted_to_land_within_a_tenth_of_a_mm(
     vehicle gets (plain rounding: 4.3 mm off)."""
     from protocol.vehicle import Calibration
     from station.planning.actuators import PropModel
-    from station.session.leg_planner import LegRequest, best_leg
+    from station.session.control.leg_planner import LegRequest, best_leg
 
     gamma = (0, 0, 0, 0, 0.002, 0)
     vp = best_leg(

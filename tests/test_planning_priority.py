@@ -4,9 +4,9 @@ session); PLANNING_NICENESS below it in real time, where the stream must keep th
 
 import os
 
-from station.session.config import load
-from station.session.planning_pool import PLANNING_NICENESS, new_planning_pool
+from station.session.control.planning_pool import PLANNING_NICENESS, new_planning_pool
 from station.session.runner import SessionRunner
+from station.session.spec.config import load
 from tests.session_helpers import SESSIONS
 
 

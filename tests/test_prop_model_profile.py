@@ -14,7 +14,7 @@ from protocol.vehicle import Calibration
 from station.planning.actuators import PropModel
 from station.planning.planner import plan
 from station.planning.prop_specs import PropSpec, VehicleProfile
-from station.session.config import SessionError, loads
+from station.session.spec.config import SessionError, loads
 
 EXPERIMENT = plan("experiment", (0, 0, math.pi, 0, 0, 0), 58.0, 0.4, 6.25, ignore_limits=True)
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from station.session.config import SessionError, load
+from station.session.spec.config import SessionError, load
 
 SESSIONS = Path(__file__).resolve().parent.parent / "station" / "bundled" / "sessions"
 

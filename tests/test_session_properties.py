@@ -10,8 +10,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from station.session.bundled_files import bundled
-from station.session.config import Session, SessionError, load, loads
+from station.session.spec.bundled_files import bundled
+from station.session.spec.config import Session, SessionError, load, loads
 
 BASES = {name: tomllib.loads(path.read_text()) for name, path in bundled().items()}
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from protocol import FaultKind
-from station.session.config import Fault
+from station.session.spec.config import Fault
 from tests.session_helpers import (
     angle_deg,
     assert_session_folder,

@@ -106,8 +106,8 @@ def test_path_png_draws_what_the_session_is_about(park_folder) -> None:
     with their headings, every target with Level 1's 1 mm circle, the current's arrow."""
     from matplotlib.patches import Circle
 
-    from station.session.folder import SessionFolder, with_session_file
-    from station.session.plots import marks_from, path_drawing
+    from station.session.records.folder import SessionFolder, with_session_file
+    from station.session.records.plots import marks_from, path_drawing
 
     folder = SessionFolder.read(park_folder)
     marks = with_session_file(
@@ -132,8 +132,8 @@ def test_path_png_draws_what_the_session_is_about(park_folder) -> None:
 
 
 def test_session_png_marks_each_correction_and_switch(park_folder) -> None:
-    from station.session.folder import SessionFolder
-    from station.session.plots import Marks, marks_from, session_drawing
+    from station.session.records.folder import SessionFolder
+    from station.session.records.plots import Marks, marks_from, session_drawing
 
     folder = SessionFolder.read(park_folder)
     marks = marks_from(folder.summary, folder.name, folder.telemetry)
@@ -151,7 +151,7 @@ def test_session_png_marks_each_correction_and_switch(park_folder) -> None:
 def test_a_session_of_rotations_only_draws_its_attitude() -> None:
     import numpy as np
 
-    from station.session.plots import Marks, Telemetry, path_drawing
+    from station.session.records.plots import Marks, Telemetry, path_drawing
 
     n = 50
     t = np.linspace(0, 58, n)

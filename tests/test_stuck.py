@@ -8,9 +8,9 @@ import pytest
 
 from protocol import FaultKind
 from protocol.vehicle import Calibration
-from station.session.config import Fault, load
+from station.session.control.stuck import stuck_push
 from station.session.runner import SessionRunner
-from station.session.stuck import stuck_push
+from station.session.spec.config import Fault, load
 from tests.session_helpers import SESSIONS
 
 

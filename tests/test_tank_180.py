@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from station.session.config import Session
+from station.session.spec.config import Session
 from tests.session_helpers import run_session, truth
 
 ROOT = Path(__file__).resolve().parent.parent

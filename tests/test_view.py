@@ -9,8 +9,8 @@ from rich.console import Console
 import protocol as p
 from station.planning.authority import Authority
 from station.planning.poses import target_matrix
-from station.session.progress import SessionProgress
-from station.session.view import SessionView, health_text, progress_text
+from station.session.records.progress import SessionProgress
+from station.session.records.view import SessionView, health_text, progress_text
 
 
 def test_health_marks_each_failed_prop_by_number() -> None:

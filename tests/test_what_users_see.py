@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import re
 
-from station.session.bundled_files import bundled
-from station.session.config import load
-from station.session.outputs import summary_lines
+from station.session.records.outputs import summary_lines
+from station.session.spec.bundled_files import bundled
+from station.session.spec.config import load
 
 
 def test_no_bundled_check_name_quotes_a_figure() -> None:

@@ -11,8 +11,8 @@ from typing import Any
 from scamp_cli import positive_int, stop_status, stop_words, text_file, writable_folder
 from scamp_cli.keys import add_key_arguments
 
-from ..session.bundled_files import resolve
-from ..session.config import SessionError
+from ..session.spec.bundled_files import resolve
+from ..session.spec.config import SessionError
 
 SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")  # Dask's comms
 

@@ -6,7 +6,7 @@ import math
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from ..session.result import SessionResult
+    from ..session.spec.result import SessionResult
 
 #: metric -> what it is; with "check.NAME" (each check's observed value) and
 #: "check.NAME.passed" for every check of the base session

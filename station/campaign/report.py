@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from ..session.config import Session
-from ..session.overrides import assignment
+from ..session.spec.config import Session
+from ..session.spec.overrides import assignment
 from .spec import Campaign, session_of
 
 WORST = 10

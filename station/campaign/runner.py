@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..session.result import SessionResult
+from ..session.spec.result import SessionResult
 from .metrics import row_of
 from .spec import Campaign, Run
 
@@ -57,9 +57,9 @@ def fly(base: str, values: tuple[tuple[str, Any], ...], seed: int, folder: str,
     """One run, on a worker: the base session with `values` set, lockstep, vehicle `seed`;
     its row, passed as the checks in `decide` say (all, if empty)."""
     from ..runtime.lockstep import lockstep_loop_factory
-    from ..session.config import load
+    from ..session.records.view import SessionView
     from ..session.runner import SessionRunner
-    from ..session.view import SessionView
+    from ..session.spec.config import load
 
     started = time.perf_counter()
     row: dict[str, Any]

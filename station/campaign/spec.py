@@ -36,9 +36,9 @@ import numpy as np
 
 from protocol import ScampError
 
-from ..session.bundled_files import resolve
-from ..session.config import Session, SessionError, load
-from ..session.overrides import OverrideError, split_key
+from ..session.spec.bundled_files import resolve
+from ..session.spec.config import Session, SessionError, load
+from ..session.spec.overrides import OverrideError, split_key
 
 DRAWS = ("uniform", "normal", "loguniform", "choice")
 

@@ -53,7 +53,7 @@ def cmd_conformance_demo(args: argparse.Namespace) -> int:
 
 def cmd_sessions(args: argparse.Namespace) -> int:
     """The bundled sessions (or campaigns) with their descriptions, or one of them whole."""
-    from ..session.bundled_files import bundled, description
+    from ..session.spec.bundled_files import bundled, description
 
     kind = "campaigns" if args.campaigns else "sessions"
     files = bundled(kind)

@@ -24,7 +24,7 @@ from ..hand.scripted import ScriptedInput, ScriptError, read_script
 from ..hand.session import HandSession, InputSource, PilotError, PilotOptions, PilotResult
 from ..planning.prop_specs import VehicleProfile, VehicleProfileError
 from ..runtime.lockstep import lockstep_loop_factory
-from ..session.live_view import add_foxglove_argument
+from ..session.records.live_view import add_foxglove_argument
 
 
 def _fault(text: str) -> object:

@@ -29,12 +29,12 @@ from scamp_cli.keys import KeyFileError, SigningKey, add_key_arguments, key_word
 from ..runtime.lifetime import end_with_parent
 from ..runtime.link import CLOCK_CHOICES
 from ..runtime.lockstep import lockstep_loop_factory
-from ..session import overrides
-from ..session.bundled_files import resolve
-from ..session.config import SessionError, load
-from ..session.live_view import add_foxglove_argument
-from ..session.result import Ending
+from ..session.records.live_view import add_foxglove_argument
 from ..session.runner import SessionRunner
+from ..session.spec import overrides
+from ..session.spec.bundled_files import resolve
+from ..session.spec.config import SessionError, load
+from ..session.spec.result import Ending
 
 DEMO_SESSIONS = ("tank-experiment", "park", "park-yaw-failure", "large-maneuver")
 # vehicle minutes each session lasts, about: the longest start first

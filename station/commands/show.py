@@ -10,7 +10,7 @@ from pathlib import Path
 
 from scamp_cli import EXIT_BAD_INPUT, EXIT_PASSED
 
-from ..session.folder import FolderError, SessionFolder
+from ..session.records.folder import FolderError, SessionFolder
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:

@@ -24,10 +24,10 @@ from scamp_cli.keys import add_key_arguments, key_words, signing_key
 
 from ..runtime.link import VehicleLink
 from ..runtime.sim_process import SimProcess
-from ..session.config import SessionError
-from ..session.foxglove_record import FoxgloveRecord
-from ..session.live_view import LiveView, add_foxglove_argument
-from ..session.view import health_text, props_text
+from ..session.records.foxglove_record import FoxgloveRecord
+from ..session.records.live_view import LiveView, add_foxglove_argument
+from ..session.records.view import health_text, props_text
+from ..session.spec.config import SessionError
 
 PERIOD_MS = whole_number(0, 65535)  # SET_RATE's period, a u16
 

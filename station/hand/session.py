@@ -36,12 +36,12 @@ from ..runtime.link import VehicleLink
 from ..runtime.ports import in_process_url
 from ..runtime.sim_process import SimProcess, embedded_vehicle_words
 from ..runtime.streamer import CommandStreamer
-from ..session.config import SessionError
-from ..session.folder import SessionFolder
-from ..session.folder_writes import FolderWrites
-from ..session.foxglove_record import FoxgloveRecord
-from ..session.live_view import LiveView
-from ..session.outputs import SessionOutputs
+from ..session.records.folder import SessionFolder
+from ..session.records.folder_writes import FolderWrites
+from ..session.records.foxglove_record import FoxgloveRecord
+from ..session.records.live_view import LiveView
+from ..session.records.outputs import SessionOutputs
+from ..session.spec.config import SessionError
 from .faults import PilotFault
 from .flight import DEFAULT_PERIOD_S, CycleBook, HandFlight
 from .mixer import Mixer

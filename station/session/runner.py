@@ -35,20 +35,20 @@ from ..runtime.link import CLOCK_CHOICES, VehicleLink
 from ..runtime.ports import in_process_url
 from ..runtime.sim_process import SimProcess, embedded_vehicle_words
 from ..runtime.streamer import CommandStreamer
-from .authority_left import authority_left
-from .checks import evaluate
-from .config import Session, SessionError
-from .errors import Infeasible, SessionAbort
-from .folder_writes import FolderWrites
-from .foxglove_record import FoxgloveRecord
-from .leg_planner import preferred_script
-from .live_view import LiveView
-from .outputs import SessionOutputs
-from .phases import Phase, Phases
-from .pilot import LinkPilot
-from .planning_pool import PLANNING_NICENESS, new_planning_pool, yield_to_stream
-from .result import Ending, FinalPose, FlightReport, SessionResult
-from .view import SessionView
+from .control.authority_left import authority_left
+from .control.errors import Infeasible, SessionAbort
+from .control.leg_planner import preferred_script
+from .control.phases import Phase, Phases
+from .control.pilot import LinkPilot
+from .control.planning_pool import PLANNING_NICENESS, new_planning_pool, yield_to_stream
+from .records.folder_writes import FolderWrites
+from .records.foxglove_record import FoxgloveRecord
+from .records.live_view import LiveView
+from .records.outputs import SessionOutputs
+from .records.view import SessionView
+from .spec.checks import evaluate
+from .spec.config import Session, SessionError
+from .spec.result import Ending, FinalPose, FlightReport, SessionResult
 
 __all__ = ["SessionAbort", "SessionRunner", "interrupted_why"]
 

@@ -13,15 +13,15 @@ import numpy as np
 
 from protocol.vehicle import Calibration
 
-from ..planning import se3
-from ..planning.actuators import PropModel, VehiclePlan
-from ..planning.authority import Authority
-from ..planning.planner import leg_target
-from ..planning.poses import errors, relative_gamma, target_matrix
+from ...planning import se3
+from ...planning.actuators import PropModel, VehiclePlan
+from ...planning.authority import Authority
+from ...planning.planner import leg_target
+from ...planning.poses import errors, relative_gamma, target_matrix
+from ..spec.config import MAX_POSE_SAMPLES, Level1Settings, Maneuver
+from ..spec.result import Level1Stop
 from .aim import Aim
-from .config import MAX_POSE_SAMPLES, Level1Settings, Maneuver
 from .leg_planner import LegRequest, preferred_script
-from .result import Level1Stop
 
 # of the Level 1 tolerance: the shortest correction predicted to land this close is taken
 GOOD_ENOUGH_SHARE = 0.2

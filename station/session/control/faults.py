@@ -10,9 +10,9 @@ from collections.abc import Callable
 
 import protocol as p
 
-from ..runtime.link import VehicleLink
-from .config import Fault
-from .result import FaultNotInjected, FaultRecord
+from ...runtime.link import VehicleLink
+from ..spec.config import Fault
+from ..spec.result import FaultNotInjected, FaultRecord
 
 Say = Callable[[str, str], None]
 

@@ -75,7 +75,7 @@ def with_session_file(marks: Marks, path: Path) -> Marks:
     that cannot be read adds nothing (the pictures are drawn without it)."""
     from dataclasses import replace
 
-    from .config import SessionError, load
+    from ..spec.config import SessionError, load
 
     try:
         session = load(path)

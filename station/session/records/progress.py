@@ -8,7 +8,7 @@ import numpy as np
 
 import protocol as p
 
-from ..planning.authority import Authority
+from ...planning.authority import Authority
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,13 +13,13 @@ import numpy as np
 
 import protocol as p
 
-from ..planning import se3
-from ..planning.poses import pose_matrix
+from ...planning import se3
+from ...planning.poses import pose_matrix
 from .folder import SessionFolder
 from .folder_writes import FolderWrites
 
 if TYPE_CHECKING:
-    from .result import SessionResult
+    from ..spec.result import SessionResult
 
 
 class RowState(Protocol):

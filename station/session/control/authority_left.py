@@ -6,7 +6,7 @@ import numpy as np
 
 import protocol as p
 
-from ..planning.authority import Authority
+from ...planning.authority import Authority
 
 ALL_HEALTHY = p.ALL_PROPS_OK
 

@@ -14,31 +14,31 @@ import numpy as np
 
 import protocol as p
 
-from ..planning.actuators import PropModel, VehiclePlan
-from ..planning.authority import attitude_only, controllability
-from ..planning.errors import PlanningError
-from ..planning.feasibility import Verdict, verdict
-from ..planning.poses import mean_pose
-from ..planning.prop_specs import VehicleProfile
-from ..runtime.link import VehicleLink
-from ..runtime.streamer import CommandStreamer
+from ...planning.actuators import PropModel, VehiclePlan
+from ...planning.authority import attitude_only, controllability
+from ...planning.errors import PlanningError
+from ...planning.feasibility import Verdict, verdict
+from ...planning.poses import mean_pose
+from ...planning.prop_specs import VehicleProfile
+from ...runtime.link import VehicleLink
+from ...runtime.streamer import CommandStreamer
+from ..records.folder_writes import FolderWrites
+from ..records.foxglove_record import FoxgloveRecord
+from ..records.outputs import SessionOutputs
+from ..records.progress import SessionProgress
+from ..records.view import SessionView
+from ..spec.config import Session
+from ..spec.result import PlanRecord
 from .aim import Aim
-from .config import Session
 from .current import StillWaterCurrent
 from .errors import SessionAbort
 from .faults import FaultInjector
 from .flight import CutShort, Flight, FlightStopped, HealthChanged
-from .folder_writes import FolderWrites
-from .foxglove_record import FoxgloveRecord
 from .health import Failsafe, HealthMonitor
 from .leg_planner import best_leg
 from .level1 import LegAsk, Level1
 from .level2 import Level2
-from .outputs import SessionOutputs
 from .phases import Phase, Phases
-from .progress import SessionProgress
-from .result import PlanRecord
-from .view import SessionView
 
 MAX_WATCHDOG_REARMS = 3  # a fourth trip in one session stops it
 CURRENT_SETTLE_TAUS = 3.0  # lag time constants after the props read 0 before drift is measured

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import protocol as p
 
-from ..planning.poses import errors, pose_matrix
+from ...planning.poses import errors, pose_matrix
 
 if TYPE_CHECKING:
     from .progress import SessionProgress

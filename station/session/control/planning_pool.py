@@ -8,7 +8,7 @@ import os
 import signal
 from concurrent.futures import ProcessPoolExecutor
 
-from ..runtime.lifetime import end_with_parent, ignore_stop_signals, stop_signals_blocked
+from ...runtime.lifetime import end_with_parent, ignore_stop_signals, stop_signals_blocked
 
 PLANNING_NICENESS = 10  # how far below the station a real-time session's planning runs
 

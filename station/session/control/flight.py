@@ -9,9 +9,9 @@ from dataclasses import dataclass, replace
 
 from protocol.vehicle import N_PROPS
 
-from ..planning.actuators import VehiclePlan
-from ..runtime.clock import VehicleClock
-from ..runtime.streamer import CommandStreamer
+from ...planning.actuators import VehiclePlan
+from ...runtime.clock import VehicleClock
+from ...runtime.streamer import CommandStreamer
 from .health import Failsafe, HealthMonitor, PropHealthChanged
 
 ZERO = (0,) * N_PROPS

@@ -18,9 +18,9 @@ import protocol as p
 from protocol import FaultKind, ScampError
 from protocol.vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
 
-from ..planning.body_response import BodyResponse, BodyResponseError
-from ..planning.planner import SCRIPT_NAMES
-from ..planning.prop_specs import VehicleProfile, VehicleProfileError
+from ...planning.body_response import BodyResponse, BodyResponseError
+from ...planning.planner import SCRIPT_NAMES
+from ...planning.prop_specs import VehicleProfile, VehicleProfileError
 from . import overrides as ov
 from .checks import CHECKS, Check
 
@@ -183,7 +183,7 @@ def _check_link_budget(file: str, session: Session) -> None:
     """Both directions of the line must carry what the session asks of them: the command
     stream one way, STATUS and POSE the other (each with its share of the line, as the
     stream: the rest is for requests and their answers)."""
-    from ..runtime.streamer import LINK_SHARE, rate_refusal
+    from ...runtime.streamer import LINK_SHARE, rate_refusal
 
     tag = p.TAG_BYTES if session.key_file is not None else 0
     refusal = rate_refusal(session.stream_hz, session.baud, tag)
@@ -487,8 +487,8 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
                 f"station models them), got {value!r}"
             )
     _check_link_budget(file, session)
-    from ..planning.authority import Authority
-    from ..planning.errors import PlanningError
+    from ...planning.authority import Authority
+    from ...planning.errors import PlanningError
 
     if session.authority != "props":
         try:

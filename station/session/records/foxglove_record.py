@@ -52,8 +52,8 @@ from foxglove.messages import (
 import protocol as p
 from protocol.vehicle import N_PAIRS, N_PROPS, ROTATION_AXIS, TRANSLATION_AXIS
 
-from ..planning import se3
-from ..planning.poses import pose_matrix
+from ...planning import se3
+from ...planning.poses import pose_matrix
 
 WORLD = "world"
 VEHICLE = "vehicle"  # the measured pose (POSE)

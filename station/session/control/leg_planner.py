@@ -9,15 +9,15 @@ import numpy as np
 
 from protocol.vehicle import Calibration
 
-from ..planning import se3
-from ..planning.actuators import PropModel, VehiclePlan, fit_and_predict, predicted_miss
-from ..planning.authority import Authority
-from ..planning.authority import rotations_only as authority_rotations_only
-from ..planning.commands import stretch_to_fit
-from ..planning.errors import PlanningError
-from ..planning.planner import SCRIPT_AUTHORITY, plan
-from ..planning.refine import refine
-from ..planning.script import MotionScript
+from ...planning import se3
+from ...planning.actuators import PropModel, VehiclePlan, fit_and_predict, predicted_miss
+from ...planning.authority import Authority
+from ...planning.authority import rotations_only as authority_rotations_only
+from ...planning.commands import stretch_to_fit
+from ...planning.errors import PlanningError
+from ...planning.planner import SCRIPT_AUTHORITY, plan
+from ...planning.refine import refine
+from ...planning.script import MotionScript
 
 #: the paper's scripts by the authority they are written for
 PAPER_SCRIPT_FOR = {("A1", "A2", "A3", "A4"): "a", ("A1", "A2", "A4"): "b"}

@@ -14,7 +14,7 @@ from foxglove.websocket import WebSocketServer
 
 from scamp_cli import tcp_port
 
-from .config import SessionError
+from ..spec.config import SessionError
 
 HOST = "127.0.0.1"
 DEFAULT_PORT = 8765  # Foxglove's own default

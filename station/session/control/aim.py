@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..planning.poses import relative_gamma
+from ...planning.poses import relative_gamma
 from .current import StillWaterCurrent
 
 MIN_LEAD_S = 1.0  # vehicle seconds from a measured pose to the start of a flight, at least

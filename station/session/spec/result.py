@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from ..planning.feasibility import Verdict
+    from ...planning.feasibility import Verdict
 
 
 class Ending(StrEnum):

@@ -10,12 +10,12 @@ from dataclasses import replace
 from protocol import ALL_PROPS_OK
 from protocol.vehicle import N_PROPS, Calibration
 
-from ..planning.authority import Authority, controllability
-from ..planning.feasibility import Verdict
+from ...planning.authority import Authority, controllability
+from ...planning.feasibility import Verdict
+from ..spec.result import Switch
 from .authority_left import authority_left
 from .errors import Infeasible, SessionAbort
 from .health import HealthMonitor, failed_and_recovered
-from .result import Switch
 from .stuck import stuck_push
 
 Say = Callable[[str, str], None]
