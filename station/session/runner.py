@@ -236,6 +236,8 @@ class SessionRunner:
             return await self._hold(pilot)
         finally:
             pilot.flight.hold()
+            # entered before the link lets the vehicle's clock go: its time is the vehicle's
+            self.phases.go(Phase.FINISHING, link.clock.now())
             await self._finish(link, streamer, stream)
 
     async def _meet(self, link: VehicleLink) -> Met:
