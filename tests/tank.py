@@ -9,7 +9,6 @@ from collections.abc import Callable
 
 import numpy as np
 from scipy.spatial.transform import Rotation
-from station.session.level1 import LegAsk
 
 import protocol as p
 from firmware_sim import Emulator, EmulatorConfig
@@ -19,6 +18,7 @@ from station.planning.authority import Authority, attitude_only
 from station.planning.poses import pose_matrix
 from station.session.control.health import HealthMonitor
 from station.session.control.leg_planner import best_leg
+from station.session.control.level1 import LegAsk
 
 RATE_HZ = 50.0
 ZERO = (0,) * 6

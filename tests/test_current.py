@@ -115,9 +115,8 @@ def _level1_advice(samples: int, noise_m: float, capsys) -> str:
     """What Level 1 says of `noise_m` of tracking noise against park's 0.5 mm tolerance."""
     from dataclasses import replace
 
-    from station.session.level1 import Level1
-
     from station.session.control.aim import Aim
+    from station.session.control.level1 import Level1
     from station.session.spec.config import load
     from tests.session_helpers import SESSIONS
 

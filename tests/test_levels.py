@@ -8,8 +8,6 @@ import asyncio
 
 import numpy as np
 import pytest
-from station.session.level1 import Level1
-from station.session.level2 import Level2
 
 import protocol as p
 from firmware_sim import EmulatorConfig
@@ -22,6 +20,8 @@ from station.session.control.aim import Aim
 from station.session.control.current import StillWaterCurrent
 from station.session.control.errors import SessionAbort
 from station.session.control.health import Failsafe, HealthMonitor, PropHealthChanged
+from station.session.control.level1 import Level1
+from station.session.control.level2 import Level2
 from station.session.spec.config import Level1Settings, Maneuver
 from tests.tank import Tank, TankPilot
 

@@ -2,7 +2,7 @@
 layout types so that it names the channels session.mcap has: a 3D panel following the
 vehicle, plots of the commands and of gamma against its targets, the log.
 
-`python -m station.session.foxglove_layout > docs/foxglove-layout.json` writes it again;
+`python -m station.session.records.foxglove_layout > docs/foxglove-layout.json` writes it again;
 a test checks that the file in docs/ is this one."""
 
 from __future__ import annotations

@@ -140,7 +140,7 @@ class SessionResult:
     t_start: float = 0.0  # vehicle time the first leg began: fault times count from it
     verdict: Verdict | None = None  # the feasibility verdict: the last one made
     checks: tuple[CheckOutcome, ...] = ()
-    # each phase the session entered (station/session/phases.py), with its vehicle time
+    # each phase the session entered (station/session/control/phases.py), with its vehicle time
     phases: tuple[tuple[float, str], ...] = ()
     summary_lines: tuple[str, ...] = ()  # summary.txt, also printed by the CLIs
 
