@@ -252,8 +252,9 @@ def test_each_way_to_a_vehicle_on_a_port_flies_the_same(tmp_path) -> None:
             else:
                 with rfc2217_server(sim.port, telnet=way == "rfc2217") as server:
                     # pyserial's RFC 2217 client waits 3 s for each option by default; the
-                    # test's server shares a loaded worker's process: give it 10
-                    url = server.url + ("&timeout=10" if way == "rfc2217" else "")
+                    # test's server shares a loaded worker's process: give it 30 (a clean-
+                    # clone CI run once waited more than 10 for the answer to its purge)
+                    url = server.url + ("&timeout=30" if way == "rfc2217" else "")
                     run = _pilot_on(url, file, tmp_path / way)
         assert run.returncode == 0, f"{way}: {run.stdout}{run.stderr}"
         rows = [json.loads(line) for line in truth.read_text().splitlines()[1:]]

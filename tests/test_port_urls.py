@@ -34,7 +34,10 @@ def _flown(way: str, tmp_path: Path) -> list[dict]:
     with SimProcess("--lockstep", "--truth-log", str(truth)) as sim:
         if way in ("socket", "rfc2217"):
             with rfc2217_server(sim.port, telnet=way == "rfc2217") as server:
-                run, folder = _fly(server.url, base / "out")
+                # pyserial's RFC 2217 client waits 3 s for each option's answer by default;
+                # the test's server shares a loaded worker's process: give it 30
+                url = server.url + ("&timeout=30" if way == "rfc2217" else "")
+                run, folder = _fly(url, base / "out")
         elif way == "spy":
             dump = base / "hex.txt"
             run, folder = _fly(f"spy://{sim.port}?file={dump}", base / "out")

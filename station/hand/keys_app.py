@@ -28,6 +28,7 @@ from rich.text import Text
 from textual.app import App, ComposeResult
 from textual.binding import BindingType
 from textual.events import Key
+from textual.timer import Timer
 from textual.widgets import Footer, RichLog, Static
 
 from ..planning.axes import AXES
@@ -142,16 +143,23 @@ class PilotApp(App[None]):
         self.session = flight.session
         self.keys = KeySticks()
         self._shown_events = 0
+        # the widgets, held here: a redraw due as the app exits finds them, where a query
+        # of the screen being taken down found none (and ended the flight with NoMatches)
+        self._head_view = Static("meeting the vehicle ...", id="head")
+        self._sticks_view = Static(id="sticks")
+        self._props_view = Static(id="props")
+        self._events_log = RichLog(id="events", wrap=True)
+        self._redraws: Timer | None = None
 
     def compose(self) -> ComposeResult:
-        yield Static("meeting the vehicle ...", id="head")
-        yield Static(id="sticks")
-        yield Static(id="props")
-        yield RichLog(id="events", wrap=True)
+        yield self._head_view
+        yield self._sticks_view
+        yield self._props_view
+        yield self._events_log
         yield Footer()
 
     def on_mount(self) -> None:
-        self.set_interval(REFRESH_S, self.redraw)
+        self._redraws = self.set_interval(REFRESH_S, self.redraw)
 
     def on_key(self, event: Key) -> None:
         if event.key == "ctrl+c":  # the terminal is raw: Ctrl-C is a key here
@@ -177,20 +185,21 @@ class PilotApp(App[None]):
         self.flight.put(Quit())
 
     def redraw(self) -> None:
-        log = self.query_one("#events", RichLog)
         events = self.session.events
         for line in events[self._shown_events :]:
-            log.write(line)
+            self._events_log.write(line)
         self._shown_events = len(events)
         if self.flight.done.is_set():
+            if self._redraws is not None:
+                self._redraws.stop()
             self.exit()
             return
         board = self.session.board
         if board is None:
             return
-        self.query_one("#head", Static).update(_head(board))
-        self.query_one("#sticks", Static).update(_sticks(board))
-        self.query_one("#props", Static).update(_props(board))
+        self._head_view.update(_head(board))
+        self._sticks_view.update(_sticks(board))
+        self._props_view.update(_props(board))
 
 
 def _head(board: Dashboard) -> Text:
