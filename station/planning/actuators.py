@@ -93,6 +93,23 @@ def _impulse_kept(
     return out
 
 
+def _speed_change(
+    script: MotionScript,
+    authority: Authority,
+    t: Array,
+    rate_hz: float,
+    calibration: Calibration | None,
+) -> tuple[Array, float]:
+    """The props' speeds' change across a quarter interval either side of each time t, and
+    that span: their rate is the one over the other (a caller mixing the change into body
+    axes first divides after)."""
+    h = 0.25 / rate_hz
+    change = prop_speeds(script, authority, t + h, calibration) - prop_speeds(
+        script, authority, t - h, calibration
+    )
+    return change, 2 * h
+
+
 @dataclass(frozen=True)
 class PropModel:
     """The props as the station models them: every prop ideal with one lag and one delay,
@@ -157,12 +174,8 @@ class PropModel:
             return self._profile_commands(script, authority, rate_hz, calibration, n)
         speeds = prop_speeds(script, authority, mid, calibration)
         if compensate and self.lag_s > 0:
-            h = 0.25 / rate_hz
-            ds = (
-                prop_speeds(script, authority, mid + h, calibration)
-                - prop_speeds(script, authority, mid - h, calibration)
-            ) / (2 * h)
-            speeds = speeds + self.lag_s * ds
+            change, span = _speed_change(script, authority, mid, rate_hz, calibration)
+            speeds = speeds + self.lag_s * (change / span)
         return speeds
 
     def _body_path(
@@ -179,16 +192,9 @@ class PropModel:
         (body_response.py)."""
         assert self.body is not None
         mixing = mixing_matrix(calibration)
-        h = 0.25 / rate_hz
         twist = prop_speeds(script, authority, mid, calibration) @ mixing
-        rate = (
-            (
-                prop_speeds(script, authority, mid + h, calibration)
-                - prop_speeds(script, authority, mid - h, calibration)
-            )
-            @ mixing
-            / (2 * h)
-        )
+        change, span = _speed_change(script, authority, mid, rate_hz, calibration)
+        rate = change @ mixing / span
         if tail:
             twist = np.vstack([twist, np.zeros((tail, 6))])
             rate = np.vstack([rate, np.zeros((tail, 6))])
@@ -290,15 +296,12 @@ class PropModel:
         shifts = [round((self.delay_s - p.delay_s) * rate_hz) for p in self.props]
         rows = n + max(shifts)
         out = np.zeros((rows, N_PROPS))
-        h = 0.25 / rate_hz
         for shift in sorted(set(shifts)):
             t: Array = (np.arange(rows, dtype=float) - shift + 0.5) / rate_hz
             inside = (t >= 0) & (t <= script.t_f)
             s = prop_speeds(script, authority, t, calibration)
-            ds = (
-                prop_speeds(script, authority, t + h, calibration)
-                - prop_speeds(script, authority, t - h, calibration)
-            ) / (2 * h)
+            change, span = _speed_change(script, authority, t, rate_hz, calibration)
+            ds = change / span
             for i, spec in enumerate(self.props):
                 if shifts[i] != shift:
                     continue
