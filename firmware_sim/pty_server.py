@@ -108,13 +108,13 @@ class PtyServer:
         # the last spin_s before a deadline is spent polling, not sleeping: a sleeping
         # process can wake tens of ms late on a loaded or virtual machine
         wall_tick = emulator.config.tick_s / emulator.config.time_scale
-        self._spin_given = spin_s is not None
+        given = spin_s is not None  # --spin-ms: the same armed or not
         if spin_s is None:
             spin_s = default_spin_s(wall_tick, emulator.config.time_scale)
         self.spin_s = min(spin_s, wall_tick)
         self._idle_spin_s = (
             self.spin_s
-            if self._spin_given
+            if given
             else min(self.spin_s, default_spin_s(wall_tick, emulator.config.time_scale, False))
         )
         self.master, self._slave = pty.openpty()

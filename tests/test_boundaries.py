@@ -2,7 +2,6 @@
 nothing of ours; scamp_cli, the console scripts' shared helpers, is above it and below the
 rest; conformance checks any vehicle through protocol alone."""
 
-import ast
 import importlib.util
 from pathlib import Path
 
@@ -18,15 +17,21 @@ FORBIDDEN = {
 }
 
 
+def _draw_rooms():
+    spec = importlib.util.spec_from_file_location("draw_rooms", ROOT / "tools" / "draw_rooms.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+ROOMS = _draw_rooms()  # the drawing's own reading of the imports, which these checks share
+
+
 def _imports(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text(), str(path))
-    names = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names |= {a.name.split(".")[0] for a in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names.add(node.module.split(".")[0])
-    return names
+    """The top-level names a module imports (a relative import names its own package)."""
+    package = ".".join(path.parent.relative_to(ROOT).parts)
+    return {name.split(".")[0] for name in ROOMS._imported(path, package) if name}
 
 
 @pytest.mark.parametrize("package", sorted(FORBIDDEN))
@@ -48,17 +53,9 @@ def test_the_codec_does_no_io_and_holds_no_cli() -> None:
     assert not (ROOT / "protocol" / "conformance").exists()
 
 
-def _draw_rooms():
-    spec = importlib.util.spec_from_file_location("draw_rooms", ROOT / "tools" / "draw_rooms.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_no_room_imports_a_room_that_imports_it_back() -> None:
     """Each package folder is a room; the rooms' imports run one way (docs/architecture.md)."""
-    rooms = _draw_rooms()
+    rooms = ROOMS
     graph = rooms.room_graph()
     assert {"station.commands", "station.session", "station.identify"} <= set(graph)
     assert rooms.cycles(graph) == []
@@ -66,7 +63,7 @@ def test_no_room_imports_a_room_that_imports_it_back() -> None:
 
 def test_the_architecture_page_draws_todays_imports() -> None:
     """docs/architecture.md's drawing is what tools/draw_rooms.py draws of the code now."""
-    rooms = _draw_rooms()
+    rooms = ROOMS
     page = (ROOT / "docs" / "architecture.md").read_text()
     drawn = page.split("```mermaid\n", 1)[1].split("```", 1)[0].strip()
     assert drawn == rooms.mermaid(rooms.room_graph()), "run: python3 tools/draw_rooms.py"
