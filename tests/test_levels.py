@@ -109,6 +109,32 @@ def test_the_health_monitor_turns_status_into_one_event_each() -> None:
     assert health.pending() is None and health.failsafe is None
 
 
+def test_the_health_monitor_folds_the_changes_not_yet_taken_into_one() -> None:
+    """Whoever takes a change decides on it alone: it is the net change since the last one
+    taken, to the latest health, in the place of the first; a change back is none."""
+    health = HealthMonitor()
+    health.status(p.Status(time_ms=1000, prop_ok=0b101111))  # prop 5 fails
+    health.status(p.Status(time_ms=1100, mode=p.Mode.FAILSAFE, prop_ok=0b101111))
+    health.status(p.Status(time_ms=1200, prop_ok=0b001111))  # ... and prop 6
+    assert health.pending() == PropHealthChanged(1.0, 0b111111, 0b001111)
+    assert health.pending() == Failsafe(1.1)
+    health.status(p.Status(time_ms=1300, prop_ok=0b101111))  # prop 6 recovers
+    health.status(p.Status(time_ms=1400, prop_ok=0b001111))  # ... and fails again
+    assert health.pending() is None and health.prop_ok == 0b001111
+    health.status(p.Status(time_ms=1500, mode=p.Mode.FAILSAFE, prop_ok=0b000111))
+    assert health.take_change() == PropHealthChanged(1.5, 0b001111, 0b000111)
+    assert health.take_trip() is None  # the trip at 1.1 s is still not answered: no new one
+    health.rearmed(1.6)
+    health.status(p.Status(time_ms=1700, mode=p.Mode.FAILSAFE, prop_ok=0b000111))
+    assert health.take_trip() == Failsafe(1.7) and health.pending() is None
+
+
+def _switch(level2: Level2, tank: Tank):
+    change = tank.health.take_change()
+    assert change is not None
+    return level2.switch(change, tank.health, tank.now, _settled(tank), Calibration())
+
+
 def _settled(tank: Tank):
     async def settle() -> None:
         tank.run_for(PROPS.settle_s)
@@ -123,11 +149,14 @@ def test_level2_takes_the_authority_the_healthy_props_leave() -> None:
     tank.send(p.SimFault(5, p.FaultKind.DEAD))
     tank.run_for(0.2)
     tank.send(p.SimFault(6, p.FaultKind.DEAD))
-    assert level2.stale(tank.health)
-    switch = asyncio.run(level2.switch(tank.health, tank.now, _settled(tank), Calibration()))
+    change = tank.health.take_change()  # prop 5's: prop 6's comes while the props spin down
+    assert change is not None and change.failed == [5] and level2.answers(change)
+    switch = asyncio.run(
+        level2.switch(change, tank.health, tank.now, _settled(tank), Calibration())
+    )
     assert str(level2.authority) == "{A1, A2, A4}" and switch.new == "{A1, A2, A4}"
     assert switch.reason == "prop 5 failed, prop 6 failed" and len(level2.switches) == 1
-    assert not level2.stale(tank.health)
+    assert tank.health.take_change() is None
 
 
 def test_level2_flies_the_props_own_authority_where_the_declared_one_is_lost() -> None:
@@ -139,7 +168,7 @@ def test_level2_flies_the_props_own_authority_where_the_declared_one_is_lost() -
     for prop in (3, 4):
         tank.send(p.SimFault(prop, p.FaultKind.DEAD))
     tank.run_for(0.2)
-    switch = asyncio.run(level2.switch(tank.health, tank.now, _settled(tank), Calibration()))
+    switch = asyncio.run(_switch(level2, tank))
     assert str(level2.authority) == "{A1, A3, A5, A6}" and switch.new == "{A1, A3, A5, A6}"
     assert any("the session's authority {A1, A3} is not controllable" in s for s in said)
 
@@ -153,7 +182,7 @@ def test_level2_refuses_an_authority_that_is_not_controllable() -> None:
         tank.send(p.SimFault(prop, p.FaultKind.DEAD))
     tank.run_for(0.2)
     with pytest.raises(SessionAbort, match=r"the authority \{A1\} is not controllable"):
-        asyncio.run(level2.switch(tank.health, tank.now, _settled(tank), Calibration()))
+        asyncio.run(_switch(level2, tank))
     assert level2.switches[-1].reason.startswith("prop 3 failed, prop 4 failed")
     assert str(level2.authority) == "{A1, A2, A3, A4}"  # not taken
 
@@ -164,4 +193,4 @@ def test_level2_refuses_a_failed_prop_that_still_spins() -> None:
     tank.send(p.SimFault(5, p.FaultKind.STUCK, 20))
     tank.run_for(0.2)
     with pytest.raises(SessionAbort, match="prop 5 is stuck at 20 units"):
-        asyncio.run(level2.switch(tank.health, tank.now, _settled(tank), Calibration()))
+        asyncio.run(_switch(level2, tank))

@@ -169,7 +169,7 @@ class Experimenter:
         readings = Readings()
         self.link.add_listener(readings.listener)
         clock = self.link.clock
-        start = self.streamer.next_deadline(clock.now() + 2 * self.streamer.period)
+        start = self.streamer.start_after(clock.now())
         times = change_times(start, schedule)
         commands = [c for _, c in schedule]
 
@@ -177,11 +177,10 @@ class Experimenter:
             k = int(np.searchsorted(times, t, side="right")) - 1
             return commands[k] if 0 <= k < len(commands) else (0,) * N_PROPS
 
-        self.streamer.hand(source)
         try:
-            await clock.sleep_until(times[-1] + 0.2)
+            with self.streamer.handed(source, then=resting):
+                await clock.sleep_until(times[-1] + 0.2)
         finally:
-            self.streamer.hand(resting)
             self.link.remove_listener(readings.listener)
         self.vehicle_s += times[-1] - start
         if self.link.error is not None:

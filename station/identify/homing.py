@@ -127,16 +127,15 @@ class Homing:
 
         await self.rates()
         link.add_listener(on_pose)
-        self.streamer.hand(lambda t: command[0])
         try:
-            while clock.now() - start < MAX_FLIGHT_S:
-                await clock.sleep(0.25)
-                if link.error is not None:
-                    raise link.error
-                since = inside_since[0]
-                if since is not None and clock.now() - since >= HOLD_S:
-                    break
-            self.streamer.hand(lambda t: (0,) * N_PROPS)
+            with self.streamer.handed(lambda t: command[0], then=lambda t: (0,) * N_PROPS):
+                while clock.now() - start < MAX_FLIGHT_S:
+                    await clock.sleep(0.25)
+                    if link.error is not None:
+                        raise link.error
+                    since = inside_since[0]
+                    if since is not None and clock.now() - since >= HOLD_S:
+                        break
             await clock.sleep(settle_s)
         finally:
             link.remove_listener(on_pose)

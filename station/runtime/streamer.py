@@ -5,8 +5,9 @@ frame sent. The rate is checked against what the link can carry."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -82,6 +83,21 @@ class CommandStreamer:
         source changes (a flight, an experiment, the homing, a hand flight each hand theirs
         over, and the resting one back): a new source starts owing nothing."""
         self._source = source
+
+    @contextlib.contextmanager
+    def handed(self, source: CommandSource, then: CommandSource) -> Iterator[None]:
+        """The stream sends what `source` says while the block runs, and `then` after it,
+        however it ends: a flight, an experiment and the homing each fly this way."""
+        self.hand(source)
+        try:
+            yield
+        finally:
+            self.hand(then)
+
+    def start_after(self, t: float) -> float:
+        """The first deadline at or after vehicle time t and at least two periods from now:
+        where a source handed over now can start whole."""
+        return self.next_deadline(max(t, self.link.clock.now() + 2 * self.period))
 
     @property
     def transit_s(self) -> float:

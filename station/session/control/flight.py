@@ -5,7 +5,9 @@ writer of the stream's source: between flights it holds every prop at zero."""
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Literal
 
 from protocol.vehicle import N_PROPS
 
@@ -67,16 +69,15 @@ class Flight:
 
     def hold(self) -> None:
         """Every prop at zero."""
-        self.streamer.hand(lambda t: ZERO)
+        self.streamer.hand(_holding)
 
     def start_after(self, t: float) -> float:
         """The first stream deadline at or after t, and at least two periods from now."""
-        streamer = self.streamer
-        return streamer.next_deadline(max(t, self.clock.now() + 2 * streamer.period))
+        return self.streamer.start_after(t)
 
     async def fly(self, plan: VehiclePlan, start: float, planned_ok: int) -> FlightOutcome:
         """Stream `plan` from the deadline `start`. `planned_ok`: the prop health the plan's
-        authority was derived from; a change from it ends the flight."""
+        authority was derived from; a change that leaves another ends the flight."""
         cmds, rate, n = plan.commands, self.streamer.rate_hz, len(plan.commands)
 
         def source(t: float) -> tuple[int, ...]:
@@ -84,40 +85,56 @@ class Flight:
             return tuple(cmds[k].tolist()) if 0 <= k < n else ZERO
 
         self.under_way = (start, plan.script.t_f)
-        self.streamer.hand(source)
         end = asyncio.ensure_future(self.clock.sleep_until(start + plan.script.t_f + self.settle_s))
         stopped = [asyncio.ensure_future(e.wait()) for e in self.stops]
         try:
-            while True:
-                # what came first is taken first: a trip or a health change before the end
-                got = self.health.pending()
-                if got is None:
-                    if any(e.is_set() for e in self.stops):
-                        raise FlightStopped
-                    if end.done():
-                        return Flown()
-                    event = asyncio.ensure_future(self.health.next())
-                    await asyncio.wait({end, event, *stopped}, return_when=asyncio.FIRST_COMPLETED)
-                    if not event.done():
-                        event.cancel()  # what it would have taken stays queued
-                        continue
-                    got = event.result()
-                if isinstance(got, Failsafe):
-                    cut = min(n, max(0, round((got.t - start) * rate)))
-                    rest = None
-                    if cut < n:
-                        rest = replace(
-                            plan,
-                            script=replace(plan.script, t_f=(n - cut) / rate),
-                            commands=cmds[cut:],
-                        )
-                    return CutShort(got, rest)
-                if self.health.prop_ok != planned_ok:
-                    return HealthChanged(got)
-                # the health went back to what the plan was made for: the flight goes on
+            with self.streamer.handed(source, then=_holding):
+                return await self._watch(plan, start, planned_ok, end, stopped)
         finally:
-            self.hold()
             self.under_way = None
             end.cancel()
             for s in stopped:
                 s.cancel()
+
+    async def _watch(
+        self,
+        plan: VehiclePlan,
+        start: float,
+        planned_ok: int,
+        end: asyncio.Task[None],
+        stopped: Sequence[asyncio.Task[Literal[True]]],
+    ) -> FlightOutcome:
+        """Until the flight's end, what came first of a trip, a health change, a stop."""
+        cmds, rate, n = plan.commands, self.streamer.rate_hz, len(plan.commands)
+        while True:
+            # what came first is taken first: a trip or a health change before the end
+            got = self.health.pending()
+            if got is None:
+                if any(e.is_set() for e in self.stops):
+                    raise FlightStopped
+                if end.done():
+                    return Flown()
+                event = asyncio.ensure_future(self.health.next())
+                await asyncio.wait({end, event, *stopped}, return_when=asyncio.FIRST_COMPLETED)
+                if not event.done():
+                    event.cancel()  # what it would have taken stays queued
+                    continue
+                got = event.result()
+            if isinstance(got, Failsafe):
+                cut = min(n, max(0, round((got.t - start) * rate)))
+                rest = None
+                if cut < n:
+                    rest = replace(
+                        plan,
+                        script=replace(plan.script, t_f=(n - cut) / rate),
+                        commands=cmds[cut:],
+                    )
+                return CutShort(got, rest)
+            if got.new != planned_ok:
+                return HealthChanged(got)
+            # the health is back to what the plan was made for: the flight goes on
+
+
+def _holding(t: float) -> tuple[int, ...]:
+    """Between flights: every prop at zero."""
+    return ZERO

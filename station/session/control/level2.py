@@ -15,7 +15,7 @@ from ...planning.feasibility import Verdict
 from ..spec.result import Switch
 from .authority_left import authority_left
 from .errors import Infeasible, SessionAbort
-from .health import HealthMonitor, failed_and_recovered
+from .health import HealthMonitor, PropHealthChanged, failed_and_recovered
 from .stuck import stuck_push
 
 Say = Callable[[str, str], None]
@@ -42,32 +42,32 @@ class Level2:
         self.planned_ok = ALL_PROPS_OK
         self.switches: list[Switch] = []
 
-    def stale(self, health: HealthMonitor) -> bool:
-        """The props' health is not what the authority was derived from."""
-        return health.prop_ok != self.planned_ok
+    def answers(self, change: PropHealthChanged) -> bool:
+        """The change leaves the props' health other than the plans are made for: a switch."""
+        return change.new != self.planned_ok
 
     async def switch(
         self,
+        change: PropHealthChanged,
         health: HealthMonitor,
         now: float,
         settle: Callable[[], Awaitable[None]],
         calibration: Calibration,
         fault_time_s: float | None = None,
     ) -> Switch:
-        """Take the authority for the props' health now (the props are held at zero by the
-        caller), let the props spin down (`settle`), and take any further change meanwhile
-        (the second prop of a pair, say) into the same switch. Raises SessionAbort when what
-        is left is not controllable, or a failed prop still spins."""
+        """Take the authority for the props' health after `change` (the props are held at
+        zero by the caller), let the props spin down (`settle`), and take each further change
+        meanwhile (the second prop of a pair, say) into the same switch. Raises SessionAbort
+        when what is left is not controllable, or a failed prop still spins."""
         before, old = self.planned_ok, self.authority
         self.switches.append(Switch(now, "", str(old), "", fault_time_s))
-        ok = health.prop_ok
+        ok = change.new
         self._adopt(before, ok, old)
         await settle()
-        while health.prop_ok != ok:
-            ok = health.prop_ok
+        while (later := health.take_change()) is not None:
+            ok = later.new
             self._adopt(before, ok, old)
             await settle()
-        health.adopted(ok)
         self.judge_health(ok, f"after {health_change_text(before, ok)}")
         self._refuse_a_stuck_prop(health, ok, calibration)
         return self.switches[-1]

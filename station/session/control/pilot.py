@@ -34,7 +34,7 @@ from .current import StillWaterCurrent
 from .errors import SessionAbort
 from .faults import FaultInjector
 from .flight import CutShort, Flight, FlightStopped, HealthChanged
-from .health import Failsafe, HealthMonitor
+from .health import Failsafe, HealthMonitor, PropHealthChanged
 from .leg_planner import best_leg
 from .level1 import LegAsk, Level1
 from .level2 import Level2
@@ -228,10 +228,14 @@ class LinkPilot:
 
     async def _fly(self, plan: VehiclePlan, what: str, start_at: float) -> bool:
         self.check_the_folder()
-        if self.health.failsafe is not None:  # tripped while this was planned: props at 0
-            await self._rearm(self.health.failsafe)
-        if self.level2.stale(self.health):  # the health changed while this was planned
-            await self._switch()
+        # what the vehicle said while this was planned, answered before it flies: a trip
+        # (props at 0) by re-arming, then a change of the props' health by Level 2
+        trip = self.health.take_trip()
+        if trip is not None:
+            await self._rearm(trip)
+        change = self.health.take_change()
+        if change is not None and self.level2.answers(change):
+            await self._switch(change)
             return False
         start = self.flight.start_after(start_at)
         if not self.first_leg.is_set():
@@ -263,7 +267,7 @@ class LinkPilot:
             self._cut = outcome.rest
             return False
         if isinstance(outcome, HealthChanged):
-            await self._switch()
+            await self._switch(outcome.change)
             return False
         return True
 
@@ -302,12 +306,13 @@ class LinkPilot:
         self.health.rearmed(self.now())
         await self.link.clock.sleep(self.props.settle_s)
 
-    async def _switch(self) -> None:
+    async def _switch(self, change: PropHealthChanged) -> None:
         """Level 2: every command zeroed (the flight holds them), the authority derived from
         the props' health; the props spin down before the vehicle is measured again."""
         self.phases.go(Phase.SWITCHING, self.now())
         t = self.now()
         await self.level2.switch(
+            change,
             self.health,
             t,
             lambda: self.link.clock.sleep(self.props.settle_s),
