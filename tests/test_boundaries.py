@@ -2,6 +2,7 @@
 nothing of ours; scamp_cli, the console scripts' shared helpers, is above it and below the
 rest; conformance checks any vehicle through protocol alone."""
 
+import ast
 import importlib.util
 from pathlib import Path
 
@@ -74,3 +75,43 @@ def test_the_commands_are_one_room() -> None:
     its package files."""
     top = sorted(f.name for f in (ROOT / "station").glob("*.py"))
     assert top == ["__init__.py", "__main__.py"]
+
+
+def _untyped_contracts(path: Path) -> list[str]:
+    """Where a module of station's types a contract as `dict[str, Any]`: a dataclass's field,
+    or the parameters and return of a public function or method."""
+    tree = ast.parse(path.read_text())
+
+    def untyped(annotation: ast.expr | None) -> bool:
+        return annotation is not None and "dict[str, Any]" in ast.unparse(annotation)
+
+    found: list[str] = []
+
+    def visit(body: list[ast.stmt], owner: str, in_dataclass: bool) -> None:
+        for node in body:
+            if isinstance(node, ast.ClassDef):
+                dataclass = any("dataclass" in ast.unparse(d) for d in node.decorator_list)
+                if not node.name.startswith("_"):
+                    visit(node.body, f"{owner}{node.name}.", dataclass)
+            elif isinstance(node, ast.AnnAssign) and in_dataclass and untyped(node.annotation):
+                found.append(f"{path}: {owner}{ast.unparse(node.target)}")
+            elif isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                if node.name.startswith("_") and node.name != "__init__":
+                    continue
+                args = node.args
+                every = [*args.posonlyargs, *args.args, *args.kwonlyargs]
+                every += [a for a in (args.vararg, args.kwarg) if a is not None]
+                if untyped(node.returns) or any(untyped(a.annotation) for a in every):
+                    found.append(f"{path}: {owner}{node.name}()")
+
+    visit(tree.body, "", False)
+    return found
+
+
+def test_no_dict_of_anything_in_stations_contracts() -> None:
+    """Between station's modules a value is a typed record, or a JSON document named as one
+    (scamp_cli.json_documents), never `dict[str, Any]`."""
+    found = [
+        hit for path in sorted((ROOT / "station").rglob("*.py")) for hit in _untyped_contracts(path)
+    ]
+    assert not found, "\n".join(found)

@@ -1,10 +1,11 @@
 """The embedded vehicle in the station's process (sim://, the default in lockstep) and
 scamp-sim in its own process on a pty (--sim-pty) fly each bundled session to the same
 truth log, byte for byte, and the same summary but for what the port and the wall clock
-decide."""
+decide; and the commands each sends are those pinned before the last refactor."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -19,6 +20,32 @@ pytestmark = pytest.mark.asyncio
 
 # tank-experiment-180 identifies its vehicle first: identify's own tests fly it in process
 SAME = ["tank-experiment", "park", "park-yaw-failure", "park-yaw-recovery", "large-maneuver"]
+
+
+# The commands each session sends, pinned (seed 0, lockstep): a change meant to change no
+# behaviour (a refactor) leaves these as they are. The commands are 8-bit integers at vehicle
+# times on the stream's grid, so a last-bit difference in a float on another CPU (its BLAS
+# kernels) does not move them; the truth log, full floats, is held between the two paths of
+# one run instead. Pinned at a170192, before issue 25's typed records and health events.
+PINNED_COMMANDS = {
+    "tank-experiment": ("8aead4d14d9bce23", 3032),
+    "park": ("0b62df192c55f9eb", 937),
+    "park-yaw-failure": ("e6b152973b228eba", 4837),
+    "park-yaw-recovery": ("90e82a4466dadf08", 2632),
+    "large-maneuver": ("149226234ab8c7ab", 7187),
+}
+
+
+def commands_sent(frames: Path) -> tuple[str, int]:
+    """The MOTOR_CMDs a session folder's frame log says the station sent, as a fingerprint
+    (the first 16 hex digits of a SHA-256 over their vehicle times and commands) and a count."""
+    digest, count = hashlib.sha256(), 0
+    for line in frames.read_text().splitlines():
+        record = json.loads(line)
+        if record.get("dir") == "tx" and record.get("msg") == "MOTOR_CMD":
+            digest.update(f"{record['vehicle_t']:.4f} {record['commands']}\n".encode())
+            count += 1
+    return digest.hexdigest()[:16], count
 
 
 def _comparable(summary: dict) -> dict:
@@ -47,6 +74,8 @@ async def test_in_process_and_pty_fly_the_same_session(name: str, tmp_path: Path
     truth = (in_process.folder / "truth.jsonl").read_bytes()
     assert len(truth.splitlines()) > 500
     assert truth == (pty.folder / "truth.jsonl").read_bytes()
+    assert commands_sent(in_process.folder / "frames.jsonl") == PINNED_COMMANDS[name]
+    assert commands_sent(pty.folder / "frames.jsonl") == PINNED_COMMANDS[name]
     summaries = [json.loads((r.folder / "summary.json").read_text()) for r in (in_process, pty)]
     assert _comparable(summaries[0]) == _comparable(summaries[1])
     assert summaries[0]["vehicle"]["lockstep"] == summaries[1]["vehicle"]["lockstep"]

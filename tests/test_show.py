@@ -138,7 +138,7 @@ def test_session_png_marks_each_correction_and_switch(park_folder) -> None:
     folder = SessionFolder.read(park_folder)
     marks = marks_from(folder.summary, folder.name, folder.telemetry)
     assert marks.corrections == folder.summary["correction_times"] and marks.corrections
-    two = Marks([{"time_s": 10.0}, {"time_s": 12.0}], corrections=marks.corrections)
+    two = Marks([10.0, 12.0], corrections=marks.corrections)
     fig = session_drawing(folder.telemetry, two)
     assert [ax.get_ylabel() for ax in fig.axes[:3]] == [
         f"pair {k}\n(8-bit units)" for k in (1, 2, 3)

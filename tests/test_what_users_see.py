@@ -5,10 +5,14 @@ jitter or time scale to report, and the lines say what there is instead."""
 from __future__ import annotations
 
 import re
+from dataclasses import replace
+from pathlib import Path
 
+from station.runtime.clock import ClockRecord
 from station.session.records.outputs import summary_lines
 from station.session.spec.bundled_files import bundled
 from station.session.spec.config import load
+from station.session.spec.result import CheckOutcome, SessionResult
 
 
 def test_no_bundled_check_name_quotes_a_figure() -> None:
@@ -22,28 +26,34 @@ def test_no_bundled_check_name_quotes_a_figure() -> None:
 def test_a_check_line_prints_the_limit_the_file_gives() -> None:
     session = load(bundled("sessions")["tank-experiment"])
     yaw = next(c for c in session.checks if c.kind == "yaw_deg")
-    summary = {
-        "session": "tank-experiment",
-        "passed": True,
-        "checks": [{"name": yaw.name, "observed": 164.1, "limit": "180 +- 20", "passed": True}],
-    }
-    (line,) = [ln for ln in summary_lines(summary) if ln.startswith("PASS ")]
+    result = SessionResult(
+        "tank-experiment",
+        "sim://",
+        Path("."),
+        ok=True,
+        checks=(CheckOutcome(yaw.name, "yaw_deg", 164.1, "180 +- 20", True),),
+    )
+    (line,) = [ln for ln in summary_lines(result) if ln.startswith("PASS ")]
     assert line == f"PASS {yaw.name}: 164.1 (limit {yaw.expected:g} +- {yaw.tolerance:g})"
 
 
 def test_lockstep_says_its_clock_and_no_jitter() -> None:
-    base = {"session": "park", "passed": True, "jitter_ms": {"p50": 0.0, "p99": 0.0, "max": 0.0}}
-    lockstep = summary_lines(base | {"clock": {"kind": "lockstep", "vehicle_s": 19.46}})
+    base = SessionResult(
+        "park", "sim://", Path("."), ok=True, jitter_ms={"p50": 0.0, "p99": 0.0, "max": 0.0}
+    )
+    lockstep = summary_lines(replace(base, clock=ClockRecord("lockstep", vehicle_s=19.46)))
     assert not any("jitter (" in ln and "ms" in ln for ln in lockstep), lockstep
     assert (
         "clock: lockstep, 19.5 s of vehicle time; every command sent on its tick (no stream "
         "jitter in lockstep)"
     ) in lockstep
     paced = summary_lines(
-        base
-        | {"clock": {"kind": "real-time", "time_scale": 4}, "jitter_ms": {"p50": 0.1, "p99": 2.5,
-                                                                         "max": 9.0}}
-    )  # fmt: skip
+        replace(
+            base,
+            clock=ClockRecord("real-time", time_scale=4.0),
+            jitter_ms={"p50": 0.1, "p99": 2.5, "max": 9.0},
+        )
+    )
     assert "stream jitter (vehicle time, real time x4): p50 0.10 ms, p99 2.50 ms, max 9.00 ms" in (
         paced
     )

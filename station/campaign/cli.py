@@ -13,6 +13,7 @@ from scamp_cli.keys import add_key_arguments
 
 from ..session.spec.bundled_files import resolve
 from ..session.spec.config import SessionError
+from .metrics import Row
 
 SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")  # Dask's comms
 
@@ -92,7 +93,7 @@ def _signed(args: argparse.Namespace) -> tuple[tuple[str, Any], ...]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .report import WORST, worst_runs, write_report
+    from .report import WORST, run_index, run_passed, worst_runs, write_report
     from .runner import assemble, prune_folders, run_campaign
     from .spec import CampaignError, load_campaign
 
@@ -165,8 +166,8 @@ def run(args: argparse.Namespace) -> int:
     report = write_report(campaign, out, table)
     rows = table.to_pylist()
     if not args.keep_all:
-        keep = {r["index"] for r in worst_runs(rows, WORST)} | {
-            r["index"] for r in rows if not r["passed"]
+        keep = {run_index(r) for r in worst_runs(rows, WORST)} | {
+            run_index(r) for r in rows if not run_passed(r)
         }
         prune_folders(out, keep)
     passed = sum(r["passed"] for r in rows)
@@ -206,7 +207,7 @@ def _progress(total: int) -> tuple[Any, Any]:
 
     started = time.perf_counter()
 
-    def on_row(run: Any, row: dict[str, Any]) -> None:
+    def on_row(run: Any, row: Row) -> None:
         counts["done"] += 1
         counts["failed"] += not row["passed"]
         rate = counts["done"] / max(1e-9, time.perf_counter() - started)

@@ -3,10 +3,16 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeAlias
+
+from scamp_cli.json_documents import JsonValue
 
 if TYPE_CHECKING:
     from ..session.spec.result import SessionResult
+
+#: one run's line of the campaign's table: its draws (as the campaign file gives them), its
+#: metrics, `passed`, the checks that failed it, `error`
+Row: TypeAlias = dict[str, JsonValue]
 
 #: metric -> what it is; with "check.NAME" (each check's observed value) and
 #: "check.NAME.passed" for every check of the base session
@@ -38,11 +44,11 @@ def decided(result: SessionResult, decide: tuple[str, ...] = ()) -> tuple[bool, 
 
 def row_of(
     result: SessionResult, wanted: tuple[str, ...] = (), decide: tuple[str, ...] = ()
-) -> dict[str, Any]:
+) -> Row:
     """The run's metrics (all of them, or those `wanted`), the vehicle seconds it flew,
     `passed` as `decide` says (`decided`), the checks that failed it, and `error`."""
     final, link = result.final, result.link
-    values: dict[str, Any] = {
+    values: Row = {
         "position_error_mm": _number(final and final.position_error_mm),
         "attitude_error_deg": _number(final and final.attitude_error_deg),
         "net_yaw_deg": _number(final and final.net_yaw_deg),
@@ -64,7 +70,7 @@ def row_of(
         }
     passed, failing = decided(result, decide)
     return values | {
-        "vehicle_s": _number(result.clock.get("vehicle_s")),
+        "vehicle_s": _number(result.clock.vehicle_s if result.clock is not None else None),
         # the feasibility verdict: "infeasible" when physics forbade the run (it is not
         # counted as failed), else "feasible"
         "verdict": "infeasible" if result.verdict and not result.verdict.feasible else "feasible",

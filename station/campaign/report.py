@@ -11,8 +11,11 @@ from typing import Any
 
 import numpy as np
 
+from scamp_cli.json_documents import JsonValue
+
 from ..session.spec.config import Session
 from ..session.spec.overrides import assignment
+from .metrics import Row
 from .spec import Campaign, session_of
 
 WORST = 10
@@ -54,30 +57,48 @@ def metric_words(metric: str) -> str:
     return f"{words} ({UNITS[metric]})" if metric in UNITS else words
 
 
-def _rows(table: Any) -> list[dict[str, Any]]:
-    rows: list[dict[str, Any]] = table.to_pylist()
+def _rows(table: Any) -> list[Row]:
+    rows: list[Row] = table.to_pylist()
     return rows
 
 
-def rerun_command(campaign: Campaign, row: dict[str, Any]) -> str:
+def run_passed(row: Row) -> bool:
+    """The run passed, as its campaign decides."""
+    return row.get("passed") is True
+
+
+def run_index(row: Row) -> int:
+    """The run's index in its campaign."""
+    index = row["index"]
+    if not isinstance(index, int):
+        raise TypeError(f"a run's index is {index!r}, not an integer")
+    return index
+
+
+def _float(value: JsonValue) -> float:
+    """A numeric cell as a float for a plot (NaN where it is none)."""
+    return float(value) if isinstance(value, int | float) else math.nan
+
+
+def rerun_command(campaign: Campaign, row: Row) -> str:
     parts = ["scamp-station", "run", campaign.base_name, "--seed", str(row["seed"])]
     for key in campaign.keys:
         parts += ["--set", assignment(key, row[key])]
     return shlex.join(parts)
 
 
-def _badness(row: dict[str, Any]) -> tuple[int, float]:
+def _badness(row: Row) -> tuple[int, float]:
     err = row.get("position_error_mm")
     miss = err if isinstance(err, float) and math.isfinite(err) else math.inf
-    return (0 if row["passed"] else 1, miss)
+    return (0 if run_passed(row) else 1, miss)
 
 
-def worst_runs(rows: list[dict[str, Any]], n: int = WORST) -> list[dict[str, Any]]:
+def worst_runs(rows: list[Row], n: int = WORST) -> list[Row]:
     """The failed runs first, then the largest final position errors."""
     return sorted(rows, key=_badness, reverse=True)[:n]
 
 
-def _numeric(rows: list[dict[str, Any]], key: str) -> bool:
+def _numeric(rows: list[Row], key: str) -> bool:
     return all(isinstance(r.get(key), float) for r in rows)
 
 
@@ -94,7 +115,7 @@ def _save(fig: Any, path: Path) -> None:
     plt.close(fig)
 
 
-def _pass_rate_plot(rows: list[dict[str, Any]], key: str, path: Path) -> None:
+def _pass_rate_plot(rows: list[Row], key: str, path: Path) -> None:
     """Runs passed (green) and failed (red) in each bin or value of `key`: a bar is never
     empty where there were runs, even when none of them passed."""
     import matplotlib.pyplot as plt
@@ -113,7 +134,7 @@ def _pass_rate_plot(rows: list[dict[str, Any]], key: str, path: Path) -> None:
         centres = np.arange(len(values), dtype=float)
         width = 0.8
         ax.set_xticks(centres, values, rotation=30 if len(values) > 6 else 0)
-    passed = np.array([sum(r["passed"] for r in g) for g in groups], dtype=float)
+    passed = np.array([sum(run_passed(r) for r in g) for g in groups], dtype=float)
     failed = np.array([len(g) for g in groups], dtype=float) - passed
     ax.bar(centres, passed, width=width, color="tab:green", label="passed")
     ax.bar(centres, failed, width=width, bottom=passed, color="tab:red", label="failed")
@@ -129,7 +150,7 @@ def _pass_rate_plot(rows: list[dict[str, Any]], key: str, path: Path) -> None:
     _save(fig, path)
 
 
-def _error_plot(rows: list[dict[str, Any]], path: Path, rotation_only: bool = False) -> None:
+def _error_plot(rows: list[Row], path: Path, rotation_only: bool = False) -> None:
     """Histograms of the final errors; the attitude's alone for a campaign of rotations only
     (its vehicle does not move, so no position is aimed for)."""
     import matplotlib.pyplot as plt
@@ -149,7 +170,7 @@ def _error_plot(rows: list[dict[str, Any]], path: Path, rotation_only: bool = Fa
 
 
 def _metric_plot(
-    rows: list[dict[str, Any]],
+    rows: list[Row],
     key: str,
     metric: str,
     path: Path,
@@ -161,14 +182,14 @@ def _metric_plot(
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 3.8))
-    xs = [r[key] for r in rows]
-    ys = [r.get(metric, math.nan) for r in rows]
+    xs = [_float(r.get(key)) for r in rows]
+    ys = [_float(r.get(metric)) for r in rows]
     if goal is not None:
         expected, tolerance, name = goal
         ax.axhspan(expected - tolerance, expected + tolerance, color="tab:green", alpha=0.12,
                    label=f"{name}: {expected:g} +- {tolerance:g}")  # fmt: skip
         ax.axhline(expected, color="tab:green", linewidth=1.0)
-    ax.scatter(xs, ys, c=["C2" if r["passed"] else "C3" for r in rows], s=16)
+    ax.scatter(xs, ys, c=["C2" if run_passed(r) else "C3" for r in rows], s=16)
     ax.set_xlabel(key_words(key))
     ax.set_ylabel(metric_words(metric))
     if goal is not None:
@@ -177,7 +198,7 @@ def _metric_plot(
     _save(fig, path)
 
 
-def _fault_map(rows: list[dict[str, Any]], at: str, prop: str, path: Path) -> None:
+def _fault_map(rows: list[Row], at: str, prop: str, path: Path) -> None:
     """Level 2 at a glance: when the fault came (x) and which prop (y), passed or not."""
     import matplotlib.pyplot as plt
 
@@ -221,10 +242,10 @@ def _rotation_only(session: Session) -> bool:
     )
 
 
-def _counts(members: list[dict[str, Any]]) -> str:
+def _counts(members: list[Row]) -> str:
     """'runs | feasible | passed' for a table row."""
     feasible = sum(m.get("verdict", "feasible") != "infeasible" for m in members)
-    return f"{len(members)} | {feasible} | {sum(m['passed'] for m in members)}"
+    return f"{len(members)} | {feasible} | {sum(run_passed(m) for m in members)}"
 
 
 def write_report(campaign: Campaign, out: Path, table: Any) -> Path:
@@ -257,9 +278,9 @@ def write_report(campaign: Campaign, out: Path, table: Any) -> Path:
             plots.append("fault-map.png")
     except ImportError:
         plots = []
-    passed = sum(r["passed"] for r in rows)
+    passed = sum(run_passed(r) for r in rows)
     feasible = [r for r in rows if r.get("verdict", "feasible") != "infeasible"]
-    feasible_passed = sum(r["passed"] for r in feasible)
+    feasible_passed = sum(run_passed(r) for r in feasible)
     lines = [
         f"# Campaign {campaign.name}",
         "",
@@ -312,7 +333,7 @@ def write_report(campaign: Campaign, out: Path, table: Any) -> Path:
         values = ", ".join(f"{k} = {r[k]!r}" for k in campaign.keys)
         failing = r.get("failed_checks") or ""
         lines += [
-            f"- run {r['index']} ({'PASS' if r['passed'] else 'FAIL'}, {miss}; {values})"
+            f"- run {r['index']} ({'PASS' if run_passed(r) else 'FAIL'}, {miss}; {values})"
             + (f": {r['error']}" if r["error"] else "")
             + (f"; failed: {failing}" if failing else ""),
             f"  - rerun alone: `{rerun_command(campaign, r)}`",

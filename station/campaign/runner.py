@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from ..session.spec.result import SessionResult
-from .metrics import row_of
+from .metrics import Row, row_of
 from .spec import Campaign, Run
 
 PARTS = "runs"
@@ -53,7 +53,7 @@ def _worker_planner() -> ThreadPoolExecutor:
 
 
 def fly(base: str, values: tuple[tuple[str, Any], ...], seed: int, folder: str,
-        metrics: tuple[str, ...], decide: tuple[str, ...] = ()) -> dict[str, Any]:  # fmt: skip
+        metrics: tuple[str, ...], decide: tuple[str, ...] = ()) -> Row:  # fmt: skip
     """One run, on a worker: the base session with `values` set, lockstep, vehicle `seed`;
     its row, passed as the checks in `decide` say (all, if empty)."""
     from ..runtime.lockstep import lockstep_loop_factory
@@ -62,7 +62,7 @@ def fly(base: str, values: tuple[tuple[str, Any], ...], seed: int, folder: str,
     from ..session.spec.config import load
 
     started = time.perf_counter()
-    row: dict[str, Any]
+    row: Row
     if _stopping.is_set():  # the campaign was stopped: this run is for --resume
         return failed_row(RuntimeError("not flown: the campaign was stopped"))
     try:
@@ -110,7 +110,7 @@ def _stop_flying() -> int:
     return len(flying)
 
 
-def failed_row(err: BaseException) -> dict[str, Any]:
+def failed_row(err: BaseException) -> Row:
     """A run that did not fly to its end: its reason."""
     return {
         "passed": False,
@@ -141,13 +141,11 @@ def column_kinds(campaign: Campaign) -> dict[str, Callable[[Any], Any]]:
     return {k: _column([dict(r.values)[k] for r in campaign.runs]) for k in campaign.keys}
 
 
-def write_row(
-    out: Path, run: Run, row: dict[str, Any], kinds: dict[str, Callable[[Any], Any]]
-) -> None:
+def write_row(out: Path, run: Run, row: Row, kinds: dict[str, Callable[[Any], Any]]) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    record = {"index": run.index, "seed": run.seed}
+    record: Row = {"index": run.index, "seed": run.seed}
     record |= {k: kinds[k](v) for k, v in run.values}
     record |= row
     table = pa.Table.from_pylist([record])
@@ -245,7 +243,7 @@ def run_campaign(
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = False,
-    on_row: Callable[[Run, dict[str, Any]], None] | None = None,
+    on_row: Callable[[Run, Row], None] | None = None,
     dashboard: Callable[[str], None] | None = None,
     signed: tuple[tuple[str, Any], ...] = (),
     tls: tuple[str, str, str] | None = None,

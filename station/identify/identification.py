@@ -12,13 +12,13 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 import protocol as p
 from protocol.vehicle import COMMAND_MAX, N_PAIRS, N_PROPS, ROTATION_AXIS
 from scamp_cli import package_version
+from scamp_cli.json_documents import JsonObject
 from scamp_cli.keys import SigningKey
 
 from ..planning.actuators import PropModel
@@ -91,15 +91,15 @@ class Identification:
     homecomings: tuple[Homecoming, ...] = ()  # flights back, on a vehicle not reset
     response: ResponseFit | None = None  # the body in water fitted to the Figure-11 POSEs
 
-    def tables(self) -> dict[str, Any]:
+    def tables(self) -> JsonObject:
         """The vehicle profile: [prop.N] in a scamp-sim profile's keys, [uncertainty.prop.N]
         their standard uncertainties, [calibration.pairK] each pair's line and points."""
-        props: dict[str, Any] = {}
-        sigmas: dict[str, Any] = {}
+        props: JsonObject = {}
+        sigmas: JsonObject = {}
         for n, figures in enumerate(self.props, 1):
             props[str(n)] = {k: round(getattr(figures, k).value, 6) for k in PropFigures.KEYS}
             sigmas[str(n)] = {k: round(getattr(figures, k).sigma, 6) for k in PropFigures.KEYS}
-        calibration: dict[str, Any] = {}
+        calibration: JsonObject = {}
         body = self.response is not None and self.response.is_body
         for k in range(N_PAIRS):
             rot, trans = self.rotation[k], self.translation[k]
@@ -120,11 +120,8 @@ class Identification:
                 "trans_straight": trans.straight,
                 "trans_points": _points(trans),
             }
-        tables: dict[str, Any] = {
-            "prop": props,
-            "uncertainty": {"prop": sigmas},
-            "calibration": calibration,
-        }
+        uncertainty: JsonObject = {"prop": sigmas}
+        tables: JsonObject = {"prop": props, "uncertainty": uncertainty, "calibration": calibration}
         fit = self.response
         if fit is not None and fit.is_body:
             r = fit.response
@@ -135,12 +132,13 @@ class Identification:
                 "swing": [round(v, 6) for v in r.swing],
                 "reaction": [round(v, 6) for v in r.reaction],
             }
-            tables["uncertainty"]["response"] = {
+            response_sigma: JsonObject = {
                 name: round(sigma, 6) for name, sigma in zip(NAMES, fit.sigma, strict=True)
             }
             loose = fit.loose()
             if loose:
-                tables["uncertainty"]["response"]["not_separated"] = loose
+                response_sigma["not_separated"] = loose
+            uncertainty["response"] = response_sigma
         return tables
 
     def flagged(self) -> list[str]:

@@ -20,6 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from protocol.vehicle import COMMAND_MAX, Calibration
+from scamp_cli.json_documents import JsonObject
 
 from .authority import Authority, controllability
 from .axes import AXES, ROTATION_AXES
@@ -56,7 +57,7 @@ class Verdict:
     push: tuple[float, ...]  # what pushes the vehicle, a body twist (rad/s, m/s)
     push_sigma: tuple[float, ...]
 
-    def summary(self) -> dict[str, object]:
+    def summary(self) -> JsonObject:
         return {
             "verdict": "feasible" if self.feasible else "infeasible",
             "reason": self.reason,

@@ -10,16 +10,43 @@ from __future__ import annotations
 import asyncio
 import time
 from collections import deque
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, TypeVar
 
+from scamp_cli.json_documents import JsonObject
+
 if TYPE_CHECKING:
-    from .lockstep import LockstepLoop
+    from .lockstep import LockstepLoop, LockstepStats
 
 T = TypeVar("T")
 
 # wall seconds a real-time wait allows beyond its vehicle time: a loaded machine holds a
 # process back now and then, and an answer that comes that late is still an answer
 WAIT_ALLOWANCE_S = 0.2
+
+
+@dataclass(frozen=True, slots=True)
+class ClockRecord:
+    """How a session kept vehicle time, for summary.json's `clock`: the clock's kind and its
+    time scale (real time) or a plan's cost (lockstep); how the vehicle was granted its time
+    (lockstep); the vehicle seconds flown."""
+
+    kind: str
+    time_scale: float | None = None
+    plan_s: float | None = None
+    lockstep: LockstepStats | None = None
+    vehicle_s: float | None = None
+
+    def summary(self) -> JsonObject:
+        out: JsonObject = {"kind": self.kind}
+        if self.time_scale is not None:
+            out["time_scale"] = self.time_scale
+        if self.plan_s is not None:
+            out["plan_s"] = self.plan_s
+        if self.lockstep is not None:
+            out |= asdict(self.lockstep)
+        out["vehicle_s"] = self.vehicle_s
+        return out
 
 
 class VehicleClock:
@@ -66,8 +93,8 @@ class VehicleClock:
         what it takes."""
         return await work
 
-    def describe(self) -> dict[str, object]:
-        return {"kind": self.kind, "time_scale": self.time_scale}
+    def describe(self) -> ClockRecord:
+        return ClockRecord(self.kind, time_scale=self.time_scale)
 
     async def sleep(self, vehicle_seconds: float) -> None:
         if vehicle_seconds > 0:
@@ -126,5 +153,5 @@ class LockstepClock(VehicleClock):
         await asyncio.sleep(self.plan_s)
         return await work
 
-    def describe(self) -> dict[str, object]:
-        return {"kind": self.kind, "plan_s": self.plan_s}
+    def describe(self) -> ClockRecord:
+        return ClockRecord(self.kind, plan_s=self.plan_s)

@@ -28,7 +28,7 @@ from scamp_cli.ports import open_error_reason
 
 from .clock import LockstepClock, VehicleClock
 from .frame_log import FrameLog
-from .lockstep import Stepper, running_lockstep_loop
+from .lockstep import LockstepStats, Stepper, running_lockstep_loop
 from .ports import open_port
 from .signing import StationSigning
 
@@ -316,10 +316,10 @@ class VehicleLink:
             self._writer.write(b"".join(self._outbox))
         self._outbox.clear()
 
-    def lockstep_stats(self) -> dict[str, object]:
-        """How the vehicle was granted its time, while this link was engaged (or empty)."""
+    def lockstep_stats(self) -> LockstepStats | None:
+        """How the vehicle was granted its time, while this link was engaged (None: never)."""
         stepper = self.stepper or self._stepped
-        return stepper.stats() if stepper is not None else {}
+        return stepper.stats() if stepper is not None else None
 
     # sending ---------------------------------------------------------------------------
     def send(self, message: p.Message) -> int:

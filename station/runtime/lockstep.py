@@ -20,6 +20,7 @@ import selectors
 import time
 from collections.abc import Callable, Mapping
 from concurrent.futures import Future as ConcurrentFuture
+from dataclasses import dataclass
 from typing import Any
 
 import protocol as p
@@ -136,14 +137,26 @@ class Stepper:
     def let_go(self) -> None:
         self.wall_engaged_s = time.monotonic() - self._wall_engaged
 
-    def stats(self) -> dict[str, object]:
-        return {
-            "grants": self.grants,
-            "unasked_answers": self.unasked,
-            "wall_engaged_s": round(self.wall_engaged_s, 3),
-            "wall_waiting_for_vehicle_s": round(self.wall_waiting_s, 3),
-            "wall_held_for_planning_s": round(self.wall_held_s, 3),
-        }
+    def stats(self) -> LockstepStats:
+        return LockstepStats(
+            grants=self.grants,
+            unasked_answers=self.unasked,
+            wall_engaged_s=round(self.wall_engaged_s, 3),
+            wall_waiting_for_vehicle_s=round(self.wall_waiting_s, 3),
+            wall_held_for_planning_s=round(self.wall_held_s, 3),
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class LockstepStats:
+    """How the vehicle was granted its time while a link was engaged: the grants, the
+    SIM_CLOCKs nobody asked for, and where the wall time went."""
+
+    grants: int
+    unasked_answers: int
+    wall_engaged_s: float
+    wall_waiting_for_vehicle_s: float
+    wall_held_for_planning_s: float
 
 
 class _Selector(selectors.BaseSelector):

@@ -13,6 +13,7 @@ import shutil
 import signal
 import time
 import traceback
+from collections.abc import Mapping
 from concurrent.futures import Executor
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import AsyncExitStack
@@ -24,6 +25,7 @@ import numpy as np
 
 import protocol as p
 from scamp_cli import package_version, stop_signal, stop_words
+from scamp_cli.json_documents import JsonObject
 from scamp_cli.keys import KeyFileError, SigningKey, read_key
 
 from ..identify.props_seen import props_seen, props_seen_each
@@ -48,7 +50,15 @@ from .records.outputs import SessionOutputs
 from .records.view import SessionView
 from .spec.checks import evaluate
 from .spec.config import Session, SessionError
-from .spec.result import Ending, FinalPose, FlightReport, SessionResult
+from .spec.result import (
+    Ending,
+    FinalPose,
+    FlightReport,
+    PropModel,
+    PropSeen,
+    PropsSeen,
+    SessionResult,
+)
 
 __all__ = ["SessionAbort", "SessionRunner", "interrupted_why"]
 
@@ -347,7 +357,8 @@ class SessionRunner:
 
         tables = dict(self.session.tables)
         if self.port is None:
-            tables["sim"] = dict(tables.get("sim", {})) | {"seed": self.seed}
+            sim = tables.get("sim")
+            tables["sim"] = (dict(sim) if isinstance(sim, Mapping) else {}) | {"seed": self.seed}
         head = (
             f"# {self.session.name} as flown by scamp-station {package_version()} on "
             f"{time.strftime('%Y-%m-%d %H:%M:%S')}, from {self.session.path}\n"
@@ -562,7 +573,9 @@ class SessionRunner:
                 "station": package_version(),
                 "vehicle": info.firmware_id if info is not None else None,
             },
-            clock=link.clock.describe() | link.lockstep_stats() | {"vehicle_s": self._vehicle_s},
+            clock=replace(
+                link.clock.describe(), lockstep=link.lockstep_stats(), vehicle_s=self._vehicle_s
+            ),
             seed=self.seed if self.port is None else None,
             link=link_stats,
             vehicle=self._vehicle_summary(),
@@ -576,19 +589,22 @@ class SessionRunner:
             result = _with_pilot(result, pilot, await self._props_seen(pilot))
         return result.judged(evaluate(self.session.checks, result))
 
-    def _vehicle_summary(self) -> dict[str, Any] | None:
+    def _vehicle_summary(self) -> JsonObject | None:
         path = self.folder / "sim-summary.json"
         if self.port is not None or not path.exists():
             return None
         try:
-            vehicle: dict[str, Any] = json.loads(path.read_text())
+            vehicle = json.loads(path.read_text())
         except (OSError, ValueError):  # the vehicle could not write it (a full disk)
-            vehicle = {"error": "sim-summary.json is not whole"}
+            vehicle = None
+        if not isinstance(vehicle, dict):
+            return {"error": "sim-summary.json is not whole", "late_ticks": 0}
         # each late tick is in sim-summary.json; here, how many
-        vehicle["late_ticks"] = len(vehicle.get("late_ticks", ()))
+        late = vehicle.get("late_ticks")
+        vehicle["late_ticks"] = len(late) if isinstance(late, list) else 0
         return vehicle
 
-    async def _props_seen(self, pilot: LinkPilot) -> dict[str, object] | None:
+    async def _props_seen(self, pilot: LinkPilot) -> PropsSeen | None:
         """One delay and lag fitted to what STATUS said the props did under the commands
         sent, held against the session's [vehicle] lag and delay (in the planning worker,
         which has scipy loaded); with a line when they disagree."""
@@ -604,22 +620,21 @@ class SessionRunner:
             return None
         if seen is None:
             return None
-        out: dict[str, object] = {
-            "delay_s": round(seen.delay_s, 4),
-            "delay_sigma": _finite(seen.delay_sigma),
-            "lag_s": round(seen.lag_s, 4),
-            "lag_sigma": _finite(seen.lag_sigma),
-            "residual_rms": round(seen.residual_rms, 3),
-            "statuses": seen.statuses,
-        }
+        out = PropsSeen(
+            delay_s=round(seen.delay_s, 4),
+            delay_sigma=_finite(seen.delay_sigma),
+            lag_s=round(seen.lag_s, 4),
+            lag_sigma=_finite(seen.lag_sigma),
+            residual_rms=round(seen.residual_rms, 3),
+            statuses=seen.statuses,
+        )
         believed = pilot.props
         untold = seen.cannot_tell()
         if untold is not None:  # nothing to hold against what the session declares
-            out["warning"] = untold
-            return out
+            return replace(out, warning=untold)
         if believed.props is None:  # one lag and one delay, as declared
             if seen.disagrees(believed.delay_s, believed.lag_s):
-                out["warning"] = seen.line(believed.delay_s, believed.lag_s)
+                return replace(out, warning=seen.line(believed.delay_s, believed.lag_s))
             return out
         # a vehicle profile: each prop against its own line in it
         try:
@@ -629,33 +644,30 @@ class SessionRunner:
             )
         except Exception:  # as above: nothing to say
             return out
-        out["each"] = [
-            None
-            if f is None
-            else {
-                "prop": n,
-                "delay_s": round(f.delay_s, 4),
-                "lag_s": round(f.lag_s, 4),
-                "lag_sigma": round(f.lag_sigma, 4),
-            }
-            for n, f in enumerate(each, 1)
-        ]
+        out = replace(
+            out,
+            each=tuple(
+                None
+                if f is None
+                else PropSeen(n, round(f.delay_s, 4), round(f.lag_s, 4), round(f.lag_sigma, 4))
+                for n, f in enumerate(each, 1)
+            ),
+        )
         off = [
             f.prop_line(n, spec.delay_s, spec.lag_forward_s, spec.lag_reverse_s)
             for n, (f, spec) in enumerate(zip(each, believed.props, strict=True), 1)
             if f is not None and f.disagrees(spec.delay_s, spec.lag_forward_s, spec.lag_reverse_s)
         ]
         if off:
-            out["warning"] = (
-                "; ".join(off) + ": the vehicle profile is not this vehicle's, and the forecasts "
-                "are off by that; scamp-station identify measures it again"
+            out = replace(
+                out,
+                warning="; ".join(off) + ": the vehicle profile is not this vehicle's, and the "
+                "forecasts are off by that; scamp-station identify measures it again",
             )
         return out
 
 
-def _with_pilot(
-    result: SessionResult, pilot: LinkPilot, seen: dict[str, object] | None
-) -> SessionResult:
+def _with_pilot(result: SessionResult, pilot: LinkPilot, seen: PropsSeen | None) -> SessionResult:
     """What the flight recorded: plans, switches, trips, corrections, faults, the stream."""
     return replace(
         result,
@@ -675,20 +687,19 @@ def _with_pilot(
     )
 
 
-def _prop_model(pilot: LinkPilot) -> dict[str, Any]:
+def _prop_model(pilot: LinkPilot) -> PropModel:
     """The props as the session's plans modelled them."""
     props, profile = pilot.props, pilot.profile
-    out: dict[str, Any] = {"lag_s": props.lag_s, "delay_s": props.delay_s}
-    if profile is not None:
-        out |= {
-            "source": profile.source,
-            "props": profile.describe(),
-            "figure11_rot_units_per_rad_s": profile.rot_units_per_rad_s,
-            "figure11_trans_units_per_m_s": profile.trans_units_per_m_s,
-        }
-    else:
-        out["source"] = "declared ([vehicle] lag and delay)"
-    return out
+    if profile is None:
+        return PropModel(props.lag_s, props.delay_s, "declared ([vehicle] lag and delay)")
+    return PropModel(
+        props.lag_s,
+        props.delay_s,
+        profile.source,
+        props=profile.describe(),
+        figure11_rot_units_per_rad_s=profile.rot_units_per_rad_s,
+        figure11_trans_units_per_m_s=profile.trans_units_per_m_s,
+    )
 
 
 @dataclass(frozen=True, slots=True)

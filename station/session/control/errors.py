@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import protocol as p
+from scamp_cli.json_documents import JsonObject
 
 
 class SessionAbort(p.ScampError):
@@ -13,6 +14,6 @@ class Infeasible(SessionAbort):
     """Physics forbids the rest of the run (planning.feasibility): the props left cannot
     hold the vehicle against what pushes it. Not a failure of the station's."""
 
-    def __init__(self, reason: str, verdict: dict[str, object]) -> None:
+    def __init__(self, reason: str, verdict: JsonObject) -> None:
         super().__init__(reason)
         self.verdict = verdict

@@ -7,9 +7,10 @@ import csv
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
+
+from scamp_cli.json_documents import JsonObject
 
 from .plots import Marks, Telemetry, marks_from, path_figure, session_figure, telemetry_from
 
@@ -26,7 +27,7 @@ class FolderError(Exception):
 class SessionFolder:
     path: Path
     name: str
-    summary: dict[str, Any] | None
+    summary: JsonObject | None
     summary_text: str | None
     telemetry: Telemetry
     truth: np.ndarray | None  # (n, 4): t, x, y, z, where the emulator's truth log is
@@ -93,7 +94,7 @@ def with_session_file(marks: Marks, path: Path) -> Marks:
     )
 
 
-def _summary(path: Path, notes: list[str]) -> dict[str, Any] | None:
+def _summary(path: Path, notes: list[str]) -> JsonObject | None:
     f = path / "summary.json"
     if not f.exists():
         notes.append("no summary.json: the session did not finish (it crashed or was killed)")

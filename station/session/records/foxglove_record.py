@@ -51,6 +51,7 @@ from foxglove.messages import (
 
 import protocol as p
 from protocol.vehicle import N_PAIRS, N_PROPS, ROTATION_AXIS, TRANSLATION_AXIS
+from scamp_cli.json_documents import JsonObject
 
 from ...planning import se3
 from ...planning.poses import pose_matrix
@@ -95,7 +96,7 @@ FINAL_POINT = Color(r=0.1, g=0.75, b=0.2, a=0.9)
 _LEVELS = {"info": LogLevel.Info, "warning": LogLevel.Warning, "error": LogLevel.Error}
 
 
-def _schema(name: str, properties: dict[str, Any]) -> foxglove.Schema:
+def _schema(name: str, properties: JsonObject) -> foxglove.Schema:
     """A JSON schema named scamp.NAME (Foxglove shows schema names)."""
     vehicle_t = {"type": "number", "description": "vehicle time (s)"}
     schema = {
@@ -108,7 +109,7 @@ def _schema(name: str, properties: dict[str, Any]) -> foxglove.Schema:
     )
 
 
-_NUMBERS = {"type": "array", "items": {"type": "number"}}
+_NUMBERS: JsonObject = {"type": "array", "items": {"type": "number"}}
 _WIRE_SCHEMA = _schema(
     "Frame",
     {
@@ -195,7 +196,7 @@ class JsonChannel:
         self._channel = channel
         self._start_ns = start_ns
 
-    def log(self, vehicle_t: float, record: dict[str, Any]) -> None:
+    def log(self, vehicle_t: float, record: JsonObject) -> None:
         self._channel.log(record, log_time=nanoseconds(vehicle_t, self._start_ns))
 
 
@@ -233,7 +234,7 @@ class FoxgloveRecord:
         self._scene = SceneUpdateChannel("/scene", context=ctx)
         self._log = LogChannel("/log", context=ctx)
 
-        def json_channel(topic: str, name: str, properties: dict[str, Any]) -> foxglove.Channel:
+        def json_channel(topic: str, name: str, properties: JsonObject) -> foxglove.Channel:
             return foxglove.Channel(
                 topic, schema=_schema(name, properties), message_encoding="json", context=ctx
             )
@@ -272,7 +273,7 @@ class FoxgloveRecord:
     def _stamp(self, vehicle_t: float) -> Timestamp:
         return _timestamp(self._ns(vehicle_t))
 
-    def json_channel(self, topic: str, name: str, properties: dict[str, Any]) -> JsonChannel:
+    def json_channel(self, topic: str, name: str, properties: JsonObject) -> JsonChannel:
         """A channel of JSON records of the caller's own (the pilot's demands), on the same
         file and live view, each stamped with its vehicle time."""
         channel = foxglove.Channel(

@@ -7,7 +7,7 @@ import contextlib
 import csv
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, TextIO
+from typing import TYPE_CHECKING, Protocol, TextIO
 
 import numpy as np
 
@@ -15,6 +15,7 @@ import protocol as p
 
 from ...planning import se3
 from ...planning.poses import pose_matrix
+from ..spec.result import Ending
 from .folder import SessionFolder
 from .folder_writes import FolderWrites
 
@@ -60,49 +61,48 @@ TELEMETRY_COLUMNS = (
 )
 
 
-def summary_lines(result: dict[str, Any]) -> list[str]:
+def summary_lines(result: SessionResult) -> list[str]:
     """summary.txt: the verdict, the final pose, the checks, the events that matter."""
-    infeasible = result.get("ended") == "infeasible"
-    verdict = "INFEASIBLE" if infeasible else "PASS" if result.get("passed") else "FAIL"
-    lines = [f"session {result['session']}: {verdict}"]
+    infeasible = result.ended is Ending.INFEASIBLE
+    verdict = "INFEASIBLE" if infeasible else "PASS" if result.passed else "FAIL"
+    lines = [f"session {result.session}: {verdict}"]
     if infeasible:
-        lines.append(f"physics forbids the run (not a failure of the station's): {result['error']}")
-    elif "error" in result:
-        lines.append(f"error: {result['error']}")
-    final = result.get("final")
-    if final:
+        lines.append(f"physics forbids the run (not a failure of the station's): {result.error}")
+    elif result.error is not None:
+        lines.append(f"error: {result.error}")
+    final = result.final
+    if final is not None:
         lines.append(
-            f"final pose error {final['position_error_mm']:.3f} mm, "
-            f"{final['attitude_error_deg']:.4f} deg; net yaw "
-            f"{final['net_yaw_deg']:.2f} deg"
+            f"final pose error {final.position_error_mm:.3f} mm, "
+            f"{final.attitude_error_deg:.4f} deg; net yaw {final.net_yaw_deg:.2f} deg"
         )
-    for c in result.get("checks", []):
-        obs = "n/a" if c["observed"] is None else f"{c['observed']:.4g}"
-        lines.append(f"{'PASS' if c['passed'] else 'FAIL'} {c['name']}: {obs} (limit {c['limit']})")
-    for s in result.get("switches", []):
-        lines.append(f"Level 2 at t={s['time_s']:.3f} s: {s['reason']}: {s['old']} -> {s['new']}")
-    trips = result.get("watchdog_trips") or []
+    for c in result.checks:
+        obs = "n/a" if c.observed is None else f"{c.observed:.4g}"
+        lines.append(f"{'PASS' if c.passed else 'FAIL'} {c.name}: {obs} (limit {c.limit})")
+    for s in result.switches:
+        lines.append(f"Level 2 at t={s.time_s:.3f} s: {s.reason}: {s.old} -> {s.new}")
+    trips = result.watchdog_trips
     if trips:
         at = ", ".join(f"t={t:.2f} s" for t in trips)
         lines.append(f"watchdog tripped {len(trips)} time(s), each re-armed: {at}")
-    seen = result.get("props_seen") or {}
-    if "warning" in seen:
-        lines.append(f"note: {seen['warning']}")
-    for stop in result.get("level1_stops", []):
-        lines.append(f"Level 1 ended outside its tolerance at t={stop['t']:.2f} s: {stop['why']}")
-    link = result.get("link", {})
-    lines.append("link: " + ", ".join(f"{k} {v}" for k, v in link.items()))
-    j = result.get("jitter_ms", {})
-    if result.get("clock", {}).get("kind") == "lockstep":
+    seen = result.props_seen
+    if seen is not None and seen.warning is not None:
+        lines.append(f"note: {seen.warning}")
+    for stop in result.level1_stops:
+        lines.append(f"Level 1 ended outside its tolerance at t={stop.t:.2f} s: {stop.why}")
+    lines.append("link: " + ", ".join(f"{k} {v}" for k, v in result.link.items()))
+    j, clock = result.jitter_ms, result.clock
+    if clock is not None and clock.kind == "lockstep":
         # each command goes out on its tick of vehicle time: there is no lateness to measure
         lines.append(
-            f"clock: lockstep, {result['clock'].get('vehicle_s') or 0.0:.1f} s of vehicle time; "
+            f"clock: lockstep, {clock.vehicle_s or 0.0:.1f} s of vehicle time; "
             "every command sent on its tick (no stream jitter in lockstep)"
         )
     elif j:
+        scale = "?" if clock is None or clock.time_scale is None else f"{clock.time_scale:g}"
         lines.append(
-            f"stream jitter (vehicle time, real time x{result.get('clock', {}).get('time_scale')}"
-            f"): p50 {j['p50']:.2f} ms, p99 {j['p99']:.2f} ms, max {j['max']:.2f} ms"
+            f"stream jitter (vehicle time, real time x{scale}): p50 {j['p50']:.2f} ms, "
+            f"p99 {j['p99']:.2f} ms, max {j['max']:.2f} ms"
         )
     return lines
 
@@ -166,7 +166,7 @@ class SessionOutputs:
         also when the folder takes none of them."""
         self._close_csv()
         summary = result.summary()
-        lines = summary_lines(summary)
+        lines = summary_lines(result)
         try:
             (self.folder / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
             if self.poses and self.plot:

@@ -15,12 +15,14 @@ them again for any folder, one of a crashed session too):
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from scamp_cli.json_documents import JsonObject, array, number, table, text
 
 # six props told apart in colour and in line style, so that props driven alike stay visible
 PROP_STYLES = (
@@ -57,7 +59,7 @@ class Telemetry:
 class Marks:
     """What the summary and the session file add to the pictures (all vehicle time)."""
 
-    switches: list[dict[str, Any]] = field(default_factory=list)
+    switch_times: list[float] = field(default_factory=list)  # each Level 2 switch's
     ended: str | None = None
     end_t: float | None = None
     title: str = ""
@@ -67,21 +69,29 @@ class Marks:
     current_mm_s: tuple[float, float, float] | None = None  # the water's, world frame
 
 
-def marks_from(summary: dict[str, Any] | None, name: str, telemetry: Telemetry) -> Marks:
-    if summary is None:  # the session never wrote its summary: it crashed
-        end = float(telemetry.t[-1]) if not telemetry.empty else None
-        return Marks([], "crashed", end, f"session {name} (no summary: it did not finish)")
-    verdict = "PASS" if summary.get("passed") else "FAIL"
+def marks_from(summary: JsonObject | None, name: str, telemetry: Telemetry) -> Marks:
+    """The marks a session folder's summary.json gives its pictures (a summary from an older
+    version gives what it has)."""
     end = float(telemetry.t[-1]) if not telemetry.empty else None
-    final = summary.get("final") or {}
-    current = final.get("current_mm_s")
+    if summary is None:  # the session never wrote its summary: it crashed
+        return Marks([], "crashed", end, f"session {name} (no summary: it did not finish)")
+    verdict = "PASS" if summary.get("passed") is True else "FAIL"
+    switch_times = [
+        t
+        for s in array(summary, "switches")
+        if isinstance(s, Mapping) and (t := number(s.get("time_s"))) is not None
+    ]
+    corrections = [t for v in array(summary, "correction_times") if (t := number(v)) is not None]
+    current = [
+        t for v in array(table(summary, "final"), "current_mm_s") if (t := number(v)) is not None
+    ]
     return Marks(
-        list(summary.get("switches") or []),
-        summary.get("ended"),
+        switch_times,
+        text(summary.get("ended")),
         end,
-        f"session {summary.get('session', name)}: {verdict}",
-        corrections=[float(t) for t in summary.get("correction_times") or []],
-        current_mm_s=tuple(float(v) for v in current) if current else None,  # type: ignore[arg-type]
+        f"session {text(summary.get('session')) or name}: {verdict}",
+        corrections=corrections,
+        current_mm_s=(current[0], current[1], current[2]) if len(current) == 3 else None,
     )
 
 
@@ -125,11 +135,11 @@ def _pyplot() -> Any:
 def _mark(axes: Sequence[Any], marks: Marks) -> None:
     """On every panel: each Level 2 switch (red, numbered on the top panel), each Level 1
     correction (grey, numbered), and a cut-short end (black)."""
-    for k, s in enumerate(marks.switches, 1):
+    for k, at in enumerate(marks.switch_times, 1):
         for ax in axes:
-            ax.axvline(s["time_s"], color="red", linestyle=":", label="Level 2" if k == 1 else None)
+            ax.axvline(at, color="red", linestyle=":", label="Level 2" if k == 1 else None)
         axes[0].annotate(
-            f"L2 #{k}", (s["time_s"], 1.0), xycoords=("data", "axes fraction"),
+            f"L2 #{k}", (at, 1.0), xycoords=("data", "axes fraction"),
             color="red", fontsize="small", ha="left", va="bottom",
         )  # fmt: skip
     for k, t in enumerate(marks.corrections, 1):
@@ -275,8 +285,8 @@ def path_drawing(telemetry: Telemetry, truth: np.ndarray | None, marks: Marks) -
             ax.add_patch(plt.Circle((tx, ty), tol, fill=False, color="tab:green",
                                     linestyle=":", zorder=5))  # fmt: skip
         ax.annotate(f" {k}", (tx, ty), color="tab:green")
-    for k, s in enumerate(marks.switches, 1):
-        i = int(np.searchsorted(telemetry.t, s["time_s"]))
+    for k, at in enumerate(marks.switch_times, 1):
+        i = int(np.searchsorted(telemetry.t, at))
         if 0 <= i < len(x):
             ax.plot(x[i], y[i], "X", color="red", markersize=10, zorder=6,
                     label="Level 2 switch" if k == 1 else None)  # fmt: skip

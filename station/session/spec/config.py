@@ -17,6 +17,7 @@ from typing import Any
 import protocol as p
 from protocol import FaultKind, ScampError
 from protocol.vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
+from scamp_cli.json_documents import JsonObject
 
 from ...planning.body_response import BodyResponse, BodyResponseError
 from ...planning.planner import SCRIPT_NAMES
@@ -98,13 +99,13 @@ class Session:
     checks: tuple[Check, ...] = ()
     level1: Level1Settings = field(default_factory=Level1Settings)
     # the file's tables as read, --set values applied: what the session folder keeps
-    tables: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    tables: JsonObject = field(default_factory=dict, compare=False, repr=False)
 
 
 class _Reader:
     """Typed access to one table of the file, naming the key in every error."""
 
-    def __init__(self, file: str, where: str, table: dict[str, Any]) -> None:
+    def __init__(self, file: str, where: str, table: JsonObject) -> None:
         self.file, self.where, self.table = file, where, table
         self.used: set[str] = set()
 

@@ -14,6 +14,7 @@ import tomllib
 from typing import Any
 
 from protocol import ScampError
+from scamp_cli.json_documents import JsonObject
 
 _PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)(?:\[(-?\d+)\])?$")
 
@@ -54,10 +55,10 @@ def split_key(key: str) -> list[tuple[str, int | None]]:
     return parts
 
 
-def apply(data: dict[str, Any], key: str, value: Any) -> None:
+def apply(data: JsonObject, key: str, value: Any) -> None:
     """Set `key` in the parsed file `data` (in place), making the tables it names."""
     parts = split_key(key)
-    node: dict[str, Any] = data
+    node: Any = data  # each table on the way down, made where it is missing
     for depth, (name, index) in enumerate(parts):
         last = depth == len(parts) - 1
         if index is None:

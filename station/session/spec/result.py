@@ -6,7 +6,11 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 from enum import StrEnum
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from scamp_cli.json_documents import JsonObject
+
+from ...runtime.clock import ClockRecord
 
 if TYPE_CHECKING:
     from ...planning.feasibility import Verdict
@@ -100,6 +104,69 @@ class CheckOutcome:
 
 
 @dataclass(frozen=True, slots=True)
+class PropSeen:
+    """One prop's delay and lag fitted to what STATUS said it did (a vehicle profile's)."""
+
+    prop: int
+    delay_s: float
+    lag_s: float
+    lag_sigma: float
+
+
+@dataclass(frozen=True, slots=True)
+class PropsSeen:
+    """One delay and lag fitted to what STATUS said the props did under the commands sent,
+    with a line when it disagrees with what the plans assumed."""
+
+    delay_s: float
+    delay_sigma: float | None  # None where the fit gives none (JSON has no inf)
+    lag_s: float
+    lag_sigma: float | None
+    residual_rms: float
+    statuses: int
+    each: tuple[PropSeen | None, ...] | None = None  # a vehicle profile: each prop's own
+    warning: str | None = None
+
+    def summary(self) -> JsonObject:
+        out: JsonObject = {
+            "delay_s": self.delay_s,
+            "delay_sigma": self.delay_sigma,
+            "lag_s": self.lag_s,
+            "lag_sigma": self.lag_sigma,
+            "residual_rms": self.residual_rms,
+            "statuses": self.statuses,
+        }
+        if self.each is not None:
+            out["each"] = [None if e is None else asdict(e) for e in self.each]
+        if self.warning is not None:
+            out["warning"] = self.warning
+        return out
+
+
+@dataclass(frozen=True, slots=True)
+class PropModel:
+    """The props as the session's plans modelled them: its declared lag and delay, and the
+    vehicle profile's figures where it had one."""
+
+    lag_s: float
+    delay_s: float
+    source: str
+    props: str | None = None  # the profile's one line: delays, lags and gains
+    figure11_rot_units_per_rad_s: float | None = None
+    figure11_trans_units_per_m_s: float | None = None
+
+    def summary(self) -> JsonObject:
+        out: JsonObject = {"lag_s": self.lag_s, "delay_s": self.delay_s, "source": self.source}
+        if self.props is not None:
+            out |= {
+                "props": self.props,
+                "figure11_rot_units_per_rad_s": self.figure11_rot_units_per_rad_s,
+                "figure11_trans_units_per_m_s": self.figure11_trans_units_per_m_s,
+            }
+        return out
+
+
+@dataclass(frozen=True, slots=True)
 class FlightReport:
     """What flying the session came to: flown to the end, with the final pose measured; or
     stopped short, with why and how it ended."""
@@ -122,7 +189,7 @@ class SessionResult:
     ending: Ending | None = None  # set by `judged` when the session did not stop early
     final: FinalPose | None = None
     versions: dict[str, str | None] = field(default_factory=dict)
-    clock: dict[str, Any] = field(default_factory=dict)
+    clock: ClockRecord | None = None
     seed: int | None = None
     link: dict[str, int] = field(default_factory=dict)
     jitter_ms: dict[str, float] = field(default_factory=dict)
@@ -134,9 +201,9 @@ class SessionResult:
     faults_not_injected: tuple[FaultNotInjected, ...] = ()
     faults: tuple[FaultRecord, ...] = ()
     plans: tuple[PlanRecord, ...] = ()
-    vehicle: dict[str, Any] | None = None  # the embedded vehicle's own summary
-    props_seen: dict[str, Any] | None = None
-    prop_model: dict[str, Any] | None = None  # the props as the plans modelled them
+    vehicle: JsonObject | None = None  # the embedded vehicle's own summary (sim-summary.json)
+    props_seen: PropsSeen | None = None
+    prop_model: PropModel | None = None  # the props as the plans modelled them
     t_start: float = 0.0  # vehicle time the first leg began: fault times count from it
     verdict: Verdict | None = None  # the feasibility verdict: the last one made
     checks: tuple[CheckOutcome, ...] = ()
@@ -157,9 +224,9 @@ class SessionResult:
     def judged(self, checks: tuple[CheckOutcome, ...]) -> SessionResult:
         return replace(self, checks=checks)
 
-    def summary(self) -> dict[str, Any]:
+    def summary(self) -> JsonObject:
         """summary.json: every field but the printed lines, with `passed` and `ended`."""
-        out: dict[str, Any] = {
+        out: JsonObject = {
             "session": self.session,
             "port": self.port,
             "folder": str(self.folder),
@@ -171,7 +238,7 @@ class SessionResult:
             out["final"] = asdict(self.final)
         out |= {
             "versions": self.versions,
-            "clock": self.clock,
+            "clock": self.clock.summary() if self.clock is not None else {},
             "seed": self.seed,
             "link": self.link,
             "jitter_ms": self.jitter_ms,
@@ -187,9 +254,9 @@ class SessionResult:
         if self.vehicle is not None:
             out["vehicle"] = self.vehicle
         if self.props_seen is not None:
-            out["props_seen"] = self.props_seen
+            out["props_seen"] = self.props_seen.summary()
         if self.prop_model is not None:
-            out["prop_model"] = self.prop_model
+            out["prop_model"] = self.prop_model.summary()
         if self.verdict is not None:
             out["verdict"] = self.verdict.summary()
         out |= {
