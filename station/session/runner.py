@@ -141,8 +141,7 @@ class SessionRunner:
         self.pilot: LinkPilot | None = None  # once the vehicle is met
         self.start_pose: np.ndarray | None = None  # measured once armed
         self._hello_lost = 0  # frames lost (by SEQ) before the first handshake's answer
-        self._lost_between_hellos = 0  # ... from it to the closing handshake's
-        self._vehicle_s: float | None = None  # the vehicle's time at the session's end
+        self._closed = Closed()  # what closing the vehicle came to (nothing, until it is)
         self._vehicle_refused: int | None = None  # STATUS rx_bad_frames when first seen
         self._strangers_said = False
 
@@ -248,7 +247,7 @@ class SessionRunner:
             pilot.flight.hold()
             # entered before the link lets the vehicle's clock go: its time is the vehicle's
             self.phases.go(Phase.FINISHING, link.clock.now())
-            await self._finish(link, streamer, stream)
+            self._closed = await self._finish(link, streamer, stream)
 
     async def _meet(self, link: VehicleLink) -> Met:
         """The handshake and the clock (lockstep or real time), the vehicle said; identified
@@ -528,7 +527,7 @@ class SessionRunner:
 
     async def _finish(
         self, link: VehicleLink, streamer: CommandStreamer, task: asyncio.Task[None]
-    ) -> None:
+    ) -> Closed:
         """Stop the stream, disarm at zero, turn the vehicle's streams off, and close."""
         streamer.stop()
         with contextlib.suppress(asyncio.CancelledError, Exception):
@@ -546,21 +545,23 @@ class SessionRunner:
                 # the link's silence watchdog is running: a HELLO the line damaged must be sent
                 # again well before it fires (0.9 s of wall time in all)
                 await link.handshake(timeout_s=FINAL_HELLO_TIMEOUT_S)
-        self._lost_between_hellos = link.stream.decoder.lost - self._hello_lost
-        if link.clock.synced:  # vehicle seconds flown, read before the link lets go
-            self._vehicle_s = round(link.clock.now(), 3)
+        closed = Closed(
+            lost_since_hello=link.stream.decoder.lost - self._hello_lost,
+            # vehicle seconds flown, read before the link lets go
+            vehicle_s=round(link.clock.now(), 3) if link.clock.synced else None,
+            disarmed=disarmed,
+        )
         # a disarmed vehicle takes no MOTOR_CMD (NOT_ARMED); zero it only if need be,
         # also when the link failed: a vehicle that fell silent may still hear. The embedded
         # vehicle is left standing still where the session ended (it is stopped next); one
         # on a port goes back to real time
         await link.close(zero_motors=not disarmed, leave_lockstep=self.port is not None)
+        return closed
 
     async def _result(self, link: VehicleLink, report: FlightReport) -> SessionResult:
         """The session's result, judged by its checks, once the vehicle and link are closed."""
-        pilot = self.pilot
-        link_stats: dict[str, Any] = link.counters() | {
-            "lost_since_hello": self._lost_between_hellos
-        }
+        pilot, closed = self.pilot, self._closed
+        link_stats: dict[str, Any] = link.counters() | {"lost_since_hello": closed.lost_since_hello}
         if link.status is not None:
             link_stats["vehicle_rx_crc_errors"] = link.status.rx_crc_errors
             link_stats["vehicle_rx_bad_frames"] = link.status.rx_bad_frames
@@ -574,7 +575,7 @@ class SessionRunner:
                 "vehicle": info.firmware_id if info is not None else None,
             },
             clock=replace(
-                link.clock.describe(), lockstep=link.lockstep_stats(), vehicle_s=self._vehicle_s
+                link.clock.describe(), lockstep=link.lockstep_stats(), vehicle_s=closed.vehicle_s
             ),
             seed=self.seed if self.port is None else None,
             link=link_stats,
@@ -709,6 +710,17 @@ class Met:
 
     info: p.HelloAck
     profile: VehicleProfile | None
+
+
+@dataclass(frozen=True, slots=True)
+class Closed:
+    """The closing's outcome: the frames lost (by SEQ) between the first handshake's answer
+    and the closing one's, the vehicle seconds flown (None: the clock never knew them), and
+    whether the vehicle took its DISARM."""
+
+    lost_since_hello: int = 0
+    vehicle_s: float | None = None
+    disarmed: bool = False
 
 
 def _hello_fields(info: p.HelloAck) -> dict[str, object]:
