@@ -35,6 +35,21 @@ def test_exp_is_exact_and_log_inverts_it() -> None:
     assert np.abs(se3.log(se3.exp(tiny)) - tiny).max() < 1e-15
 
 
+def test_a_stack_of_exponentials_is_each_one_exact() -> None:
+    """exp of a stack (the bracket cycles' flow takes thousands at once) is expm of each,
+    small rotations among them, on both sides of each series' threshold (|w| = 1e-6, 0.01),
+    where a closed form loses digits to cancellation."""
+    rng = np.random.default_rng(1)
+    xi = rng.normal(size=(4, 25, 6)) * rng.uniform(1e-6, 1.0, size=(4, 25, 1))
+    xi[0, :, :3] *= np.geomspace(1e-7, 3e-2, 25)[:, None] / np.linalg.norm(
+        xi[0, :, :3], axis=-1, keepdims=True
+    )
+    stacked = se3.exp(xi)
+    assert stacked.shape == (4, 25, 4, 4)
+    for i, j in np.ndindex(4, 25):
+        assert np.abs(stacked[i, j] - expm(se3.hat(xi[i, j]))).max() < 1e-13
+
+
 def test_wei_norman_coordinates_round_trip() -> None:
     rng = np.random.default_rng(1)
     for _ in range(50):

@@ -63,24 +63,42 @@ def _skew(w: Array) -> Array:
 
 
 def exp(xi: ArrayLike) -> Array:
-    """Exact exponential e^{hat(xi)} (Rodrigues and the SE(3) V matrix), stacked or single."""
+    """Exact exponential e^{hat(xi)}, stacked or single: Rodrigues' R = I + a K + b K^2 and
+    the SE(3) V = I + b K + c K^2, written out entry by entry (K^2 = w w^T - |w|^2 I), so that
+    a stack of them is a few dozen array operations rather than stacked 3x3 products."""
     xi = np.asarray(xi, dtype=float)
-    w, v = xi[..., :3], xi[..., 3:]
-    th2 = np.sum(w * w, axis=-1)
-    th = np.sqrt(th2)
-    small = th2 < 1e-8
-    safe = np.where(small, 1.0, th)
-    a = np.where(small, 1.0 - th2 / 6.0, np.sin(safe) / safe)  # sin/th
-    b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(safe)) / safe**2)  # (1-cos)/th^2
-    c = np.where(small, 1.0 / 6.0 - th2 / 120.0, (safe - np.sin(safe)) / safe**3)
-    k = _skew(w)
-    k2 = k @ k
-    eye = np.eye(3)
-    rot = eye + a[..., None, None] * k + b[..., None, None] * k2
-    vmat = eye + b[..., None, None] * k + c[..., None, None] * k2
+    w0, w1, w2, v0, v1, v2 = (xi[..., k] for k in range(6))
+    s00, s11, s22 = w0 * w0, w1 * w1, w2 * w2
+    th2 = s00 + s11 + s22
+    # (1 - cos)/th^2 loses digits to cancellation for a small rotation: there it is the
+    # equal (sin/th)^2 / (1 + cos); (th - sin)/th^3 does below th = 0.01, where its series
+    # (to th^6) is exact to the last bit
+    tiny, small = th2 < 1e-12, th2 < 1e-4
+    th = np.sqrt(np.where(tiny, 1.0, th2))
+    sin, cos = np.sin(th), np.cos(th)
+    a = np.where(tiny, 1.0 - th2 / 6.0, sin / th)  # sin/th
+    b = np.where(  # (1-cos)/th^2
+        tiny, 0.5 - th2 / 24.0, np.where(cos > 0, a * a / (1.0 + cos), (1.0 - cos) / (th * th))
+    )
+    series = 1.0 / 6.0 - th2 * (1.0 / 120.0 - th2 * (1.0 / 5040.0 - th2 / 362880.0))
+    c = np.where(small, series, (th - sin) / (th * th * th))  # (th-sin)/th^3
+    w01, w02, w12 = w0 * w1, w0 * w2, w1 * w2
     out = np.zeros((*xi.shape[:-1], 4, 4))
-    out[..., :3, :3] = rot
-    out[..., :3, 3] = np.einsum("...ij,...j->...i", vmat, v)
+    out[..., 0, 0] = 1.0 - b * (s11 + s22)
+    out[..., 1, 1] = 1.0 - b * (s00 + s22)
+    out[..., 2, 2] = 1.0 - b * (s00 + s11)
+    out[..., 0, 1], out[..., 1, 0] = b * w01 - a * w2, b * w01 + a * w2
+    out[..., 0, 2], out[..., 2, 0] = b * w02 + a * w1, b * w02 - a * w1
+    out[..., 1, 2], out[..., 2, 1] = b * w12 - a * w0, b * w12 + a * w0
+    out[..., 0, 3] = (
+        (1.0 - c * (s11 + s22)) * v0 + (c * w01 - b * w2) * v1 + (c * w02 + b * w1) * v2
+    )
+    out[..., 1, 3] = (
+        (c * w01 + b * w2) * v0 + (1.0 - c * (s00 + s22)) * v1 + (c * w12 - b * w0) * v2
+    )
+    out[..., 2, 3] = (
+        (c * w02 - b * w1) * v0 + (c * w12 + b * w0) * v1 + (1.0 - c * (s00 + s11)) * v2
+    )
     out[..., 3, 3] = 1.0
     return out
 
