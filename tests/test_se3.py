@@ -1,5 +1,7 @@
 """se(3)/SE(3): the paper's basis and brackets, exp/log, Wei-Norman coordinates, exact flow."""
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -44,7 +46,10 @@ def test_a_stack_of_exponentials_is_each_one_exact() -> None:
     xi[0, :, :3] *= np.geomspace(1e-7, 3e-2, 25)[:, None] / np.linalg.norm(
         xi[0, :, :3], axis=-1, keepdims=True
     )
-    stacked = se3.exp(xi)
+    xi[1, 0, :3], xi[1, 1, :3] = (np.pi, 0.0, 0.0), (0.0, 0.0, 0.0)  # a half turn, none
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no branch of it divides by zero
+        stacked = se3.exp(xi)
     assert stacked.shape == (4, 25, 4, 4)
     for i, j in np.ndindex(4, 25):
         assert np.abs(stacked[i, j] - expm(se3.hat(xi[i, j]))).max() < 1e-13

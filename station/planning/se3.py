@@ -77,9 +77,8 @@ def exp(xi: ArrayLike) -> Array:
     th = np.sqrt(np.where(tiny, 1.0, th2))
     sin, cos = np.sin(th), np.cos(th)
     a = np.where(tiny, 1.0 - th2 / 6.0, sin / th)  # sin/th
-    b = np.where(  # (1-cos)/th^2
-        tiny, 0.5 - th2 / 24.0, np.where(cos > 0, a * a / (1.0 + cos), (1.0 - cos) / (th * th))
-    )
+    near = a * a / (1.0 + np.maximum(cos, 0.0))  # (1-cos)/th^2 where cos > 0
+    b = np.where(tiny, 0.5 - th2 / 24.0, np.where(cos > 0, near, (1.0 - cos) / (th * th)))
     series = 1.0 / 6.0 - th2 * (1.0 / 120.0 - th2 * (1.0 / 5040.0 - th2 / 362880.0))
     c = np.where(small, series, (th - sin) / (th * th * th))  # (th-sin)/th^3
     w01, w02, w12 = w0 * w1, w0 * w2, w1 * w2
