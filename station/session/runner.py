@@ -278,8 +278,16 @@ class SessionRunner:
             self._say(f"the props as measured ({profile.source}): {profile.describe()}")
         if info.simulator:
             await link.expect_ok(p.SimReset())
-            if any(self.session.current_mm_s):
-                await link.expect_ok(p.SimCurrent(self.session.current_mm_s))
+            sent, asked = self.session.current_mm_s, self.session.current_asked_mm_s
+            if sent != asked:
+                self._say(
+                    f"the current ({', '.join(f'{v:.2f}' for v in asked)}) mm/s is flown as "
+                    f"({', '.join(map(str, sent))}) mm/s: SIM_CURRENT carries whole mm/s "
+                    "(docs/protocol.md)",
+                    "warning",
+                )
+            if any(sent):
+                await link.expect_ok(p.SimCurrent(sent))
         await link.set_rates(self.session.status_ms, self.session.pose_ms)
         return Met(info, profile)
 

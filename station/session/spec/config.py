@@ -86,7 +86,9 @@ class Session:
     response: BodyResponse | None = None
     identify: bool = False  # [vehicle] identify: measure the vehicle before flying
     authority: str = "full"
-    current_mm_s: tuple[int, int, int] = (0, 0, 0)
+    current_mm_s: tuple[int, int, int] = (0, 0, 0)  # as SIM_CURRENT carries it: whole mm/s
+    # ... and as the file gives it; where they differ, the session says so as it starts
+    current_asked_mm_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     sim_time_scale: int = 1
     sim_args: tuple[str, ...] = ()
     # [link] key: a signed session under this key file (docs/protocol.md), its key_id
@@ -344,7 +346,7 @@ def _sim_args(sim: _Reader) -> tuple[str, ...]:
     return tuple(args)
 
 
-def _current(current: _Reader) -> tuple[int, int, int]:
+def _current(current: _Reader) -> tuple[float, float, float]:
     """[current] mm_s = [x, y, z] (world frame), or speed_mm_s and heading_deg (horizontal,
     heading from the world x axis towards y)."""
     speed = current.number("speed_mm_s")
@@ -352,13 +354,18 @@ def _current(current: _Reader) -> tuple[int, int, int]:
     if speed is None and heading is None:
         mm_s = current.numbers("mm_s", 3, (0, 0, 0))
         assert mm_s is not None
-        return (round(mm_s[0]), round(mm_s[1]), round(mm_s[2]))
+        return (float(mm_s[0]), float(mm_s[1]), float(mm_s[2]))
     if "mm_s" in current.table:
         raise current._fail("mm_s", "give mm_s or speed_mm_s and heading_deg, not both")
     if speed is None or heading is None or speed < 0:
         raise current._fail("speed_mm_s", "needs heading_deg too, and must be 0 or more")
     h = math.radians(heading)
-    return (round(speed * math.cos(h)), round(speed * math.sin(h)), 0)
+    return (speed * math.cos(h), speed * math.sin(h), 0.0)
+
+
+def whole_mm_s(current: tuple[float, float, float]) -> tuple[int, int, int]:
+    """The current as SIM_CURRENT carries it: whole mm/s on each axis (the spec's 3 x i16)."""
+    return (round(current[0]), round(current[1]), round(current[2]))
 
 
 def _seed(sim: _Reader) -> int:
@@ -434,6 +441,7 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
     link = top.sub("link")
     key_file, key_id = _link_key(link, path)
     identify = vehicle.get("identify", bool, _SESSION.identify)
+    asked_current = _current(current)
     session = Session(
         name=top.get("name", str, path.stem),
         path=path,
@@ -449,7 +457,8 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         identify=identify,
         profile=_profile(vehicle, path, identify),
         response=_response(vehicle, path),
-        current_mm_s=_current(current),
+        current_mm_s=whole_mm_s(asked_current),
+        current_asked_mm_s=asked_current,
         sim_time_scale=int(sim.value("time_scale", _SESSION.sim_time_scale, positive=True)),
         sim_args=(
             _vehicle_options(sim)
