@@ -167,3 +167,17 @@ def session_folder(lines: list[str]) -> Path:
     return Path(
         next(ln for ln in lines if ln.startswith("session folder:")).split(": ", 1)[1].strip()
     )
+
+
+def park_yaw_failure_in(
+    tmp_path: Path, current: str
+) -> tuple[subprocess.CompletedProcess[str], dict]:
+    """`scamp-station run park-yaw-failure` with [current] mm_s = `current` (TOML), into
+    tmp_path: the run and its summary.json."""
+    run = subprocess.run(
+        [sys.executable, "-m", "station", "run", "park-yaw-failure", "--set",
+         f"current.mm_s={current}", "--out", str(tmp_path)],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    (folder,) = tmp_path.iterdir()
+    return run, json.loads((folder / "summary.json").read_text())

@@ -15,7 +15,7 @@ import pytest
 import protocol as p
 from protocol.vehicle import Calibration
 from station.planning.feasibility import reaches, verdict
-from tests.session_helpers import ROOT
+from tests.session_helpers import ROOT, park_yaw_failure_in
 
 YAW_PAIR_DEAD = p.ALL_PROPS_OK & ~0b110000
 CAL = Calibration()
@@ -89,18 +89,8 @@ def test_with_every_prop_the_direct_reach_decides() -> None:
     assert not v.feasible and "surge 260.0 mm/s is above the 254.0 mm/s" in (v.reason or "")
 
 
-def _park_yaw_failure(tmp_path, current: str) -> tuple[subprocess.CompletedProcess[str], dict]:
-    run = subprocess.run(
-        [sys.executable, "-m", "station", "run", "park-yaw-failure", "--set",
-         f"current.mm_s={current}", "--out", str(tmp_path)],
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    (folder,) = tmp_path.iterdir()
-    return run, json.loads((folder / "summary.json").read_text())
-
-
 def test_a_session_physics_forbids_ends_at_the_switch_with_its_reason(tmp_path) -> None:
-    run, summary = _park_yaw_failure(tmp_path, "[0, 25, 0]")
+    run, summary = park_yaw_failure_in(tmp_path, "[0, 25, 0]")
     assert run.returncode == 4, run.stdout + run.stderr
     assert summary["ended"] == "infeasible" and not summary["passed"]
     assert summary["verdict"]["verdict"] == "infeasible"
@@ -116,7 +106,7 @@ def test_a_session_physics_forbids_ends_at_the_switch_with_its_reason(tmp_path) 
 def test_a_session_physics_allows_keeps_flying_with_its_verdict(tmp_path) -> None:
     """5 mm/s of sway is within the reach: whether this station then parks (today it does not
     always: issue 26) is its own doing, not physics', and the run is not called infeasible."""
-    run, summary = _park_yaw_failure(tmp_path, "[0, 5, 0]")
+    run, summary = park_yaw_failure_in(tmp_path, "[0, 5, 0]")
     assert run.returncode in (0, 1), run.stdout + run.stderr
     assert summary["ended"] != "infeasible"
     assert summary["verdict"]["verdict"] == "feasible"

@@ -5,17 +5,15 @@ jitter or time scale to report, and the lines say what there is instead."""
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 from station.runtime.clock import ClockRecord
 from station.session.records.outputs import summary_lines
 from station.session.spec.bundled_files import bundled
-from station.session.spec.config import load, whole_mm_s
+from station.session.spec.config import load
 from station.session.spec.result import CheckOutcome, SessionResult
-from tests.session_helpers import ROOT
+from tests.session_helpers import park_yaw_failure_in
 
 
 def test_no_bundled_check_name_quotes_a_figure() -> None:
@@ -66,15 +64,10 @@ def test_a_current_finer_than_whole_mm_s_is_said_as_it_is_flown(tmp_path) -> Non
     """SIM_CURRENT carries whole mm/s (the spec's 3 x i16): a file's 0.4 mm/s is flown as 0,
     and the session says so as it starts rather than flying other water in silence (here a
     current physics forbids, so that the run ends at the switch)."""
-    run = subprocess.run(
-        [sys.executable, "-m", "station", "run", "park-yaw-failure", "--set",
-         "current.mm_s=[0.4, 25.4, 0]", "--out", str(tmp_path)],
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+    run, summary = park_yaw_failure_in(tmp_path, "[0.4, 25.4, 0]")
     assert run.returncode == 4, run.stdout + run.stderr
     assert (
         "the current (0.40, 25.40, 0.00) mm/s is flown as (0, 25, 0) mm/s: SIM_CURRENT carries "
         "whole mm/s (docs/protocol.md)"
     ) in run.stdout, run.stdout
-    session = load(bundled("sessions")["park"])
-    assert session.current_mm_s == whole_mm_s(session.current_asked_mm_s)
+    assert summary["ended"] == "infeasible"

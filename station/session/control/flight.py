@@ -5,7 +5,7 @@ writer of the stream's source: between flights it holds every prop at zero."""
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -75,9 +75,12 @@ class Flight:
         """The first stream deadline at or after t, and at least two periods from now."""
         return self.streamer.start_after(t)
 
-    async def fly(self, plan: VehiclePlan, start: float, planned_ok: int) -> FlightOutcome:
-        """Stream `plan` from the deadline `start`. `planned_ok`: the prop health the plan's
-        authority was derived from; a change that leaves another ends the flight."""
+    async def fly(
+        self, plan: VehiclePlan, start: float, answers: Callable[[PropHealthChanged], bool]
+    ) -> FlightOutcome:
+        """Stream `plan` from the deadline `start`. `answers`: whether a change of the props'
+        health is one the plan was not made for (Level2.answers); such a change ends the
+        flight."""
         cmds, rate, n = plan.commands, self.streamer.rate_hz, len(plan.commands)
 
         def source(t: float) -> tuple[int, ...]:
@@ -89,7 +92,7 @@ class Flight:
         stopped = [asyncio.ensure_future(e.wait()) for e in self.stops]
         try:
             with self.streamer.handed(source, then=_holding):
-                return await self._watch(plan, start, planned_ok, end, stopped)
+                return await self._watch(plan, start, answers, end, stopped)
         finally:
             self.under_way = None
             end.cancel()
@@ -100,7 +103,7 @@ class Flight:
         self,
         plan: VehiclePlan,
         start: float,
-        planned_ok: int,
+        answers: Callable[[PropHealthChanged], bool],
         end: asyncio.Task[None],
         stopped: Sequence[asyncio.Task[Literal[True]]],
     ) -> FlightOutcome:
@@ -130,7 +133,7 @@ class Flight:
                         commands=cmds[cut:],
                     )
                 return CutShort(got, rest)
-            if got.new != planned_ok:
+            if answers(got):
                 return HealthChanged(got)
             # the health is back to what the plan was made for: the flight goes on
 

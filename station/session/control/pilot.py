@@ -252,7 +252,7 @@ class LinkPilot:
         )
         self.current.commanding(start, start + plan.script.t_f)
         try:
-            outcome = await self.flight.fly(plan, start, self.level2.planned_ok)
+            outcome = await self.flight.fly(plan, start, self.level2.answers)
         except FlightStopped:
             if self.link.error is not None:
                 raise SessionAbort(f"link lost: {self.link.error}") from None

@@ -86,8 +86,7 @@ class Session:
     response: BodyResponse | None = None
     identify: bool = False  # [vehicle] identify: measure the vehicle before flying
     authority: str = "full"
-    current_mm_s: tuple[int, int, int] = (0, 0, 0)  # as SIM_CURRENT carries it: whole mm/s
-    # ... and as the file gives it; where they differ, the session says so as it starts
+    # the water current as the file gives it (world frame); flown as `current_mm_s`
     current_asked_mm_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     sim_time_scale: int = 1
     sim_args: tuple[str, ...] = ()
@@ -102,6 +101,12 @@ class Session:
     level1: Level1Settings = field(default_factory=Level1Settings)
     # the file's tables as read, --set values applied: what the session folder keeps
     tables: JsonObject = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def current_mm_s(self) -> tuple[int, int, int]:
+        """The current as SIM_CURRENT carries it, whole mm/s on each axis (the spec's
+        3 x i16); where that is not the one asked, the session says so as it starts."""
+        return whole_mm_s(self.current_asked_mm_s)
 
 
 class _Reader:
@@ -441,7 +446,6 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
     link = top.sub("link")
     key_file, key_id = _link_key(link, path)
     identify = vehicle.get("identify", bool, _SESSION.identify)
-    asked_current = _current(current)
     session = Session(
         name=top.get("name", str, path.stem),
         path=path,
@@ -457,8 +461,7 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         identify=identify,
         profile=_profile(vehicle, path, identify),
         response=_response(vehicle, path),
-        current_mm_s=whole_mm_s(asked_current),
-        current_asked_mm_s=asked_current,
+        current_asked_mm_s=_current(current),
         sim_time_scale=int(sim.value("time_scale", _SESSION.sim_time_scale, positive=True)),
         sim_args=(
             _vehicle_options(sim)
