@@ -557,7 +557,6 @@ class SessionRunner:
             lost_since_hello=link.stream.decoder.lost - self._hello_lost,
             # vehicle seconds flown, read before the link lets go
             vehicle_s=round(link.clock.now(), 3) if link.clock.synced else None,
-            disarmed=disarmed,
         )
         # a disarmed vehicle takes no MOTOR_CMD (NOT_ARMED); zero it only if need be,
         # also when the link failed: a vehicle that fell silent may still hear. The embedded
@@ -723,12 +722,10 @@ class Met:
 @dataclass(frozen=True, slots=True)
 class Closed:
     """The closing's outcome: the frames lost (by SEQ) between the first handshake's answer
-    and the closing one's, the vehicle seconds flown (None: the clock never knew them), and
-    whether the vehicle took its DISARM."""
+    and the closing one's, and the vehicle seconds flown (None: the clock never knew them)."""
 
     lost_since_hello: int = 0
     vehicle_s: float | None = None
-    disarmed: bool = False
 
 
 def _hello_fields(info: p.HelloAck) -> dict[str, object]:

@@ -79,7 +79,7 @@ class HealthMonitor:
         and a STATUS stamped before `at` that still says FAILSAFE is stale."""
         self.failsafe = None
         self._rearmed_at = at
-        self._drop(Failsafe)
+        self._take(Failsafe)  # one trip is one event: at most one is queued
 
     def pending(self) -> HealthEvent | None:
         """The oldest event not yet taken, without waiting."""
@@ -131,7 +131,3 @@ class HealthMonitor:
                     self._news.clear()
                 return event
         return None
-
-    def _drop(self, kind: type[_E]) -> None:
-        while self._take(kind) is not None:
-            pass
