@@ -14,16 +14,18 @@ from pathlib import Path
 
 import pytest
 
+from station.session.control.planning_pool import PLANNER_NAME
 from tests.processes import children
 from tests.session_helpers import session_folder, station_process, station_run_to_first_leg
 
 
 def _children(pid: int) -> dict[int, str]:
-    """The station's child processes, pid -> command line."""
+    """The station's child processes, pid -> name and command line."""
     out = {}
     for child in children(pid):
         try:
-            out[child] = Path(f"/proc/{child}/cmdline").read_bytes().decode()
+            proc = Path(f"/proc/{child}")
+            out[child] = (proc / "comm").read_text() + (proc / "cmdline").read_bytes().decode()
         except OSError:
             continue
     return out
@@ -51,7 +53,7 @@ def _frames(folder: Path) -> list[dict]:
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="reads /proc")
 def test_a_killed_planning_worker_stops_the_session_in_one_line_and_disarmed(tmp_path) -> None:
     station = station_process("run", "park", "--out", str(tmp_path))
-    _kill_child(station.pid, "spawn_main")
+    _kill_child(station.pid, PLANNER_NAME)
     out, _ = station.communicate(timeout=120)
     assert station.returncode == 1, out  # the session stopped: its checks fail
     assert "Traceback" not in out

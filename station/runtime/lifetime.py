@@ -15,6 +15,7 @@ from collections.abc import Iterator
 
 import scamp_cli
 
+PR_SET_NAME = 15
 PR_SET_PDEATHSIG = 1
 
 # loaded here, in the parent: a forked child about to exec should only make the call
@@ -29,6 +30,13 @@ def end_with_parent(sig: int = signal.SIGTERM) -> None:
     """Ask for `sig` when the parent process dies (Linux; a no-op elsewhere)."""
     if _LIBC is not None:
         _LIBC.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+
+
+def name_process(name: str) -> None:
+    """The name `ps` and /proc/PID/comm show for this process (Linux, at most 15 bytes; a
+    no-op elsewhere): a forked worker otherwise shows the station's own command line."""
+    if _LIBC is not None:
+        _LIBC.prctl(PR_SET_NAME, ctypes.c_char_p(name.encode()[:15]), 0, 0, 0)
 
 
 STOP_SIGNALS = tuple(scamp_cli.STOP_SIGNALS)  # the signals every console script stops on

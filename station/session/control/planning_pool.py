@@ -1,15 +1,31 @@
 """The planning worker: one process that computes legs (scipy and numpy, seconds of CPU)
-beside the station's event loop, ends with the station and leaves stop signals to it."""
+beside the station's event loop, ends with the station and leaves stop signals to it.
+
+On Linux it is forked from the station, started from its main thread before the station
+opens its link: it has at once every module the station imported (a spawned worker
+started a second interpreter and imported the planner again, about 0.5 s of CPU for each
+session run as `python -m station`, and 1.2 s from the `scamp-station` script, whose
+whole command line a spawned child imports again), and no file of the link's is open
+to be inherited. Elsewhere, or from another thread (forking a process with threads of
+its own is safe only from the thread that will go on), it is spawned."""
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
 import signal
+import sys
+import threading
 from concurrent.futures import ProcessPoolExecutor
 
-from ...runtime.lifetime import end_with_parent, ignore_stop_signals, stop_signals_blocked
+from ...runtime.lifetime import (
+    end_with_parent,
+    ignore_stop_signals,
+    name_process,
+    stop_signals_blocked,
+)
 
+PLANNER_NAME = "scamp-planner"  # the worker's name in ps and /proc/PID/comm
 PLANNING_NICENESS = 10  # how far below the station a real-time session's planning runs
 
 
@@ -20,12 +36,18 @@ def new_planning_pool() -> ProcessPoolExecutor:
     with stop_signals_blocked():
         pool = ProcessPoolExecutor(
             max_workers=1,
-            mp_context=mp.get_context("spawn"),
+            mp_context=mp.get_context(start_method()),
             initializer=planning_worker_init,
             initargs=(os.getpid(),),
         )
         pool.submit(int)  # the worker process starts here, with the signals blocked
     return pool
+
+
+def start_method() -> str:
+    """fork on Linux from the main thread (see the module's docstring), else spawn."""
+    forks = sys.platform.startswith("linux") and "fork" in mp.get_all_start_methods()
+    return "fork" if forks and threading.current_thread() is threading.main_thread() else "spawn"
 
 
 def planning_worker_init(parent_pid: int) -> None:
@@ -38,6 +60,7 @@ def planning_worker_init(parent_pid: int) -> None:
     if os.getppid() != parent_pid:  # the station died before the request took hold
         os._exit(1)
     ignore_stop_signals()
+    name_process(PLANNER_NAME)
     from . import leg_planner  # noqa: F401
 
 
