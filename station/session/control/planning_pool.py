@@ -3,10 +3,10 @@ beside the station's event loop, ends with the station and leaves stop signals t
 
 On Linux it is forked from the station, started from its main thread before the station
 opens its link: it has at once every module the station imported (a spawned worker
-started a second interpreter and imported the planner again, about 0.5 s of CPU for each
-session run as `python -m station`, and 1.2 s from the `scamp-station` script, whose
-whole command line a spawned child imports again), and no file of the link's is open
-to be inherited. Elsewhere, or from another thread (forking a process with threads of
+started a second interpreter and imported the planner again: 0.5 s of CPU a session run
+as `python -m station`, 0.6 to 0.8 s from the `scamp-station` script, whose imports a
+spawned child makes again; benchmarks/bench_planning_worker.py), and no file of the
+link's is open to be inherited. Elsewhere, or from another thread (forking a process with threads of
 its own is safe only from the thread that will go on), it is spawned."""
 
 from __future__ import annotations
