@@ -16,6 +16,7 @@ from protocol.vehicle import Calibration
 from station.planning.actuators import PropModel, VehiclePlan
 from station.planning.authority import Authority, attitude_only
 from station.planning.poses import pose_matrix
+from station.session.control.current import StillWaterCurrent
 from station.session.control.health import HealthMonitor
 from station.session.control.leg_planner import best_leg
 from station.session.control.level1 import LegAsk
@@ -38,6 +39,7 @@ class Tank:
         self.health = HealthMonitor()
         self.poses: list[p.Pose] = []
         self.heard: list[p.Message] = []
+        self.current: StillWaterCurrent | None = None  # fed every STATUS and POSE, if set
         self.send(p.SetRate(p.MsgType.STATUS, 50))
         self.send(p.SetRate(p.MsgType.POSE, 100))
         self.send(p.Arm(True))
@@ -69,8 +71,12 @@ class Tank:
         for msg in self.decoder.feed(self.emu.take_output()):
             if isinstance(msg, p.Status):
                 self.health.status(msg)
+                if self.current is not None:
+                    self.current.status(msg.time_ms / 1000.0, msg.prop_speeds)
             elif isinstance(msg, p.Pose):
                 self.poses.append(msg)
+                if self.current is not None:
+                    self.current.pose(msg.time_ms / 1000.0, np.array(msg.position_m))
             if isinstance(msg, p.Message):
                 self.heard.append(msg)
 
@@ -87,10 +93,19 @@ class Tank:
 
 
 class TankPilot:
-    """Level 1's Pilot on a Tank: the station's side, with no link in between."""
+    """Level 1's Pilot on a Tank: the station's side, with no link in between. The tank's
+    STATUS and POSE feed `current` (the Aim's estimate), as the session's pilot feeds its
+    own."""
 
-    def __init__(self, tank: Tank, authority: Authority, props: PropModel) -> None:
+    def __init__(
+        self,
+        tank: Tank,
+        authority: Authority,
+        props: PropModel,
+        current: StillWaterCurrent | None = None,
+    ) -> None:
         self.tank = tank
+        tank.current = current
         self.authority = authority
         self.props = props
         self.said: list[str] = []
@@ -123,6 +138,9 @@ class TankPilot:
     async def plan(self, ask: LegAsk) -> VehiclePlan:
         return best_leg(ask.request(self.authority, self.props, RATE_HZ, Calibration(), True))
 
+    async def hold_still(self, seconds: float) -> None:
+        self.tank.run_for(seconds)
+
     async def fly(self, plan: VehiclePlan, what: str, start_at: float) -> bool:
         self.flights.append(what)
         tank, cmds = self.tank, plan.commands
@@ -133,6 +151,8 @@ class TankPilot:
             return tuple(int(v) for v in cmds[k]) if 0 <= k < len(cmds) else ZERO
 
         tank.source = source
+        if tank.current is not None:
+            tank.current.commanding(start, start + plan.script.t_f)
         tank.run_until(start + plan.script.t_f + self.props.settle_s + 2 / RATE_HZ)
         tank.source = lambda t: ZERO
         return True

@@ -30,8 +30,9 @@ PROPS = PropModel(0.3, 0.1)  # the emulator's own lag and delay
 
 
 def _level1(settings: Level1Settings, tank: Tank) -> tuple[Level1, TankPilot]:
-    pilot = TankPilot(tank, Authority.parse("a"), PROPS)
-    aim = Aim(StillWaterCurrent(1.0), 50.0, 100, PROPS.settle_s + 0.04)
+    current = StillWaterCurrent(1.0)
+    pilot = TankPilot(tank, Authority.parse("a"), PROPS, current)
+    aim = Aim(current, 50.0, 100, PROPS.settle_s + 0.04)
     return Level1(settings, aim, pilot), pilot
 
 
@@ -48,6 +49,27 @@ def test_level1_parks_the_vehicle_within_its_tolerance_on_the_true_pose() -> Non
     assert pilot.flights[0] == "leg" and level1.legs_done == 1
     assert level1.corrections == len(pilot.flights) - 1 <= 4
     assert level1.stops == []
+
+
+def test_level1_measures_the_current_before_it_aims_a_correction_at_it() -> None:
+    """Park in 1 mm/s of current under a tracking system 0.5 mm noisy a POSE: the still
+    spells before the first correction are too short for the current to stand out of the
+    noise, so a correction aimed then would take the water for still and land a whole
+    correction's drift off (about 13 to 20 mm here, over seeds 1 to 8). Level 1 holds still
+    until the drift over a correction is known within its tolerance (at most 10 s), aims
+    upstream of it, and parks within its 2 mm."""
+    tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, pose_noise_mm=0.5, seed=5))
+    tank.emu.current = (0.001, 0.0, 0.0)
+    start = tank.true_position()
+    settings = Level1Settings(tolerance_mm=2.0, tolerance_deg=0.5, max_corrections=4)
+    level1, pilot = _level1(settings, tank)
+    asyncio.run(level1.maneuver(PARK, 1))
+    holds = [text for text in pilot.said if "holding still to measure it" in text]
+    assert holds and "the current's drift over a correction is" in holds[0], pilot.said
+    assert np.linalg.norm(level1.aim.current_mm_s() - np.array([1.0, 0, 0])) < 0.1
+    moved = tank.true_position() - start
+    assert np.linalg.norm(moved - [0, 0.05, 0]) < 2e-3, (moved, pilot.said)
+    assert level1.stops == [], pilot.said
 
 
 def test_level1_out_of_corrections_says_so_and_keeps_the_stop() -> None:
@@ -77,9 +99,10 @@ def test_level1_corrects_the_attitude_alone_with_rotations_only() -> None:
     the position (which rotations cannot move) out of its tolerance."""
     tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, lag_s=0.45, delay_s=0.1))
     believed = PropModel(0.3, 0.1)
-    pilot = TankPilot(tank, Authority.parse("A1,A2"), believed)
+    current = StillWaterCurrent(1.0)
+    pilot = TankPilot(tank, Authority.parse("A1,A2"), believed, current)
     assert pilot.attitude_only()
-    aim = Aim(StillWaterCurrent(1.0), 50.0, 100, believed.settle_s + 0.04)
+    aim = Aim(current, 50.0, 100, believed.settle_s + 0.04)
     settings = Level1Settings(tolerance_mm=1e-6, tolerance_deg=0.02, max_corrections=4)
     level1 = Level1(settings, aim, pilot)
     yaw = Maneuver(script="general", gamma=(0, 0, 0.05, 0, 0, 0), tf=12)

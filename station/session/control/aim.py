@@ -78,6 +78,18 @@ class Aim:
         shifted[:3, 3] -= self.drift * self.drift_span(duration)
         return relative_gamma(here, shifted)
 
+    def unknown_drift_m(self, duration: float) -> float | None:
+        """How far the water may carry the vehicle, over a flight of `duration` (vehicle
+        seconds) and its lead and settling, beyond what the aim allows for (m): the fitted
+        drift the aim leaves out (one within the tracking noise's reach is aimed as still
+        water) and two standard errors of the fit. None before any still spell."""
+        estimate = self.current.estimate()
+        if estimate is None:
+            return None
+        fitted, se = estimate
+        left_out = float(np.linalg.norm(fitted - self.drift)) + 2 * float(np.linalg.norm(se))
+        return left_out * self.drift_span(duration)
+
     def landing(self, here: np.ndarray, moved: np.ndarray, duration: float) -> np.ndarray:
         """Where a flight whose props move the vehicle by `moved` (a pose relative to `here`)
         lands once the current has carried it too."""

@@ -27,6 +27,10 @@ from .leg_planner import LegRequest, preferred_script
 GOOD_ENOUGH_SHARE = 0.2
 # the durations tried for a correction, as shares of [level1] correction_tf
 CORRECTION_DURATIONS = (1.0, 1.25, 1.5, 0.8)
+# vehicle seconds a correction waits, props at zero, at most, for the current to be known
+# well enough to aim it (in steps of CURRENT_HOLD_STEP_S)
+MAX_CURRENT_HOLD_S = 10.0
+CURRENT_HOLD_STEP_S = 2.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,6 +90,11 @@ class Pilot(Protocol):
 
     async def fly(self, plan: VehiclePlan, what: str, start_at: float) -> bool:
         """True when the plan was flown to its end (False: cut short, to be planned again)."""
+        ...
+
+    async def hold_still(self, seconds: float) -> None:
+        """The props at zero for `seconds` of vehicle time: a still spell, over which the
+        water current is measured."""
         ...
 
     def target(self, target: np.ndarray, intermediate: bool) -> None:
@@ -203,6 +212,9 @@ class Level1:
                 why = f"out of corrections ({lv.max_corrections}, [level1] max_corrections)"
                 self._stopped_short(why, history, dp, da, attitude_only)
                 return
+            if not attitude_only and await self._know_the_current(lv.correction_tf):
+                here = await self.measure()  # it drifted while it held still
+                dp, da = errors(here, target)
             what = (
                 f"{da:.3f} deg off target (the attitude only: the vehicle is {dp:.2f} mm from "
                 "the target's position, which rotations cannot move it to or from)"
@@ -253,6 +265,29 @@ class Level1:
                 return
             await self._fly(plan, "correction")
             here = await self.measure()
+
+    async def _know_the_current(self, duration: float) -> bool:
+        """Before a correction of about `duration`: while the water may carry the vehicle
+        further than the tolerance over it beyond what the aim allows for (a current not
+        measured yet, or within the tracking noise's reach of still water), hold still and
+        measure it, up to MAX_CURRENT_HOLD_S. A correction aimed at water it did not know
+        landed a current's whole drift off: 1 mm/s over a 48 s correction is 50 mm, and
+        five such corrections in a row each missed by that. True if it held."""
+        allowance = self.settings.tolerance_mm / 1000
+        held = 0.0
+        while held < MAX_CURRENT_HOLD_S:
+            unknown = self.aim.unknown_drift_m(duration)
+            if unknown is not None and unknown <= allowance:
+                break
+            if held == 0.0:
+                reach = "unknown" if unknown is None else f"known to {1000 * unknown:.1f} mm"
+                self.pilot.say(
+                    f"Level 1: the current's drift over a correction is {reach}, against the "
+                    f"{self.settings.tolerance_mm:g} mm tolerance: holding still to measure it"
+                )
+            await self.pilot.hold_still(CURRENT_HOLD_STEP_S)
+            held += CURRENT_HOLD_STEP_S
+        return held > 0.0
 
     def _stopped_short(
         self, reason: str, history: list[float], dp: float, da: float, attitude_only: bool

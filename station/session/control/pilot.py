@@ -178,6 +178,11 @@ class LinkPilot:
         poses = await self.link.next_poses(self.session.level1.pose_samples, timeout_s)
         return mean_pose(poses), sum(m.time_ms for m in poses) / 1000.0 / len(poses)
 
+    async def hold_still(self, seconds: float) -> None:
+        """The props stay at zero (the stream's resting source) for `seconds` of vehicle
+        time while the POSEs feed the current's estimate."""
+        await self.link.clock.sleep(seconds)
+
     async def plan(self, ask: LegAsk) -> VehiclePlan:
         """A plan for the leg, in the worker process while the stream goes on; in lockstep it
         costs a fixed plan_s of vehicle time, whatever the machine. After a watchdog trip on
