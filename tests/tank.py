@@ -112,6 +112,7 @@ class TankPilot:
         self.targets: list[np.ndarray] = []
         self.legs: list[np.ndarray] = []  # each leg's goal
         self.flights: list[str] = []
+        self.durations: list[float] = []  # each flight's t_f
 
     def now(self) -> float:
         return self.tank.now
@@ -143,6 +144,7 @@ class TankPilot:
 
     async def fly(self, plan: VehiclePlan, what: str, start_at: float) -> bool:
         self.flights.append(what)
+        self.durations.append(plan.script.t_f)
         tank, cmds = self.tank, plan.commands
         start = tank.next_deadline(max(start_at, tank.now + 2 / RATE_HZ))
 

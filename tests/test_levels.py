@@ -72,6 +72,24 @@ def test_level1_measures_the_current_before_it_aims_a_correction_at_it() -> None
     assert level1.stops == [], pilot.said
 
 
+def test_a_correction_stretched_past_its_aim_is_aimed_again_for_its_own_length() -> None:
+    """The same park in a current, another seed: after the hold the vehicle is 23 mm off
+    along surge, which Example (a) reaches by brackets alone; the correction, aimed upstream
+    for 9.6 to 18 s, comes back stretched to 237 s, over which the current carries the
+    vehicle 237 mm past its aim. Aimed again for its own length, it lands within the 2 mm
+    (before, Level 1 stopped 24 mm off: no correction predicted to land closer)."""
+    tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, pose_noise_mm=0.5, seed=2))
+    tank.emu.current = (0.001, 0.0, 0.0)
+    start = tank.true_position()
+    settings = Level1Settings(tolerance_mm=2.0, tolerance_deg=0.5, max_corrections=4)
+    level1, pilot = _level1(settings, tank)
+    asyncio.run(level1.maneuver(PARK, 1))
+    assert max(pilot.durations) > 10 * settings.correction_tf, pilot.durations
+    moved = tank.true_position() - start
+    assert np.linalg.norm(moved - [0, 0.05, 0]) < 2e-3, (moved, pilot.said)
+    assert level1.stops == [], pilot.said
+
+
 def test_level1_out_of_corrections_says_so_and_keeps_the_stop() -> None:
     tank = Tank()
     settings = Level1Settings(tolerance_mm=1e-6, tolerance_deg=0.1, max_corrections=0)

@@ -6,7 +6,7 @@ flies through a Pilot, which the session runner is (and a test may be)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -30,6 +30,8 @@ CORRECTION_DURATIONS = (1.0, 1.25, 1.5, 0.8)
 # vehicle seconds a correction waits, props at zero, at most, for the current to be known
 # well enough to aim it (in steps of CURRENT_HOLD_STEP_S)
 MAX_CURRENT_HOLD_S = 10.0
+# times a correction stretched past every duration it was aimed for is aimed again
+MAX_REAIMS = 3
 CURRENT_HOLD_STEP_S = 2.0
 
 
@@ -111,6 +113,10 @@ class Pilot(Protocol):
         """The authority now pushes rotations only, though it reaches every attitude (the
         tank experiment's roll and pitch pairs): Level 1 corrects the attitude alone."""
         ...
+
+
+def _floats(values: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(v) for v in values)
 
 
 class Level1:
@@ -242,9 +248,9 @@ class Level1:
                 good_enough=GOOD_ENOUGH_SHARE * good_enough,
                 paper_form=self.paper_form,
             )
-            plan = await self._plan(ask)
-            landing = self.aim.landing(here, se3.from_gamma(plan.predicted_gamma), plan.script.t_f)
-            predicted_mm, predicted_deg = errors(landing, target)
+            plan, (predicted_mm, predicted_deg) = await self._aimed_plan(
+                ask, here, target, attitude_only
+            )
             no_closer = (
                 predicted_deg >= da
                 if attitude_only
@@ -265,6 +271,35 @@ class Level1:
                 return
             await self._fly(plan, "correction")
             here = await self.measure()
+
+    async def _aimed_plan(
+        self, ask: LegAsk, here: np.ndarray, target: np.ndarray, attitude_only: bool
+    ) -> tuple[VehiclePlan, tuple[float, float]]:
+        """The correction asked for, and where it is predicted to land (mm, degrees off the
+        target). Aimed upstream for each duration asked, it may come back stretched far past
+        them all (a lost direction reached by brackets, slower than asked), and then lands
+        the drift over the rest short: it is aimed again for its own length, up to
+        MAX_REAIMS times, and the plan predicted to land closest is kept. (Rotations only
+        cannot aim against the water: nothing to aim again.)"""
+        plan = await self._plan(ask)
+        best = plan, self._landing_errors(here, target, plan)
+        for _ in range(0 if attitude_only else MAX_REAIMS):
+            aimed_for = [d for d, _ in ask.candidates]
+            t_f = plan.script.t_f
+            if not self.aim.drift.any() or any(abs(t_f - d) <= 0.05 * d for d in aimed_for):
+                break
+            ask = replace(ask, candidates=((t_f, _floats(self.aim.upstream(here, target, t_f))),))
+            plan = await self._plan(ask)
+            landed = self._landing_errors(here, target, plan)
+            if landed[0] < best[1][0]:
+                best = plan, landed
+        return best
+
+    def _landing_errors(
+        self, here: np.ndarray, target: np.ndarray, plan: VehiclePlan
+    ) -> tuple[float, float]:
+        landing = self.aim.landing(here, se3.from_gamma(plan.predicted_gamma), plan.script.t_f)
+        return errors(landing, target)
 
     async def _know_the_current(self, duration: float) -> bool:
         """Before a correction of about `duration`: while the water may carry the vehicle
