@@ -6,7 +6,10 @@ import re
 import numpy as np
 import pytest
 
+from station.session.control.aim import Aim
 from station.session.control.current import StillWaterCurrent
+from station.session.control.level1 import Level1
+from station.session.spec.config import Level1Settings
 
 CURRENT = np.array([0.02, -0.01, 0.0])  # m/s
 
@@ -151,3 +154,45 @@ def test_level1_says_when_its_measurements_are_within_the_noise(
         assert 10 <= needed <= 16  # 12 sigma^2 / tolerance^2 for the noise as measured
     else:
         assert out == ""
+
+
+def _level1_that_met_its_tolerance(current: StillWaterCurrent) -> tuple[Level1, list[str]]:
+    said: list[str] = []
+
+    class Said:
+        def say(self, text: str, level: str = "info") -> None:
+            said.append(text)
+
+        def attitude_only(self) -> bool:
+            return False
+
+    aim = Aim(current, 50.0, 100, 0.6)
+    level1 = Level1(Level1Settings(tolerance_mm=0.5), aim, Said())  # type: ignore[arg-type]
+    level1.met = (30.0, 0.3, 0.0)
+    return level1, said
+
+
+def test_a_final_measurement_off_by_its_noise_is_not_said_to_have_drifted() -> None:
+    """Level 1 met 0.5 mm; the final POSE, 0.1 s later, reads 2.9 mm off in still water under
+    0.85 mm of tracking noise. That is the measurement's noise, not a drift, and the line says
+    so with the figure (level2-gentle's run 6 said "it drifted")."""
+    level1, said = _level1_that_met_its_tolerance(_noisy_spells(np.zeros(3), 0.85e-3, 1))
+    target = np.eye(4)
+    final = np.eye(4)
+    final[:3, 3] = [0.0029, 0.0, 0.0]
+    level1.held(final, target, 30.1)
+    (line,) = said
+    assert "the tracking noise leaves a measurement about 1." in line, line
+    assert "drifted" not in line
+
+
+def test_a_final_measurement_the_current_moved_says_it_drifted() -> None:
+    """Exact tracking in 1 mm/s: 5 s at zero after Level 1 met its tolerance carry the
+    vehicle 5 mm, and the line says it drifted with the current."""
+    level1, said = _level1_that_met_its_tolerance(_noisy_spells(np.array([1e-3, 0, 0]), 0.0, 1))
+    target = np.eye(4)
+    final = np.eye(4)
+    final[:3, 3] = [0.005, 0.0, 0.0]
+    level1.held(final, target, 35.0)
+    (line,) = said
+    assert "it drifted with the current (about 1.0 mm/s)" in line, line

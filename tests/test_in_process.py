@@ -26,13 +26,15 @@ SAME = ["tank-experiment", "park", "park-yaw-failure", "park-yaw-recovery", "lar
 # behaviour (a refactor) leaves these as they are. The commands are 8-bit integers at vehicle
 # times on the stream's grid, so a last-bit difference in a float on another CPU (its BLAS
 # kernels) does not move them; the truth log, full floats, is held between the two paths of
-# one run instead. Pinned at a170192, before issue 25's typed records and health events.
+# one run instead. Pinned at a170192, before issue 25's typed records and health events;
+# large-maneuver again when Level 1 came to hold still to measure the current before an
+# aimed leg (its first leg now starts 3 s later, the water measured).
 PINNED_COMMANDS = {
     "tank-experiment": ("8aead4d14d9bce23", 3032),
     "park": ("0b62df192c55f9eb", 937),
     "park-yaw-failure": ("e6b152973b228eba", 4837),
     "park-yaw-recovery": ("90e82a4466dadf08", 2632),
-    "large-maneuver": ("149226234ab8c7ab", 7187),
+    "large-maneuver": ("71cc79132f7d3d8c", 7337),
 }
 
 

@@ -154,20 +154,23 @@ class Level1:
         self.pilot.target(target, intermediate=False)
         legs_left, first = m.legs, True
         while legs_left > 0:
+            script = m.script if first and m.gamma is not None and m.legs == 1 else "general"
+            tf = m.tf / m.legs
+            # a maneuver given as a relative gamma flies its first leg as given, unaimed
+            aimed = not first or m.target is not None
+            if (
+                aimed
+                and not self.pilot.attitude_only()
+                and await self._know_the_current(tf, "the leg")
+            ):
+                here = await self.measure()  # it drifted while it held still
             # the next intermediate target point, from where the vehicle is now
             goal = here @ se3.from_gamma(leg_target(relative_gamma(here, target), legs_left))
             if legs_left > 1:
                 self.pilot.target(goal, intermediate=True)
             self.pilot.leg_goal(goal)
-            script = m.script if first and m.gamma is not None and m.legs == 1 else "general"
-            tf = m.tf / m.legs
             self.aim.schedule()
-            # a maneuver given as a relative gamma flies its first leg as given, unaimed
-            aim = (
-                self.aim.upstream(here, goal, tf)
-                if not first or m.target is not None
-                else relative_gamma(here, goal)
-            )
+            aim = self.aim.upstream(here, goal, tf) if aimed else relative_gamma(here, goal)
             ask = LegAsk(
                 ((tf, tuple(float(v) for v in aim)),),
                 script,
@@ -176,7 +179,11 @@ class Level1:
                 m.refine,
                 paper_form=self.paper_form and m.target is None,
             )
-            flown = await self._fly(await self._plan(ask), "leg")
+            if aimed:  # stretched past its aim, it is aimed again for its own length
+                plan, _ = await self._aimed_plan(ask, here, goal, self.pilot.attitude_only())
+            else:
+                plan = await self._plan(ask)
+            flown = await self._fly(plan, "leg")
             first = False
             here = await self.measure()
             if flown:
@@ -218,7 +225,7 @@ class Level1:
                 why = f"out of corrections ({lv.max_corrections}, [level1] max_corrections)"
                 self._stopped_short(why, history, dp, da, attitude_only)
                 return
-            if not attitude_only and await self._know_the_current(lv.correction_tf):
+            if not attitude_only and await self._know_the_current(lv.correction_tf, "a correction"):
                 here = await self.measure()  # it drifted while it held still
                 dp, da = errors(here, target)
             what = (
@@ -275,12 +282,13 @@ class Level1:
     async def _aimed_plan(
         self, ask: LegAsk, here: np.ndarray, target: np.ndarray, attitude_only: bool
     ) -> tuple[VehiclePlan, tuple[float, float]]:
-        """The correction asked for, and where it is predicted to land (mm, degrees off the
-        target). Aimed upstream for each duration asked, it may come back stretched far past
-        them all (a lost direction reached by brackets, slower than asked), and then lands
-        the drift over the rest short: it is aimed again for its own length, up to
-        MAX_REAIMS times, and the plan predicted to land closest is kept. (Rotations only
-        cannot aim against the water: nothing to aim again.)"""
+        """The flight asked for (a leg, a correction), and where it is predicted to land (mm,
+        degrees off `target`). Aimed upstream for each duration asked, it may come back
+        stretched far past them all (a lost direction reached by brackets, slower than
+        asked, or 8 bits too few for it), and then lands the drift over the rest short: it
+        is aimed again for its own length, up to MAX_REAIMS times, and the plan predicted to
+        land closest is kept. (Rotations only cannot aim against the water: nothing to aim
+        again.)"""
         plan = await self._plan(ask)
         best = plan, self._landing_errors(here, target, plan)
         for _ in range(0 if attitude_only else MAX_REAIMS):
@@ -301,13 +309,13 @@ class Level1:
         landing = self.aim.landing(here, se3.from_gamma(plan.predicted_gamma), plan.script.t_f)
         return errors(landing, target)
 
-    async def _know_the_current(self, duration: float) -> bool:
-        """Before a correction of about `duration`: while the water may carry the vehicle
-        further than the tolerance over it beyond what the aim allows for (a current not
-        measured yet, or within the tracking noise's reach of still water), hold still and
-        measure it, up to MAX_CURRENT_HOLD_S. A correction aimed at water it did not know
-        landed a current's whole drift off: 1 mm/s over a 48 s correction is 50 mm, and
-        five such corrections in a row each missed by that. True if it held."""
+    async def _know_the_current(self, duration: float, what: str) -> bool:
+        """Before an aimed flight (`what`) of about `duration`: while the water may carry
+        the vehicle further than the tolerance over it beyond what the aim allows for (a
+        current not measured yet, or within the tracking noise's reach of still water),
+        hold still and measure it, up to MAX_CURRENT_HOLD_S. A flight aimed at water it
+        did not know landed a current's whole drift off: 1 mm/s over a 48 s correction is
+        50 mm, and five such corrections in a row each missed by that. True if it held."""
         allowance = self.settings.tolerance_mm / 1000
         held = 0.0
         while held < MAX_CURRENT_HOLD_S:
@@ -317,7 +325,7 @@ class Level1:
             if held == 0.0:
                 reach = "unknown" if unknown is None else f"known to {1000 * unknown:.1f} mm"
                 self.pilot.say(
-                    f"Level 1: the current's drift over a correction is {reach}, against the "
+                    f"Level 1: the current's drift over {what} is {reach}, against the "
                     f"{self.settings.tolerance_mm:g} mm tolerance: holding still to measure it"
                 )
             await self.pilot.hold_still(CURRENT_HOLD_STEP_S)
@@ -373,13 +381,29 @@ class Level1:
         if (attitude_only or dp <= lv.tolerance_mm) and da <= lv.tolerance_deg:
             return
         met_t, met_dp, met_da = self.met
+        held_s = final_t - met_t
         drift = float(np.linalg.norm(self.aim.current_mm_s()))
-        why = (
-            f"it met the tolerance at t={met_t:.2f} s ({met_dp:.2f} mm, {met_da:.3f} deg off); "
-            f"then, with the props held at zero for {final_t - met_t:.2f} s until the final "
-            f"measurement, it drifted"
-            + (f" with the current (about {drift:.1f} mm/s)" if drift > 0.05 else "")
-        )
+        noise_mm = self.measurement_noise_mm()
+        met = f"it met the tolerance at t={met_t:.2f} s ({met_dp:.2f} mm, {met_da:.3f} deg off); "
+        if noise_mm > drift * held_s:
+            # a final measurement a tenth of a second later: its own noise, not a drift
+            why = (
+                f"{met}the final measurement, {held_s:.2f} s later with the props at zero, is "
+                f"as noisy as any: the tracking noise leaves a measurement about "
+                f"{noise_mm:.2f} mm off"
+                + (
+                    f", and the current (about {drift:.1f} mm/s) moved it about "
+                    f"{drift * held_s:.2f} mm"
+                    if drift > 0.05
+                    else ""
+                )
+            )
+        else:
+            why = (
+                f"{met}then, with the props held at zero for {held_s:.2f} s until the final "
+                f"measurement, it drifted"
+                + (f" with the current (about {drift:.1f} mm/s)" if drift > 0.05 else "")
+            )
         self.pilot.say(
             f"Level 1 ends {dp:.2f} mm, {da:.3f} deg off target (tolerance "
             f"{lv.tolerance_mm:g} mm, {lv.tolerance_deg:g} deg): {why}",
