@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .errors import PlanningError
+from .errors import PlanningError, TooFarForOneScript
 from .script import MotionScript, Term
 
 AUTHORITY_A = ("A1", "A2", "A3", "A4")
@@ -52,7 +52,7 @@ def _check(
 def _too_far(name: str, g: np.ndarray, limits: dict[int, float]) -> None:
     for i, limit in limits.items():
         if abs(g[i]) > limit:
-            raise PlanningError(
+            raise TooFarForOneScript(
                 f"{name}: gamma_f{i + 1} = {g[i]:g} is too far from the identity for one "
                 f"script (at most {limit:.4g} here); plan through intermediate target points "
                 "(--legs)"

@@ -16,11 +16,13 @@ from protocol.vehicle import Calibration
 from ...planning import se3
 from ...planning.actuators import PropModel, VehiclePlan
 from ...planning.authority import Authority
+from ...planning.errors import TooFarForOneScript
 from ...planning.planner import leg_target
 from ...planning.poses import errors, relative_gamma, target_matrix
 from ..spec.config import MAX_POSE_SAMPLES, Level1Settings, Maneuver
 from ..spec.result import Level1Stop
 from .aim import Aim
+from .errors import SessionAbort
 from .leg_planner import LegRequest, preferred_script
 
 # of the Level 1 tolerance: the shortest correction predicted to land this close is taken
@@ -193,6 +195,12 @@ class Level1:
         await self.correct(target)
 
     async def _plan(self, ask: LegAsk) -> VehiclePlan:
+        try:
+            return await self._planned(ask)
+        except TooFarForOneScript as err:
+            raise SessionAbort(f"planning failed: {err}") from err
+
+    async def _planned(self, ask: LegAsk) -> VehiclePlan:
         plan = await self.pilot.plan(ask)
         self.aim.planned(self.pilot.now())
         return plan
@@ -297,7 +305,10 @@ class Level1:
             if not self.aim.drift.any() or any(abs(t_f - d) <= 0.05 * d for d in aimed_for):
                 break
             ask = replace(ask, candidates=((t_f, _floats(self.aim.upstream(here, target, t_f))),))
-            plan = await self._plan(ask)
+            try:
+                plan = await self._planned(ask)
+            except TooFarForOneScript:
+                break  # aimed for its own length it asks more than one script gives
             landed = self._landing_errors(here, target, plan)
             if landed[0] < best[1][0]:
                 best = plan, landed

@@ -16,7 +16,7 @@ import protocol as p
 
 from ...planning.actuators import PropModel, VehiclePlan
 from ...planning.authority import attitude_only, controllability
-from ...planning.errors import PlanningError
+from ...planning.errors import PlanningError, TooFarForOneScript
 from ...planning.feasibility import Verdict, verdict
 from ...planning.poses import mean_pose
 from ...planning.prop_specs import VehicleProfile
@@ -203,6 +203,8 @@ class LinkPilot:
         try:
             work = asyncio.get_running_loop().run_in_executor(self.pool, best_leg, request)
             vp = await self.link.clock.compute(work)
+        except TooFarForOneScript:
+            raise  # Level 1's to decide: a flight aimed again may ask too much
         except PlanningError as err:
             raise SessionAbort(f"planning failed: {err}") from err
         except BrokenExecutor as err:
