@@ -51,6 +51,19 @@ def test_level1_parks_the_vehicle_within_its_tolerance_on_the_true_pose() -> Non
     assert level1.stops == []
 
 
+def _park_in_a_noisy_current(seed: int) -> tuple[Level1, TankPilot, np.ndarray]:
+    """Example (a)'s park in 1 mm/s along surge (which it reaches by brackets alone), under
+    0.5 mm of tracking noise, Level 1 to 2 mm: Level 1, its pilot and how far the vehicle
+    moved (truth)."""
+    tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, pose_noise_mm=0.5, seed=seed))
+    tank.emu.current = (0.001, 0.0, 0.0)
+    start = tank.true_position()
+    settings = Level1Settings(tolerance_mm=2.0, tolerance_deg=0.5, max_corrections=4)
+    level1, pilot = _level1(settings, tank)
+    asyncio.run(level1.maneuver(PARK, 1))
+    return level1, pilot, tank.true_position() - start
+
+
 def test_level1_measures_the_current_before_it_aims_a_correction_at_it() -> None:
     """Park in 1 mm/s of current under a tracking system 0.5 mm noisy a POSE: the still
     spells before the first correction are too short for the current to stand out of the
@@ -58,16 +71,10 @@ def test_level1_measures_the_current_before_it_aims_a_correction_at_it() -> None
     correction's drift off (about 13 to 20 mm here, over seeds 1 to 8). Level 1 holds still
     until the drift over a correction is known within its tolerance (at most 10 s), aims
     upstream of it, and parks within its 2 mm."""
-    tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, pose_noise_mm=0.5, seed=5))
-    tank.emu.current = (0.001, 0.0, 0.0)
-    start = tank.true_position()
-    settings = Level1Settings(tolerance_mm=2.0, tolerance_deg=0.5, max_corrections=4)
-    level1, pilot = _level1(settings, tank)
-    asyncio.run(level1.maneuver(PARK, 1))
+    level1, pilot, moved = _park_in_a_noisy_current(seed=5)
     holds = [text for text in pilot.said if "holding still to measure it" in text]
     assert holds and "the current's drift over a correction is" in holds[0], pilot.said
     assert np.linalg.norm(level1.aim.current_mm_s() - np.array([1.0, 0, 0])) < 0.1
-    moved = tank.true_position() - start
     assert np.linalg.norm(moved - [0, 0.05, 0]) < 2e-3, (moved, pilot.said)
     assert level1.stops == [], pilot.said
 
@@ -78,14 +85,8 @@ def test_a_correction_stretched_past_its_aim_is_aimed_again_for_its_own_length()
     for 9.6 to 18 s, comes back stretched to 237 s, over which the current carries the
     vehicle 237 mm past its aim. Aimed again for its own length, it lands within the 2 mm
     (before, Level 1 stopped 24 mm off: no correction predicted to land closer)."""
-    tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, pose_noise_mm=0.5, seed=2))
-    tank.emu.current = (0.001, 0.0, 0.0)
-    start = tank.true_position()
-    settings = Level1Settings(tolerance_mm=2.0, tolerance_deg=0.5, max_corrections=4)
-    level1, pilot = _level1(settings, tank)
-    asyncio.run(level1.maneuver(PARK, 1))
-    assert max(pilot.durations) > 10 * settings.correction_tf, pilot.durations
-    moved = tank.true_position() - start
+    level1, pilot, moved = _park_in_a_noisy_current(seed=2)
+    assert max(pilot.durations) > 10 * level1.settings.correction_tf, pilot.durations
     assert np.linalg.norm(moved - [0, 0.05, 0]) < 2e-3, (moved, pilot.said)
     assert level1.stops == [], pilot.said
 
