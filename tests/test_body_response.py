@@ -231,7 +231,8 @@ async def test_park_on_the_body_passes_when_the_station_is_told_its_response(
     tmp_path: Path,
 ) -> None:
     """docs/station.md's table, park on the scamp body: planned on the paper's kinematics it
-    ends 78.9 mm and 14.6 degrees off; planned for the body's response its leg is stretched
+    ends 23.1 mm and 7.6 degrees off (the body coasting after each flight reads as a current
+    Level 1 holds still to measure); planned for the body's response its leg is stretched
     to fit the 8 bits (73 s for 16) and the session passes, 0.32 mm and 0.007 degree off."""
     from session_helpers import final_pose, run_session, truth
 
@@ -239,7 +240,7 @@ async def test_park_on_the_body_passes_when_the_station_is_told_its_response(
     told = await run_session("park", tmp_path / "told", edit=_park_on_the_body("scamp"))
     target = np.array([0.0, 0.05, 0.0])
     for summary, (low_mm, high_mm), (low_deg, high_deg), passed in (
-        (kinematic, (70, 90), (10, 20), False),
+        (kinematic, (15, 35), (5, 10), False),
         (told, (0.2, 0.5), (0.0, 0.05), True),
     ):
         position, attitude = final_pose(truth(summary))
