@@ -29,12 +29,12 @@ from .leg_planner import LegRequest, preferred_script
 GOOD_ENOUGH_SHARE = 0.2
 # the durations tried for a correction, as shares of [level1] correction_tf
 CORRECTION_DURATIONS = (1.0, 1.25, 1.5, 0.8)
-# vehicle seconds a correction waits, props at zero, at most, for the current to be known
-# well enough to aim it (in steps of CURRENT_HOLD_STEP_S)
+# vehicle seconds Level 1 holds still, props at zero, at most, before a flight it aims, for
+# the current to be known well enough to aim it (in steps of CURRENT_HOLD_STEP_S)
 MAX_CURRENT_HOLD_S = 10.0
-# times a correction stretched past every duration it was aimed for is aimed again
-MAX_REAIMS = 3
 CURRENT_HOLD_STEP_S = 2.0
+# times a flight stretched past every duration it was aimed for is aimed again
+MAX_REAIMS = 3
 
 
 @dataclass(frozen=True, slots=True)
@@ -174,7 +174,7 @@ class Level1:
             self.aim.schedule()
             aim = self.aim.upstream(here, goal, tf) if aimed else relative_gamma(here, goal)
             ask = LegAsk(
-                ((tf, tuple(float(v) for v in aim)),),
+                ((tf, _floats(aim)),),
                 script,
                 m.eps,
                 m.m,
@@ -248,9 +248,7 @@ class Level1:
             self.aim.schedule()
             # several durations, each aimed upstream of the current for its own length
             durations = [share * lv.correction_tf for share in CORRECTION_DURATIONS]
-            candidates = tuple(
-                (d, tuple(float(v) for v in self.aim.upstream(here, target, d))) for d in durations
-            )
+            candidates = tuple((d, _floats(self.aim.upstream(here, target, d))) for d in durations)
             good_enough = (
                 math.radians(lv.tolerance_deg) if attitude_only else lv.tolerance_mm / 1000
             )
