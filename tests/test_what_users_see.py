@@ -71,3 +71,23 @@ def test_a_current_finer_than_whole_mm_s_is_said_as_it_is_flown(tmp_path) -> Non
         "whole mm/s (docs/protocol.md)"
     ) in run.stdout, run.stdout
     assert summary["ended"] == "infeasible"
+
+
+def test_the_demo_points_at_pictures_only_where_matplotlib_draws_them(monkeypatch) -> None:
+    """The demo's last line says where to look: session.png and path.png with matplotlib
+    installed; from a plain `pip install .` there are none, and it says why and how to get
+    them instead of pointing at files that are not there."""
+    import importlib.util
+
+    from station.commands.run import where_to_look
+
+    assert "each session folder has session.png" in where_to_look()
+    real_find_spec = importlib.util.find_spec
+
+    def without_matplotlib(name: str, *args: object, **kwargs: object) -> object:
+        return None if name == "matplotlib" else real_find_spec(name, *args, **kwargs)
+
+    monkeypatch.setattr(importlib.util, "find_spec", without_matplotlib)
+    line = where_to_look()
+    assert "session.png" not in line and "redraws" not in line
+    assert "no pictures: matplotlib is not installed, pip install '.[plot]'" in line

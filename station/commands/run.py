@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import importlib.util
 import subprocess
 import sys
 import threading
@@ -230,10 +231,25 @@ def cmd_demo(args: argparse.Namespace) -> int:
         f"demo: {len(passed)} of {len(DEMO_SESSIONS)} sessions passed in "
         f"{time.monotonic() - started:.0f} s, {args.jobs} at a time; results in {out}"
     )
-    print(
+    print(where_to_look())
+    return 0 if len(passed) == len(DEMO_SESSIONS) else 1
+
+
+def where_to_look() -> str:
+    """The demo's last line: what each session folder holds to look at. Its pictures only
+    where matplotlib is installed (a plain `pip install .` has none)."""
+    live = (
+        "open its session.mcap in Foxglove (docs/foxglove.md), or watch a session live with "
+        "`scamp-station run NAME --foxglove`"
+    )
+    if importlib.util.find_spec("matplotlib") is None:
+        return (
+            "where to look: each session folder has summary.txt and telemetry.csv (no "
+            "pictures: matplotlib is not installed, pip install '.[plot]'); `scamp-station "
+            f"show FOLDER` prints its summary again; {live}"
+        )
+    return (
         "where to look: each session folder has session.png (the flight against time) and "
         "path.png (its path); `scamp-station show FOLDER` prints its summary again and "
-        "redraws them; open its session.mcap in Foxglove (docs/foxglove.md), or watch a "
-        "session live with `scamp-station run NAME --foxglove`"
+        f"redraws them; {live}"
     )
-    return 0 if len(passed) == len(DEMO_SESSIONS) else 1
