@@ -8,8 +8,9 @@ as `python -m station`, 0.6 to 0.8 s from the `scamp-station` script, whose impo
 spawned child makes again; benchmarks/bench_planning_worker.py), and no file of the
 link's is open to be inherited. The station's only other threads then are numpy's BLAS
 workers, which OpenBLAS stops before a fork and starts again where they are next used
-(Python 3.12 and later warn of a fork with threads: a DeprecationWarning, hidden by default). Elsewhere, or from a thread other than the main
-one (a Dask worker's, a test's), it is spawned."""
+(Python 3.12 and later warn of a fork with threads: a DeprecationWarning, hidden by
+default). Elsewhere, or from a thread other than the main one (a Dask worker's, a
+test's), it is spawned."""
 
 from __future__ import annotations
 
