@@ -156,7 +156,9 @@ def test_level1_says_when_its_measurements_are_within_the_noise(
         assert out == ""
 
 
-def _level1_that_met_its_tolerance(current: StillWaterCurrent) -> tuple[Level1, list[str]]:
+def _held_line(current: StillWaterCurrent, off_x_m: float, final_t: float) -> str:
+    """What Level 1 says of a final measurement `off_x_m` along x from the target at
+    `final_t`, having met its 0.5 mm tolerance at t = 30 s with `current` as measured."""
     said: list[str] = []
 
     class Said:
@@ -169,19 +171,18 @@ def _level1_that_met_its_tolerance(current: StillWaterCurrent) -> tuple[Level1, 
     aim = Aim(current, 50.0, 100, 0.6)
     level1 = Level1(Level1Settings(tolerance_mm=0.5), aim, Said())  # type: ignore[arg-type]
     level1.met = (30.0, 0.3, 0.0)
-    return level1, said
+    final = np.eye(4)
+    final[:3, 3] = [off_x_m, 0.0, 0.0]
+    level1.held(final, np.eye(4), final_t)
+    (line,) = said
+    return line
 
 
 def test_a_final_measurement_off_by_its_noise_is_not_said_to_have_drifted() -> None:
     """Level 1 met 0.5 mm; the final POSE, 0.1 s later, reads 2.9 mm off in still water under
     0.85 mm of tracking noise. That is the measurement's noise, not a drift, and the line says
     so with the figure (level2-gentle's run 6 said "it drifted")."""
-    level1, said = _level1_that_met_its_tolerance(_noisy_spells(np.zeros(3), 0.85e-3, 1))
-    target = np.eye(4)
-    final = np.eye(4)
-    final[:3, 3] = [0.0029, 0.0, 0.0]
-    level1.held(final, target, 30.1)
-    (line,) = said
+    line = _held_line(_noisy_spells(np.zeros(3), 0.85e-3, 1), 0.0029, 30.1)
     assert "the tracking noise leaves a measurement about 1." in line, line
     assert "drifted" not in line
 
@@ -189,10 +190,5 @@ def test_a_final_measurement_off_by_its_noise_is_not_said_to_have_drifted() -> N
 def test_a_final_measurement_the_current_moved_says_it_drifted() -> None:
     """Exact tracking in 1 mm/s: 5 s at zero after Level 1 met its tolerance carry the
     vehicle 5 mm, and the line says it drifted with the current."""
-    level1, said = _level1_that_met_its_tolerance(_noisy_spells(np.array([1e-3, 0, 0]), 0.0, 1))
-    target = np.eye(4)
-    final = np.eye(4)
-    final[:3, 3] = [0.005, 0.0, 0.0]
-    level1.held(final, target, 35.0)
-    (line,) = said
+    line = _held_line(_noisy_spells(np.array([1e-3, 0, 0]), 0.0, 1), 0.005, 35.0)
     assert "it drifted with the current (about 1.0 mm/s)" in line, line
