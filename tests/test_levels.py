@@ -102,6 +102,27 @@ def test_level1_out_of_corrections_says_so_and_keeps_the_stop() -> None:
     assert any(text.startswith("Level 1 stops") for text in pilot.said)
 
 
+def test_level1_stops_when_its_corrections_miss_by_what_they_correct() -> None:
+    """A vehicle that moves 2.5 times as far as the station's calibration says (200 units
+    per m/s, not 500): each flight overshoots by 150 %, so each correction lands further
+    off than it started (75, 113, 169 mm ...). After two corrections in a row that missed
+    their predicted landing by as much as the error they corrected, Level 1 stays where
+    it is and says why, instead of flying the other two (which would end about 380 mm
+    off)."""
+    tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, trans_units_per_m_s=200))
+    start = tank.true_position()
+    settings = Level1Settings(tolerance_mm=0.5, tolerance_deg=0.1, max_corrections=4)
+    level1, pilot = _level1(settings, tank)
+    asyncio.run(level1.maneuver(PARK, 1))
+    assert pilot.flights == ["leg", "correction", "correction"]
+    (stop,) = level1.stops
+    assert "the last 2 corrections each missed their predicted landing" in stop.why, stop.why
+    assert "another would as likely make it worse, so staying here" in stop.why
+    off_mm = 1000 * np.linalg.norm(tank.true_position() - start - [0, 0.05, 0])
+    assert stop.position_error_mm == pytest.approx(off_mm, abs=0.01)
+    assert 150 < off_mm < 190, off_mm
+
+
 def test_level1_flies_a_maneuver_in_legs_to_intermediate_points() -> None:
     tank = Tank()
     level1, pilot = _level1(Level1Settings(enabled=False), tank)

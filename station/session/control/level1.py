@@ -35,6 +35,9 @@ MAX_CURRENT_HOLD_S = 10.0
 CURRENT_HOLD_STEP_S = 2.0
 # times a flight stretched past every duration it was aimed for is aimed again
 MAX_REAIMS = 3
+# corrections in a row, each landing as far from its predicted landing as it was from the
+# target, after which Level 1 stops: its corrections are making it no better
+DIVERGED_CORRECTIONS = 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -220,6 +223,9 @@ class Level1:
         if not attitude_only:
             self.warn_of_tracking_noise()
         history: list[float] = []  # the error before each correction: mm (degrees, attitude)
+        # each correction: how far it landed from where it was predicted to, and the error it
+        # corrected (mm, degrees)
+        missed: list[tuple[tuple[float, float], tuple[float, float]]] = []
         self.met = None
         for n in range(lv.max_corrections + 1):
             dp, da = errors(here, target)
@@ -232,6 +238,22 @@ class Level1:
             if n == lv.max_corrections:
                 why = f"out of corrections ({lv.max_corrections}, [level1] max_corrections)"
                 self._stopped_short(why, history, dp, da, attitude_only)
+                return
+            if len(missed) >= DIVERGED_CORRECTIONS and all(
+                self._no_surer_than(*each) for each in missed[-DIVERGED_CORRECTIONS:]
+            ):
+                scatter, corrected = missed[-1]
+                self._stopped_short(
+                    f"the last {DIVERGED_CORRECTIONS} corrections each missed their predicted "
+                    f"landing by as much as the error they corrected (the last by "
+                    f"{scatter[0]:.2f} mm, {scatter[1]:.3f} deg, correcting {corrected[0]:.2f} "
+                    f"mm, {corrected[1]:.3f} deg): another would as likely make it worse, so "
+                    "staying here",
+                    history,
+                    dp,
+                    da,
+                    attitude_only,
+                )
                 return
             if not attitude_only and await self._know_the_current(lv.correction_tf, "a correction"):
                 here = await self.measure()  # it drifted while it held still
@@ -282,8 +304,34 @@ class Level1:
                     attitude_only,
                 )
                 return
+            predicted = self._landing(here, plan)
             await self._fly(plan, "correction")
             here = await self.measure()
+            missed.append((errors(here, predicted), (dp, da)))
+
+    def _no_surer_than(self, scatter: tuple[float, float], corrected: tuple[float, float]) -> bool:
+        """Whether a correction that landed `scatter` (mm, degrees) from its predicted landing
+        missed by no less than the error it corrected, each as a share of its tolerance (the
+        worse of the two; the attitude alone for rotations only). What the tracking noise
+        explains of the position's miss (two measurements' worth) is not held against it.
+        On a vehicle whose response the station knows a few per cent off (a body in water,
+        identified), a small correction's pushes are as large as a big one's, and such a
+        correction lands about as far off as it started: four in a row took park from 0.87
+        to 3.15 mm. One such correction is not enough to stop on: the first after a leg
+        may meet the vehicle still moving from it, and those after it do better (park on
+        the body planned on the kinematics: 69 mm, 82 after one, 25 after four)."""
+        lv = self.settings
+
+        def share(mm: float, deg: float) -> float:
+            by_attitude = deg / lv.tolerance_deg
+            return (
+                by_attitude
+                if self.pilot.attitude_only()
+                else max(mm / lv.tolerance_mm, by_attitude)
+            )
+
+        unexplained_mm = max(0.0, scatter[0] - 2 * self.measurement_noise_mm())
+        return share(unexplained_mm, scatter[1]) >= share(*corrected)
 
     async def _aimed_plan(
         self, ask: LegAsk, here: np.ndarray, target: np.ndarray, attitude_only: bool
@@ -312,11 +360,14 @@ class Level1:
                 best = plan, landed
         return best
 
+    def _landing(self, here: np.ndarray, plan: VehiclePlan) -> np.ndarray:
+        """Where the plan, flown from `here`, is predicted to land (the current included)."""
+        return self.aim.landing(here, se3.from_gamma(plan.predicted_gamma), plan.script.t_f)
+
     def _landing_errors(
         self, here: np.ndarray, target: np.ndarray, plan: VehiclePlan
     ) -> tuple[float, float]:
-        landing = self.aim.landing(here, se3.from_gamma(plan.predicted_gamma), plan.script.t_f)
-        return errors(landing, target)
+        return errors(self._landing(here, plan), target)
 
     async def _know_the_current(self, duration: float, what: str) -> bool:
         """Before an aimed flight (`what`) of about `duration`: while the water may carry
