@@ -149,7 +149,10 @@ async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_sho
     wakes, as a machine stalls both. The vehicle reads the command only then, and sat on 0
     through ticks the station believed at 60 (about 15 of them: 900 short). STATUS shows which
     command it was on (last_cmd_seq): the stream pays the difference back, and over the flight
-    the vehicle applies what the script asked, to within a few ticks of the step."""
+    the vehicle applies what the script asked, to within a few ticks of the step. The step
+    lasts 3 s, so that the payback has time for STATUS delayed by a loaded machine (a step of
+    1 s was once over before any was paid back: 2,040 of 3,000)."""
+    step_end = 160  # the step: slots 10 to 159 at 50 Hz
     import json
     import time
 
@@ -176,12 +179,12 @@ async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_sho
                 stalls.append(k)
                 time.sleep(0.3)  # the station stalled too; nothing is timed against it
                 resume(pid)
-            return (60 if 10 <= k < 60 else 0,) * 6
+            return (60 if 10 <= k < step_end else 0,) * 6
 
         streamer.hand(step)
         task = asyncio.create_task(streamer.run())
         await link.clock.sleep(0.2)
-        await link.clock.sleep_until(streamer.t0 + 2.5)
+        await link.clock.sleep_until(streamer.t0 + step_end / 50 + 1.3)
         streamer.stop()
         await task
         await link.disarm()
@@ -192,7 +195,8 @@ async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_sho
     # unpaid, the stall would have cost about 15 ticks of 60 (900). The ledger takes the
     # lag between two STATUS as small as they allow, so a stall of the machine's own
     # besides the test's can leave a tick or so unpaid (seen once: 2,813)
-    assert abs(applied - 50 * 60) <= 4 * 60, f"applied {applied}, the script asked 3000"
+    asked = (step_end - 10) * 60
+    assert abs(applied - asked) <= 4 * 60, f"applied {applied}, the script asked {asked}"
 
 
 @pytest.mark.parametrize(("baud", "limit_hz"), [(9600, 71.6), (19200, 143.3)])
