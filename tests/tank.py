@@ -15,7 +15,7 @@ from firmware_sim import Emulator, EmulatorConfig
 from protocol.vehicle import Calibration
 from station.planning.actuators import PropModel, VehiclePlan
 from station.planning.authority import Authority, attitude_only
-from station.planning.poses import pose_matrix
+from station.planning.poses import mean_pose
 from station.session.control.current import StillWaterCurrent
 from station.session.control.health import HealthMonitor
 from station.session.control.leg_planner import best_leg
@@ -113,6 +113,7 @@ class TankPilot:
         self.legs: list[np.ndarray] = []  # each leg's goal
         self.flights: list[str] = []
         self.durations: list[float] = []  # each flight's t_f
+        self.samples: list[int] = []  # POSEs averaged for each measurement
 
     def now(self) -> float:
         return self.tank.now
@@ -129,12 +130,14 @@ class TankPilot:
     def attitude_only(self) -> bool:
         return attitude_only(self.authority)
 
-    async def measure(self) -> tuple[np.ndarray, float]:
+    async def measure(self, samples: int = 1) -> tuple[np.ndarray, float]:
+        """The mean of the next `samples` POSEs, at their mean time (as LinkPilot's)."""
         seen = len(self.tank.poses)
-        while len(self.tank.poses) == seen:
+        while len(self.tank.poses) < seen + samples:
             self.tank.run_for(0.01)
-        pose = self.tank.poses[-1]
-        return pose_matrix(pose), pose.time_ms / 1000.0
+        poses = self.tank.poses[seen : seen + samples]
+        self.samples.append(samples)
+        return mean_pose(poses), sum(m.time_ms for m in poses) / 1000.0 / len(poses)
 
     async def plan(self, ask: LegAsk) -> VehiclePlan:
         return best_leg(ask.request(self.authority, self.props, RATE_HZ, Calibration(), True))

@@ -109,9 +109,33 @@ def test_a_current_is_measured_through_tracking_noise(seed: int) -> None:
 
 
 @pytest.mark.parametrize("current", [np.zeros(3), CURRENT])
-def test_the_tracking_noise_is_the_scatter_about_the_drift(current: np.ndarray) -> None:
-    assert _noisy_spells(current, 0.0005, 1).tracking_noise() == pytest.approx(0.0005, rel=0.15)
+def test_the_tracking_noise_is_measured_through_the_drift(current: np.ndarray) -> None:
+    """0.5 mm of noise, three spells of 20 POSEs: each estimate within 20 % (the steps
+    between 57 pairs of POSEs), their mean over six seeds within 5 %."""
+    noise = [_noisy_spells(current, 0.0005, seed).tracking_noise() for seed in range(6)]
+    assert noise == pytest.approx([0.0005] * 6, rel=0.2)
+    assert np.mean(noise) == pytest.approx(0.0005, rel=0.05)
     assert _noisy_spells(current, 0.0, 1).tracking_noise() == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_vehicle_still_coasting_is_not_taken_for_tracking_noise() -> None:
+    """A body in water coasts after each flight, its speed falling from 20 mm/s with a
+    3-s time constant, under exact tracking: the POSEs stray up to about a centimetre from
+    a steady drift, but from one POSE to the next its speed barely changes. The noise
+    estimate stays under 0.1 mm (it said 18.8 mm on the scamp body, whose tracking is
+    exact)."""
+    est = StillWaterCurrent(settle_s=0.0)
+    start = np.zeros(3)
+    for spell in range(3):
+        t0 = 20.0 * spell
+        for k in range(60):
+            t = t0 + 0.1 * k
+            est.status(t, (0,) * 6)
+            coasted = 0.02 * 3.0 * (1 - np.exp(-(t - t0) / 3.0))
+            est.pose(t, start + np.array([coasted, 0.0, 0.0]))
+        est.status(t0 + 6.0, (0, 0, 40, 40, 0, 0))  # the next flight
+        start = start + np.array([0.0, 0.05, 0.0])
+    assert est.tracking_noise() < 1e-4
 
 
 def _level1_advice(samples: int, noise_m: float, capsys) -> str:
@@ -169,7 +193,8 @@ def _held_line(current: StillWaterCurrent, off_x_m: float, final_t: float) -> st
             return False
 
     aim = Aim(current, 50.0, 100, 0.6)
-    level1 = Level1(Level1Settings(tolerance_mm=0.5), aim, Said())  # type: ignore[arg-type]
+    settings = Level1Settings(tolerance_mm=0.5, pose_samples=1)  # one POSE a measurement
+    level1 = Level1(settings, aim, Said())  # type: ignore[arg-type]
     level1.met = (30.0, 0.3, 0.0)
     final = np.eye(4)
     final[:3, 3] = [off_x_m, 0.0, 0.0]

@@ -51,14 +51,18 @@ def test_level1_parks_the_vehicle_within_its_tolerance_on_the_true_pose() -> Non
     assert level1.stops == []
 
 
-def _park_in_a_noisy_current(seed: int) -> tuple[Level1, TankPilot, np.ndarray]:
+def _park_in_a_noisy_current(
+    seed: int, samples: int | None = 1
+) -> tuple[Level1, TankPilot, np.ndarray]:
     """Example (a)'s park in 1 mm/s along surge (which it reaches by brackets alone), under
-    0.5 mm of tracking noise, Level 1 to 2 mm: Level 1, its pilot and how far the vehicle
-    moved (truth)."""
+    0.5 mm of tracking noise, Level 1 to 2 mm, `samples` POSEs a measurement (None: "auto"):
+    Level 1, its pilot and how far the vehicle moved (truth)."""
     tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, pose_noise_mm=0.5, seed=seed))
     tank.emu.current = (0.001, 0.0, 0.0)
     start = tank.true_position()
-    settings = Level1Settings(tolerance_mm=2.0, tolerance_deg=0.5, max_corrections=4)
+    settings = Level1Settings(
+        tolerance_mm=2.0, tolerance_deg=0.5, max_corrections=4, pose_samples=samples
+    )
     level1, pilot = _level1(settings, tank)
     asyncio.run(level1.maneuver(PARK, 1))
     return level1, pilot, tank.true_position() - start
@@ -89,6 +93,34 @@ def test_a_correction_stretched_past_its_aim_is_aimed_again_for_its_own_length()
     assert max(pilot.durations) > 10 * level1.settings.correction_tf, pilot.durations
     assert np.linalg.norm(moved - [0, 0.05, 0]) < 2e-3, (moved, pilot.said)
     assert level1.stops == [], pilot.said
+
+
+@pytest.mark.parametrize("seed", [1, 3])
+def test_level1_averages_as_many_poses_as_the_tracking_noise_needs(seed: int) -> None:
+    """Park to 0.5 mm under 0.5 mm of tracking noise a POSE: one POSE a measurement is
+    about 0.9 mm off, and Level 1 chases the noise until it runs out of corrections (these
+    seeds: 0.83 and 1.54 mm off, truth). With pose_samples "auto" it takes,
+    once a still spell has shown the noise, as many POSEs as leave a measurement off by half
+    the tolerance, says so, and meets its tolerance."""
+
+    def park(samples: int | None) -> tuple[Level1, TankPilot, float]:
+        tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, pose_noise_mm=0.5, seed=seed))
+        start = tank.true_position()
+        settings = Level1Settings(
+            tolerance_mm=0.5, tolerance_deg=0.1, max_corrections=4, pose_samples=samples
+        )
+        level1, pilot = _level1(settings, tank)
+        asyncio.run(level1.maneuver(PARK, 1))
+        off_mm = 1000 * float(np.linalg.norm(tank.true_position() - start - [0, 0.05, 0]))
+        return level1, pilot, off_mm
+
+    one, _, _ = park(1)
+    assert one.stops and "out of corrections" in one.stops[0].why
+    auto, pilot, off_mm = park(None)
+    assert auto.stops == [] and auto.met is not None, pilot.said
+    assert pilot.samples[0] == 1 and min(pilot.samples[1:]) >= 5, pilot.samples
+    assert any("each measurement is the mean of" in text for text in pilot.said), pilot.said
+    assert off_mm < 1.0
 
 
 def test_level1_out_of_corrections_says_so_and_keeps_the_stop() -> None:

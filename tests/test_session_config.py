@@ -91,11 +91,11 @@ def test_bundled_sessions_load(path: Path) -> None:
         ),
         (
             "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[level1]\npose_samples = 0\n",
-            "level1.pose_samples: must be 1..50, got 0",
+            'level1.pose_samples: must be "auto" or 1..50, got 0',
         ),
         (
             "[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[level1]\npose_samples = 2.5\n",
-            "level1.pose_samples: must be an integer",
+            'level1.pose_samples: must be "auto" or 1..50, got 2.5',
         ),
         ("authority = 'A1,Q4'\n[[maneuver]]\ngamma = [0,0,0,0,0,0]\n", "authority: authority"),
         ("name = 'x'\n", "maneuver: a session needs at least one"),
@@ -109,6 +109,15 @@ def test_bad_session_files_name_the_key(tmp_path, text: str, message: str) -> No
         load(path)
     assert message in str(err.value)
     assert str(err.value).startswith("bad.toml: ") or "cannot read" in str(err.value)
+
+
+@pytest.mark.parametrize(("given", "samples"), [("", 1), ('"auto"', None), ("12", 12)])
+def test_pose_samples_is_a_number_or_auto(tmp_path, given: str, samples: int | None) -> None:
+    """[level1] pose_samples: 1 unless given; "auto" is None (as many as the noise needs)."""
+    path = tmp_path / "s.toml"
+    line = f"pose_samples = {given}\n" if given else ""
+    path.write_text(f"[[maneuver]]\ngamma = [0,0,0,0,0,0]\n[level1]\n{line}")
+    assert load(path).level1.pose_samples == samples
 
 
 def test_run_cli_bad_file_is_one_line(tmp_path) -> None:

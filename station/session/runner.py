@@ -316,7 +316,7 @@ class SessionRunner:
         """Every maneuver flown: props at zero, the final pose measured and judged."""
         self.phases.go(Phase.HOLDING, pilot.now())
         pilot.activity = "holding"
-        final, pose_t = await pilot.measure()
+        final, pose_t = await pilot.measure(pilot.level1.samples())
         if pilot.maneuver_target is not None:
             pilot.level1.held(final, pilot.maneuver_target, pose_t)
         return FlightReport(ok=True, final=self._final(final, pose_t))

@@ -29,18 +29,32 @@ class _Spell:
         self.n = 0
         self.st = self.stt = 0.0
         self.sp, self.stp, self.spp = np.zeros(3), np.zeros(3), np.zeros(3)
-        self.last_t = t
+        # each three successive POSEs: the change of speed from one step to the next,
+        # squared, and what the tracking noise puts in it (its variance over sigma^2)
+        self.bends_pp, self.bends_weight, self.bends = np.zeros(3), 0.0, 0
+        self.last_t, self.last_p = t, position
+        self._step: tuple[float, np.ndarray] | None = None  # the last step: (dt, speed)
         self.add(t, position)
 
     def add(self, t: float, position: np.ndarray) -> None:
         dt, dp = t - self.t0, position - self.p0
+        if self.n and t > self.last_t:
+            h = t - self.last_t
+            speed = (position - self.last_p) / h
+            if self._step is not None:
+                h0, speed0 = self._step
+                bend = speed - speed0
+                self.bends_pp = self.bends_pp + bend * bend
+                self.bends_weight += 1 / (h * h) + (1 / h + 1 / h0) ** 2 + 1 / (h0 * h0)
+                self.bends += 1
+            self._step = (h, speed)
         self.n += 1
         self.st += dt
         self.stt += dt * dt
         self.sp = self.sp + dp
         self.stp = self.stp + dt * dp
         self.spp = self.spp + dp * dp
-        self.last_t = t
+        self.last_t, self.last_p = t, position
 
     @property
     def span(self) -> float:
@@ -98,12 +112,17 @@ class StillWaterCurrent:
             self._spells.append(self._open)
         self._open = None
 
-    def _fit(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """The fitted drift, its standard error and the scatter of a POSE about the fitted
-        lines (each per world axis), or None before a still spell long enough."""
+    def _all_spells(self) -> list[_Spell]:
+        """The still spells closed, and the open one once it is long enough."""
         spells = list(self._spells)
         if self._open is not None and self._open.span >= MIN_WINDOW_S:
             spells.append(self._open)
+        return spells
+
+    def _fit(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The fitted drift, its standard error and the scatter of a POSE about the fitted
+        lines (each per world axis), or None before a still spell long enough."""
+        spells = self._all_spells()
         stt, stp, spp = 0.0, np.zeros(3), np.zeros(3)
         for spell in spells:
             a, b, c = spell.centred()
@@ -137,8 +156,17 @@ class StillWaterCurrent:
         return v
 
     def tracking_noise(self) -> float:
-        """How far one POSE's position scatters about the vehicle's steady drift while it
-        holds still (m, the root mean square over the three axes): the tracking system's
-        noise, 0 with an exact one, or before enough still POSEs."""
-        fit = self._fit()
-        return 0.0 if fit is None else float(np.sqrt(np.mean(fit[2] ** 2)))
+        """The tracking system's noise: how far one POSE's position is off (m, the root
+        mean square over the three axes), 0 with an exact one, or before enough still
+        POSEs. From how the speed changes between successive steps of the still spells'
+        POSEs: a steady drift changes it not at all and a vehicle still moving (a body in
+        water coasting after a flight) a little, while each POSE's own error enters two
+        steps, whichever way the vehicle moves. The scatter about the fitted drift took
+        such a vehicle's slowing for noise: 18.8 mm on the scamp body, whose tracking is
+        exact."""
+        spells = self._all_spells()
+        if sum(spell.bends for spell in spells) < 2:
+            return 0.0
+        bends_pp = sum((spell.bends_pp for spell in spells), np.zeros(3))
+        weight = sum(spell.bends_weight for spell in spells)
+        return float(np.sqrt(np.mean(bends_pp / weight)))

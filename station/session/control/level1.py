@@ -89,8 +89,9 @@ class Pilot(Protocol):
 
     def now(self) -> float: ...
 
-    async def measure(self) -> tuple[np.ndarray, float]:
-        """The vehicle's pose (a 4x4 world pose) and the vehicle time it was measured at."""
+    async def measure(self, samples: int = 1) -> tuple[np.ndarray, float]:
+        """The vehicle's pose (a 4x4 world pose), the mean of `samples` POSEs in a row, and
+        the vehicle time it was measured at (their mean)."""
         ...
 
     async def plan(self, ask: LegAsk) -> VehiclePlan: ...
@@ -144,7 +145,7 @@ class Level1:
         self.met: tuple[float, float, float] | None = None
 
     async def measure(self) -> np.ndarray:
-        here, t = await self.pilot.measure()
+        here, t = await self.pilot.measure(self.samples())
         self.aim.pose_t = t
         return here
 
@@ -473,21 +474,44 @@ class Level1:
             Level1Stop(round(final_t, 3), self.maneuver_index, round(dp, 4), round(da, 4), why)
         )
 
+    def samples(self) -> int:
+        """POSEs averaged for a measurement: `[level1] pose_samples`, or with it "auto" as
+        many as leave one off by half the position tolerance for the tracking noise
+        measured so far (12 sigma^2 / tolerance^2: sigma on each of 3 axes, averaged over
+        n), at most MAX_POSE_SAMPLES; one while no noise is measured."""
+        fixed = self.settings.pose_samples
+        if fixed is not None:
+            return fixed
+        return min(MAX_POSE_SAMPLES, max(1, self._samples_needed()))
+
+    def _samples_needed(self) -> int:
+        sigma_mm = 1000 * self.aim.current.tracking_noise()
+        return math.ceil(12 * (sigma_mm / self.settings.tolerance_mm) ** 2)
+
     def measurement_noise_mm(self) -> float:
-        """How far off a measurement (the mean of pose_samples POSEs) is for the tracking
+        """How far off a measurement (the mean of samples() POSEs) is for the tracking
         noise alone: a POSE's scatter on each of 3 axes, averaged over the samples."""
         sigma_mm = 1000 * self.aim.current.tracking_noise()
-        return sigma_mm * math.sqrt(3 / self.settings.pose_samples)
+        return sigma_mm * math.sqrt(3 / self.samples())
 
     def warn_of_tracking_noise(self) -> None:
         """Say so when the tracking system's noise leaves a measurement off by more than
-        half the tolerance: Level 1 then chases the noise; and how many POSEs would do."""
+        half the tolerance: Level 1 then chases the noise; and how many POSEs would do (or,
+        with pose_samples "auto", how many each measurement now takes)."""
         lv = self.settings
         sigma_mm = 1000 * self.aim.current.tracking_noise()
+        one_mm = sigma_mm * math.sqrt(3)
+        needed = self._samples_needed()
+        if lv.pose_samples is None and 1 < needed <= MAX_POSE_SAMPLES:
+            self.pilot.say(
+                f"Level 1: the tracking system's noise ({sigma_mm:.2f} mm a POSE on each axis) "
+                f"leaves one POSE {one_mm:.2f} mm off, more than half the {lv.tolerance_mm:g} "
+                f"mm tolerance: each measurement is the mean of {needed} POSEs"
+            )
+            return
         off_mm = self.measurement_noise_mm()
         if off_mm <= lv.tolerance_mm / 2:
             return
-        needed = math.ceil(12 * (sigma_mm / lv.tolerance_mm) ** 2)
         advice = (
             f"[level1] pose_samples = {needed} would do"
             if needed <= MAX_POSE_SAMPLES
@@ -496,7 +520,7 @@ class Level1:
         )
         self.pilot.say(
             f"Level 1: the tracking system's noise ({sigma_mm:.2f} mm a POSE on each axis) "
-            f"leaves a measurement of {lv.pose_samples} POSE(s) {off_mm:.2f} mm off, more "
+            f"leaves a measurement of {self.samples()} POSE(s) {off_mm:.2f} mm off, more "
             f"than half the {lv.tolerance_mm:g} mm tolerance: {advice}",
             "warning",
         )

@@ -170,12 +170,13 @@ class LinkPilot:
         """The goal of the leg about to be flown (telemetry.csv's leg columns)."""
         self.outputs.leg(goal)
 
-    async def measure(self) -> tuple[np.ndarray, float]:
-        """The first POSE stamped after now or, with Level 1's pose_samples above 1 (a noisy
-        tracking system), the mean of that many in a row, taken as measured at their mean
-        time (exact for a vehicle at rest, or drifting at a steady speed with the current)."""
+    async def measure(self, samples: int = 1) -> tuple[np.ndarray, float]:
+        """The first POSE stamped after now or, with `samples` above 1 (a noisy tracking
+        system: Level 1's pose_samples), the mean of that many in a row, taken as measured
+        at their mean time (exact for a vehicle at rest, or drifting at a steady speed with
+        the current)."""
         timeout_s = 5 * self.session.pose_ms / 1000 + 1
-        poses = await self.link.next_poses(self.session.level1.pose_samples, timeout_s)
+        poses = await self.link.next_poses(samples, timeout_s)
         return mean_pose(poses), sum(m.time_ms for m in poses) / 1000.0 / len(poses)
 
     async def hold_still(self, seconds: float) -> None:

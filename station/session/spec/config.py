@@ -66,7 +66,9 @@ class Level1Settings:
     tolerance_deg: float = 0.2
     max_corrections: int = 3
     correction_tf: float = 12.0
-    pose_samples: int = 1  # POSEs averaged for each measurement at rest (a noisy tracker)
+    # POSEs averaged for each measurement (a noisy tracker); None ("auto"): as many as the
+    # tracking noise measured so far needs
+    pose_samples: int | None = 1
 
 
 @dataclass(frozen=True)
@@ -387,10 +389,12 @@ def _max_corrections(level1: _Reader) -> int:
     return int(n)
 
 
-def _pose_samples(level1: _Reader) -> int:
-    n = level1.get("pose_samples", int, _LEVEL1.pose_samples)
-    if not 1 <= n <= MAX_POSE_SAMPLES:
-        raise level1._fail("pose_samples", f"must be 1..{MAX_POSE_SAMPLES}, got {n!r}")
+def _pose_samples(level1: _Reader) -> int | None:
+    n = level1.get("pose_samples", (int, float, str), _LEVEL1.pose_samples or "auto")
+    if n == "auto":
+        return None
+    if not isinstance(n, int) or not 1 <= n <= MAX_POSE_SAMPLES:
+        raise level1._fail("pose_samples", f'must be "auto" or 1..{MAX_POSE_SAMPLES}, got {n!r}')
     return int(n)
 
 
