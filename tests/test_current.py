@@ -2,6 +2,7 @@
 never from what a flight missed by."""
 
 import re
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -75,21 +76,32 @@ def test_a_flight_whose_first_commands_read_0_is_not_taken_for_water() -> None:
     assert not est.velocity().any()
 
 
+def _three_spells(
+    position: Callable[[int, float], np.ndarray], poses: int, every_s: float
+) -> StillWaterCurrent:
+    """Three still spells `every_s` apart, each of `poses` POSEs 100 ms apart at
+    `position(spell, seconds into it)`, then a flight's STATUS."""
+    est = StillWaterCurrent(settle_s=0.0)
+    for spell in range(3):
+        t0 = every_s * spell
+        for k in range(poses):
+            t = t0 + 0.1 * k
+            est.status(t, (0,) * 6)
+            est.pose(t, position(spell, t - t0))
+        est.status(t0 + 0.1 * poses, (0, 0, 40, 40, 0, 0))  # the next flight
+    return est
+
+
 def _noisy_spells(current: np.ndarray, sigma_m: float, seed: int) -> StillWaterCurrent:
     """Three still spells of 2 s between flights (each flight moved the vehicle 5 cm), POSE
     at 100 ms from a tracking system with `sigma_m` of normal error on each axis."""
     rng = np.random.default_rng(seed)
-    est = StillWaterCurrent(settle_s=0.0)
-    start = np.zeros(3)
-    for spell in range(3):
-        t0 = 10.0 * spell
-        for k in range(20):
-            t = t0 + 0.1 * k
-            est.status(t, (0,) * 6)
-            est.pose(t, start + current * (t - t0) + rng.normal(0.0, sigma_m, 3))
-        est.status(t0 + 2.0, (0, 0, 40, 40, 0, 0))  # the next flight
-        start = start + current * 10.0 + np.array([0.0, 0.05, 0.0])
-    return est
+    moved = current * 10.0 + np.array([0.0, 0.05, 0.0])  # from one spell's start to the next
+
+    def position(spell: int, dt: float) -> np.ndarray:
+        return spell * moved + current * dt + rng.normal(0.0, sigma_m, 3)
+
+    return _three_spells(position, 20, 10.0)
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -124,17 +136,12 @@ def test_a_vehicle_still_coasting_is_not_taken_for_tracking_noise() -> None:
     a steady drift, but from one POSE to the next its speed barely changes. The noise
     estimate stays under 0.1 mm (it said 18.8 mm on the scamp body, whose tracking is
     exact)."""
-    est = StillWaterCurrent(settle_s=0.0)
-    start = np.zeros(3)
-    for spell in range(3):
-        t0 = 20.0 * spell
-        for k in range(60):
-            t = t0 + 0.1 * k
-            est.status(t, (0,) * 6)
-            coasted = 0.02 * 3.0 * (1 - np.exp(-(t - t0) / 3.0))
-            est.pose(t, start + np.array([coasted, 0.0, 0.0]))
-        est.status(t0 + 6.0, (0, 0, 40, 40, 0, 0))  # the next flight
-        start = start + np.array([0.0, 0.05, 0.0])
+
+    def position(spell: int, dt: float) -> np.ndarray:
+        coasted = 0.02 * 3.0 * (1 - np.exp(-dt / 3.0))
+        return np.array([coasted, 0.05 * spell, 0.0])
+
+    est = _three_spells(position, 60, 20.0)
     assert est.tracking_noise() < 1e-4
 
 
