@@ -13,7 +13,7 @@ import protocol as p
 from firmware_sim import EmulatorConfig
 from protocol.vehicle import Calibration
 from station.planning import se3
-from station.planning.actuators import PropModel
+from station.planning.actuators import PropModel, VehiclePlan
 from station.planning.authority import Authority
 from station.planning.poses import errors
 from station.session.control.aim import Aim
@@ -153,6 +153,26 @@ def test_level1_stops_when_its_corrections_miss_by_what_they_correct() -> None:
     off_mm = 1000 * np.linalg.norm(tank.true_position() - start - [0, 0.05, 0])
     assert stop.position_error_mm == pytest.approx(off_mm, abs=0.01)
     assert 150 < off_mm < 190, off_mm
+
+
+def test_a_correction_cut_short_is_not_held_against_the_next() -> None:
+    """The same vehicle, each correction reported cut short (as Level 2 or the watchdog cut
+    one): it landed where it was cut, not where it was aimed, so it says nothing of how far
+    corrections miss, and Level 1 flies all four before it stops."""
+    tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, trans_units_per_m_s=200))
+    settings = Level1Settings(tolerance_mm=0.5, tolerance_deg=0.1, max_corrections=4)
+    level1, pilot = _level1(settings, tank)
+    fly = pilot.fly
+
+    async def cut_short(plan: VehiclePlan, what: str, start_at: float) -> bool:
+        flown = await fly(plan, what, start_at)
+        return flown and what != "correction"
+
+    pilot.fly = cut_short  # type: ignore[method-assign]
+    asyncio.run(level1.maneuver(PARK, 1))
+    assert pilot.flights == ["leg"] + ["correction"] * 4
+    (stop,) = level1.stops
+    assert "out of corrections" in stop.why, stop.why
 
 
 def test_level1_flies_a_maneuver_in_legs_to_intermediate_points() -> None:

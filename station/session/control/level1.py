@@ -306,9 +306,12 @@ class Level1:
                 )
                 return
             predicted = self._landing(here, plan)
-            await self._fly(plan, "correction")
+            flown = await self._fly(plan, "correction")
             here = await self.measure()
-            missed.append((errors(here, predicted), (dp, da)))
+            if flown:
+                missed.append((errors(here, predicted), (dp, da)))
+            else:  # cut short (Level 2, the watchdog): it landed where it was cut
+                missed.clear()
 
     def _no_surer_than(self, scatter: tuple[float, float], corrected: tuple[float, float]) -> bool:
         """Whether a correction that landed `scatter` (mm, degrees) from its predicted landing
