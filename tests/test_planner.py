@@ -223,6 +223,33 @@ def test_a_small_level_1_correction_is_predicted_to_land_within_a_tenth_of_a_mm(
     assert vp.predicted_error < 1e-4
 
 
+def test_a_leg_says_which_of_the_targets_asked_it_was_planned_for() -> None:
+    """Level 1 asks for several (duration, target) pairs, each aimed upstream for its own
+    length, and the shortest predicted to land well enough is flown: the plan says which,
+    so that summary.json's plans[].gamma is the target it was aimed at (it gave the first
+    pair's: in a current 12 mm from the one flown)."""
+    from protocol.vehicle import Calibration
+    from station.planning.actuators import PropModel
+    from station.session.control.leg_planner import LegRequest, best_leg
+
+    longer, shorter = (0, 0, 0, 0.002, 0.001, 0), (0, 0, 0, 0.0015, 0.001, 0)
+    vp = best_leg(
+        LegRequest(
+            candidates=((24.0, longer), (12.0, shorter)),
+            script="general",
+            authority=Authority.parse("a"),
+            props=PropModel(0.3, 0.1),
+            rate_hz=50.0,
+            calibration=Calibration(),
+            compensate=True,
+            refined=True,
+            good_enough=1e-3,
+        )
+    )
+    assert vp.candidate == 1 and vp.script.t_f == pytest.approx(12.0)
+    assert vp.predicted_gamma[3:5] == pytest.approx(shorter[3:5], abs=1e-4)
+
+
 @pytest.mark.parametrize(
     ("call", "message"),
     [

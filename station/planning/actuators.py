@@ -381,6 +381,7 @@ class VehiclePlan:
     predicted_gamma: Array
     predicted_error: float  # |log(X_goal^-1 X_predicted)|
     iterations: int
+    candidate: int = 0  # which of the (duration, target) pairs asked for it was planned for
 
 
 def predicted_miss(goal: Array, predicted_gamma: Array, attitude_only: bool = False) -> float:

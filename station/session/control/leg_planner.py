@@ -62,9 +62,10 @@ def best_leg(request: LegRequest) -> VehiclePlan:
     rounding, which differs from plan to plan)."""
     plans: list[VehiclePlan] = []
     last: Exception | None = None
-    for tf, gamma in request.candidates:
+    for index, (tf, gamma) in enumerate(request.candidates):
         try:
-            plans.append(plan_leg(request, tf, np.asarray(gamma, dtype=float)))
+            plan = plan_leg(request, tf, np.asarray(gamma, dtype=float))
+            plans.append(replace(plan, candidate=index))
         except (LegError, ValueError) as err:
             last = err
     if not plans:

@@ -218,7 +218,7 @@ class LinkPilot:
                 vp.script.name,
                 list(auth.names),
                 vp.script.t_f,
-                [float(v) for v in ask.candidates[0][1]],
+                [float(v) for v in ask.candidates[vp.candidate][1]],  # what it was aimed at
                 [float(v) for v in vp.predicted_gamma],
                 vp.predicted_error,
                 self.aim.current_mm_s(),
