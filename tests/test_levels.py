@@ -36,6 +36,15 @@ def _level1(settings: Level1Settings, tank: Tank) -> tuple[Level1, TankPilot]:
     return Level1(settings, aim, pilot), pilot
 
 
+def _park(tank: Tank, settings: Level1Settings) -> tuple[Level1, TankPilot, np.ndarray]:
+    """Example (a)'s park flown on `tank` with Level 1 as `settings` say: Level 1, its pilot
+    and how far the vehicle moved (truth)."""
+    start = tank.true_position()
+    level1, pilot = _level1(settings, tank)
+    asyncio.run(level1.maneuver(PARK, 1))
+    return level1, pilot, tank.true_position() - start
+
+
 def test_level1_parks_the_vehicle_within_its_tolerance_on_the_true_pose() -> None:
     """The park of Example (a): one leg, then corrections from the measured pose until the
     vehicle is within 0.5 mm; the emulator's own body says where it is."""
@@ -51,21 +60,13 @@ def test_level1_parks_the_vehicle_within_its_tolerance_on_the_true_pose() -> Non
     assert level1.stops == []
 
 
-def _park_in_a_noisy_current(
-    seed: int, samples: int | None = 1
-) -> tuple[Level1, TankPilot, np.ndarray]:
+def _park_in_a_noisy_current(seed: int) -> tuple[Level1, TankPilot, np.ndarray]:
     """Example (a)'s park in 1 mm/s along surge (which it reaches by brackets alone), under
-    0.5 mm of tracking noise, Level 1 to 2 mm, `samples` POSEs a measurement (None: "auto"):
-    Level 1, its pilot and how far the vehicle moved (truth)."""
+    0.5 mm of tracking noise, Level 1 to 2 mm: Level 1, its pilot and how far the vehicle
+    moved (truth)."""
     tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, pose_noise_mm=0.5, seed=seed))
     tank.emu.current = (0.001, 0.0, 0.0)
-    start = tank.true_position()
-    settings = Level1Settings(
-        tolerance_mm=2.0, tolerance_deg=0.5, max_corrections=4, pose_samples=samples
-    )
-    level1, pilot = _level1(settings, tank)
-    asyncio.run(level1.maneuver(PARK, 1))
-    return level1, pilot, tank.true_position() - start
+    return _park(tank, Level1Settings(tolerance_mm=2.0, tolerance_deg=0.5, max_corrections=4))
 
 
 def test_level1_measures_the_current_before_it_aims_a_correction_at_it() -> None:
@@ -103,24 +104,20 @@ def test_level1_averages_as_many_poses_as_the_tracking_noise_needs(seed: int) ->
     once a still spell has shown the noise, as many POSEs as leave a measurement off by half
     the tolerance, says so, and meets its tolerance."""
 
-    def park(samples: int | None) -> tuple[Level1, TankPilot, float]:
+    def park(samples: int | None) -> tuple[Level1, TankPilot, np.ndarray]:
         tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, pose_noise_mm=0.5, seed=seed))
-        start = tank.true_position()
         settings = Level1Settings(
             tolerance_mm=0.5, tolerance_deg=0.1, max_corrections=4, pose_samples=samples
         )
-        level1, pilot = _level1(settings, tank)
-        asyncio.run(level1.maneuver(PARK, 1))
-        off_mm = 1000 * float(np.linalg.norm(tank.true_position() - start - [0, 0.05, 0]))
-        return level1, pilot, off_mm
+        return _park(tank, settings)
 
     one, _, _ = park(1)
     assert one.stops and "out of corrections" in one.stops[0].why
-    auto, pilot, off_mm = park(None)
+    auto, pilot, moved = park(None)
     assert auto.stops == [] and auto.met is not None, pilot.said
     assert pilot.samples[0] == 1 and min(pilot.samples[1:]) >= 5, pilot.samples
     assert any("each measurement is the mean of" in text for text in pilot.said), pilot.said
-    assert off_mm < 1.0
+    assert 1000 * np.linalg.norm(moved - [0, 0.05, 0]) < 1.0
 
 
 def test_level1_out_of_corrections_says_so_and_keeps_the_stop() -> None:
@@ -142,15 +139,13 @@ def test_level1_stops_when_its_corrections_miss_by_what_they_correct() -> None:
     it is and says why, instead of flying the other two (which would end about 380 mm
     off)."""
     tank = Tank(EmulatorConfig(pendulum_tau_s=0.0, trans_units_per_m_s=200))
-    start = tank.true_position()
     settings = Level1Settings(tolerance_mm=0.5, tolerance_deg=0.1, max_corrections=4)
-    level1, pilot = _level1(settings, tank)
-    asyncio.run(level1.maneuver(PARK, 1))
+    level1, pilot, moved = _park(tank, settings)
     assert pilot.flights == ["leg", "correction", "correction"]
     (stop,) = level1.stops
     assert "the last 2 corrections each missed their predicted landing" in stop.why, stop.why
     assert "another would as likely make it worse, so staying here" in stop.why
-    off_mm = 1000 * np.linalg.norm(tank.true_position() - start - [0, 0.05, 0])
+    off_mm = 1000 * np.linalg.norm(moved - [0, 0.05, 0])
     assert stop.position_error_mm == pytest.approx(off_mm, abs=0.01)
     assert 150 < off_mm < 190, off_mm
 

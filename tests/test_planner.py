@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from station.planning import se3
+from station.planning.actuators import VehiclePlan
 from station.planning.authority import Authority, controllability, require_controllable
 from station.planning.commands import (
     command_range,
@@ -199,27 +200,31 @@ def test_8_bit_commands_keep_the_running_sum_of_the_speeds() -> None:
     assert np.array_equal(to_commands(np.full((4, 1), 300.0)).ravel(), [127] * 4)
 
 
-def test_a_small_level_1_correction_is_predicted_to_land_within_a_tenth_of_a_mm() -> None:
-    """2 mm of sway with Example (b) authority through lagging props, 48 s: the bracket motion
-    is a small difference of large oscillations, so the 8-bit rounding decides how close the
-    vehicle gets (plain rounding: 4.3 mm off)."""
+def _best_leg(
+    candidates: tuple[tuple[float, tuple[float, ...]], ...],
+    script: str,
+    authority: str,
+    good_enough: float = 0.0,
+) -> VehiclePlan:
+    """best_leg as Level 1 asks it: refined, compensated for the emulator's props (lag
+    0.3 s, delay 0.1 s), at 50 Hz."""
     from protocol.vehicle import Calibration
     from station.planning.actuators import PropModel
     from station.session.control.leg_planner import LegRequest, best_leg
 
-    gamma = (0, 0, 0, 0, 0.002, 0)
-    vp = best_leg(
-        LegRequest(
-            candidates=((48.0, gamma),),
-            script="b",
-            authority=Authority.parse("b"),
-            props=PropModel(0.3, 0.1),
-            rate_hz=50.0,
-            calibration=Calibration(),
-            compensate=True,
-            refined=True,
-        )
-    )
+    request = LegRequest(
+        candidates=candidates, script=script, authority=Authority.parse(authority),
+        props=PropModel(0.3, 0.1), rate_hz=50.0, calibration=Calibration(), compensate=True,
+        refined=True, good_enough=good_enough,
+    )  # fmt: skip
+    return best_leg(request)
+
+
+def test_a_small_level_1_correction_is_predicted_to_land_within_a_tenth_of_a_mm() -> None:
+    """2 mm of sway with Example (b) authority through lagging props, 48 s: the bracket motion
+    is a small difference of large oscillations, so the 8-bit rounding decides how close the
+    vehicle gets (plain rounding: 4.3 mm off)."""
+    vp = _best_leg(((48.0, (0, 0, 0, 0, 0.002, 0)),), "b", "b")
     assert vp.predicted_error < 1e-4
 
 
@@ -228,24 +233,8 @@ def test_a_leg_says_which_of_the_targets_asked_it_was_planned_for() -> None:
     length, and the shortest predicted to land well enough is flown: the plan says which,
     so that summary.json's plans[].gamma is the target it was aimed at (it gave the first
     pair's: in a current 12 mm from the one flown)."""
-    from protocol.vehicle import Calibration
-    from station.planning.actuators import PropModel
-    from station.session.control.leg_planner import LegRequest, best_leg
-
     longer, shorter = (0, 0, 0, 0.002, 0.001, 0), (0, 0, 0, 0.0015, 0.001, 0)
-    vp = best_leg(
-        LegRequest(
-            candidates=((24.0, longer), (12.0, shorter)),
-            script="general",
-            authority=Authority.parse("a"),
-            props=PropModel(0.3, 0.1),
-            rate_hz=50.0,
-            calibration=Calibration(),
-            compensate=True,
-            refined=True,
-            good_enough=1e-3,
-        )
-    )
+    vp = _best_leg(((24.0, longer), (12.0, shorter)), "general", "a", good_enough=1e-3)
     assert vp.candidate == 1 and vp.script.t_f == pytest.approx(12.0)
     assert vp.predicted_gamma[3:5] == pytest.approx(shorter[3:5], abs=1e-4)
 
