@@ -487,22 +487,24 @@ class Level1:
             return fixed
         return min(MAX_POSE_SAMPLES, max(1, self._samples_needed()))
 
+    def _sigma_mm(self) -> float:
+        """The tracking noise as measured so far: a POSE's scatter on each axis (mm)."""
+        return 1000 * self.aim.current.tracking_noise()
+
     def _samples_needed(self) -> int:
-        sigma_mm = 1000 * self.aim.current.tracking_noise()
-        return math.ceil(12 * (sigma_mm / self.settings.tolerance_mm) ** 2)
+        return math.ceil(12 * (self._sigma_mm() / self.settings.tolerance_mm) ** 2)
 
     def measurement_noise_mm(self) -> float:
         """How far off a measurement (the mean of samples() POSEs) is for the tracking
         noise alone: a POSE's scatter on each of 3 axes, averaged over the samples."""
-        sigma_mm = 1000 * self.aim.current.tracking_noise()
-        return sigma_mm * math.sqrt(3 / self.samples())
+        return self._sigma_mm() * math.sqrt(3 / self.samples())
 
     def warn_of_tracking_noise(self) -> None:
         """Say so when the tracking system's noise leaves a measurement off by more than
         half the tolerance: Level 1 then chases the noise; and how many POSEs would do (or,
         with pose_samples "auto", how many each measurement now takes)."""
         lv = self.settings
-        sigma_mm = 1000 * self.aim.current.tracking_noise()
+        sigma_mm = self._sigma_mm()
         one_mm = sigma_mm * math.sqrt(3)
         needed = self._samples_needed()
         if lv.pose_samples is None and 1 < needed <= MAX_POSE_SAMPLES:
