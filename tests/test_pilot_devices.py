@@ -319,12 +319,16 @@ def test_a_watchdog_trip_stops_the_commands_until_the_pilot_centres_and_it_re_ar
     assert any("watchdog tripped" in e for e in session.events)
     assert any("re-armed with the sticks centred" in e for e in session.events)
     flown = Flown(None, result.folder)  # type: ignore[arg-type]
-    rows = flown.truth()
-    tripped = next(r["t"] for r in rows if r["mode"] == "FAILSAFE")
-    rearmed = next(r["t"] for r in rows if r["t"] > tripped and r["mode"] == "ARMED")
-    sent = [t for t, _ in flown.commands() if tripped + 0.3 < t < rearmed]
-    assert not sent  # nothing commanded while tripped
-    assert rows[-1]["mode"] == "DISARMED"
+    # in the order the station heard and sent them: from the first STATUS saying FAILSAFE
+    # to the ARM that re-arms, HEARTBEAT only (the station's clock estimate is not used,
+    # for the stall is what shifts it)
+    frames = [json.loads(line) for line in (result.folder / "frames.jsonl").open()]
+    heard = next(i for i, f in enumerate(frames) if f.get("mode") == "FAILSAFE")
+    rearm = next(i for i, f in enumerate(frames) if i > heard and f["msg"] == "ARM")
+    sent = {f["msg"] for f in frames[heard:rearm] if f["dir"] == "tx"}
+    assert sent == {"HEARTBEAT"}, sent  # nothing commanded while tripped
+    assert any(f["msg"] == "MOTOR_CMD" for f in frames[rearm:])  # flying again after
+    assert flown.truth()[-1]["mode"] == "DISARMED"
 
 
 # ---------------------------------------------------------------------- a real terminal
