@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.signal import lfilter
 
-from station.planning.lag_filter import first_order_lag
+from station.planning.lag_filter import first_order_lag, first_order_lag_at
 
 
 @settings(max_examples=200, deadline=None)
@@ -33,6 +33,23 @@ def test_a_long_flight_through_a_slow_prop_stays_exact() -> None:
     assert np.allclose(first_order_lag(x, decay), lfilter([1 - decay], [1, -decay], x, axis=0))
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    n=st.integers(1, 40_000),
+    decay=st.one_of(st.sampled_from([0.0, 0.5, 0.9, 0.99, 0.9999]), st.floats(0.0, 0.999999)),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_the_filter_at_a_few_samples_is_the_filter_there(n: int, decay: float, seed: int) -> None:
+    """What props_seen's fit asks at each of its trials: the same figures, to the bit, over
+    as many blocks as a long flight through a fast prop spans."""
+    rng = np.random.default_rng(seed)
+    x = rng.normal(scale=100.0, size=(n, 6))
+    at = rng.integers(0, n, size=min(n, 500))
+    assert np.array_equal(first_order_lag_at(x, decay, at), first_order_lag(x, decay)[at])
+
+
 def test_a_decay_outside_0_to_1_is_refused() -> None:
     with pytest.raises(ValueError, match="decay"):
         first_order_lag(np.ones(3), 1.0)
+    with pytest.raises(ValueError, match="decay"):
+        first_order_lag_at(np.ones(3), -0.1, [0])

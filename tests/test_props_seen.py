@@ -5,10 +5,14 @@ missed its forecast by 8 degrees with nothing to say why."""
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tests.session_helpers import run_session
 
@@ -90,3 +94,31 @@ async def test_a_vehicle_profile_is_checked_prop_by_prop(tmp_path) -> None:
     (line,) = [ln for ln in text.splitlines() if ln.startswith("note: ")]
     assert line.startswith("note: prop 3 responds with lag 0.") and "prop 1" not in line
     assert "not the lag 0.3 s and delay 0.1 s of its profile" in line
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    shift=st.one_of(st.sampled_from([0.0, 1.0, 0.5, 40.0, 199.99]), st.floats(0.0, 200.0)),
+    lag=st.one_of(st.sampled_from([0.0, 5e-5, 0.02, 0.3, 5.0]), st.floats(0.0, 5.0)),
+    seed=st.integers(0, 2**32 - 1),
+)
+async def test_the_fit_delays_the_lagged_commands_as_it_would_lag_the_delayed_ones(
+    shift: float, lag: float, seed: int
+) -> None:
+    """The fit's prediction at each trial delays the commands lagged once, where it delayed
+    them by interpolation and then lagged them: the same figures (to rounding), a first
+    command that is not zero included (interpolation takes nothing from before it)."""
+    from station.identify.props_seen import GRID_S, _delayed_and_lagged
+    from station.planning.lag_filter import first_order_lag
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(300, 3000))
+    held = np.repeat(rng.integers(-127, 128, size=(n // 4 + 1, 6)), 4, axis=0)[:n].astype(float)
+    grid = np.arange(n) * GRID_S
+    at = np.sort(rng.integers(0, n, size=100))
+    u = np.column_stack(
+        [np.interp(grid - shift * GRID_S, grid, held[:, i], left=0.0) for i in range(6)]
+    )
+    decay = math.exp(-GRID_S / lag) if lag > 1e-4 else 0.0
+    want = first_order_lag(u, decay)[at]
+    assert np.allclose(_delayed_and_lagged(held, at, shift, lag), want, rtol=0, atol=1e-8)

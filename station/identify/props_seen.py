@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..planning.lag_filter import first_order_lag
+from ..planning.lag_filter import first_order_lag_at
 
 GRID_S = 0.005  # the simulation's step
 MIN_MOVING = 5.0  # command units: a flight that never commanded more has nothing to fit
@@ -120,6 +120,31 @@ def props_seen_each(
     )
 
 
+def _delayed_and_lagged(held: np.ndarray, at: np.ndarray, shift: float, lag: float) -> np.ndarray:
+    """The held commands (a row a grid sample, from rest before the first) delayed by
+    `shift` samples with linear interpolation, so that the fit sees the delay move the
+    prediction smoothly, not in grid steps, then through the lag, at the samples `at`.
+
+    The filter is linear and starts from rest, so delaying its input delays its output:
+    the delayed input, (1 - f) of the commands s samples back and f of them s + 1 back,
+    gives (1 - f) and f of the lagged commands there, and the lag runs once, on the
+    commands as held. (The interpolation takes nothing from before the first sample, so
+    the first sample's share (1 - f) at sample s is taken back out: its impulse response.)"""
+    decay = math.exp(-GRID_S / lag) if lag > 1e-4 else 0.0
+    s = math.floor(shift)
+    f = shift - s
+    back, further = at - s, at - s - 1
+    reach = np.concatenate([back, further])
+    lagged = first_order_lag_at(held, decay, np.clip(reach, 0, None))
+    lagged[reach < 0] = 0.0
+    out: np.ndarray = (1.0 - f) * lagged[: len(at)] + f * lagged[len(at) :]
+    if f > 0.0:
+        after = back >= 0
+        response = (1.0 - decay) * decay ** back[after].astype(float)
+        out[after] -= (1.0 - f) * response[:, None] * held[0]
+    return out
+
+
 def _fit(
     command_t: list[float],
     commands: list[tuple[int, ...]],
@@ -151,21 +176,13 @@ def _fit(
     if len(st) < 20 or mask.sum() < 20:
         return None
     grid = np.arange(ct[0], st[-1] + GRID_S, GRID_S)
-    # the commands as held, on the grid; shifted by the delay with linear interpolation,
-    # so that the fit sees the delay move the prediction smoothly, not in grid steps
+    # the commands as held, on the grid
     k = np.searchsorted(ct, grid, side="right") - 1
     held = np.where(k[:, None] >= 0, cu[np.clip(k, 0, None)], 0.0)
+    at = np.clip(np.searchsorted(grid, st) - 1, 0, len(grid) - 1)  # each STATUS's sample
 
     def predicted(x: np.ndarray) -> np.ndarray:
-        delay, lag = float(x[0]), float(x[1])
-        u = np.column_stack(
-            [np.interp(grid - delay, grid, held[:, i], left=0.0) for i in range(held.shape[1])]
-        )
-        a = math.exp(-GRID_S / lag) if lag > 1e-4 else 0.0
-        y = first_order_lag(u, a)
-        at = np.clip(np.searchsorted(grid, st) - 1, 0, len(grid) - 1)
-        out: np.ndarray = y[at]
-        return out
+        return _delayed_and_lagged(held, at, float(x[0]) / GRID_S, float(x[1]))
 
     def residuals(x: np.ndarray) -> np.ndarray:
         out: np.ndarray = ((predicted(x) - sv) * mask).ravel()
