@@ -89,6 +89,12 @@ class PropsSeen:
         )
 
 
+def load_the_props_fit() -> None:
+    """Import what the fit needs (scipy.optimize: 0.6 s), ahead of the fit, where there is
+    time for it."""
+    import scipy.optimize  # noqa: F401
+
+
 def props_seen(
     command_t: list[float],
     commands: list[tuple[int, ...]],

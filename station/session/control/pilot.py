@@ -14,6 +14,7 @@ import numpy as np
 
 import protocol as p
 
+from ...identify.props_seen import load_the_props_fit
 from ...planning.actuators import PropModel, VehiclePlan
 from ...planning.authority import attitude_only, controllability
 from ...planning.errors import PlanningError, TooFarForOneScript
@@ -212,6 +213,11 @@ class LinkPilot:
             raise SessionAbort(
                 "the planning worker process died (killed, or out of memory) while it planned"
             ) from err
+        if not self.plans and self.link.engaged:
+            # the worker is idle while this leg flies: it loads the library of the props'
+            # fit at the session's end now, not then (0.6 s of a session run by name). In
+            # lockstep only, where a plan waiting behind it changes nothing but wall time
+            self.pool.submit(load_the_props_fit)
         self.plans.append(
             PlanRecord(
                 round(self.now(), 3),
