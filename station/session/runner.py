@@ -14,7 +14,7 @@ import signal
 import time
 import traceback
 from collections.abc import Mapping
-from concurrent.futures import Executor
+from concurrent.futures import BrokenExecutor, Executor
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import AsyncExitStack
 from dataclasses import dataclass, replace
@@ -28,7 +28,7 @@ from scamp_cli import package_version, stop_signal, stop_words
 from scamp_cli.json_documents import JsonObject
 from scamp_cli.keys import KeyFileError, SigningKey, read_key
 
-from ..identify.props_seen import props_seen, props_seen_each
+from ..identify.props_seen import load_the_props_fit, props_seen, props_seen_each
 from ..planning.errors import PlanningError
 from ..planning.poses import errors, relative_gamma
 from ..planning.prop_specs import VehicleProfile
@@ -43,6 +43,7 @@ from .control.leg_planner import preferred_script
 from .control.phases import Phase, Phases
 from .control.pilot import LinkPilot
 from .control.planning_pool import PLANNING_NICENESS, new_planning_pool, yield_to_stream
+from .records.folder import draw_pictures, load_the_pictures_library
 from .records.folder_writes import FolderWrites
 from .records.foxglove_record import FoxgloveRecord
 from .records.live_view import LiveView
@@ -205,7 +206,7 @@ class SessionRunner:
                 report = self._stopped(interrupted_why(), Ending.INTERRUPTED)
                 interrupted = err
             result = await self._result(link, report)
-            result = replace(result, summary_lines=outputs.close(result))
+            result = replace(result, summary_lines=await outputs.close(result, self._draw))
             self.phases.go(Phase.ENDED, link.clock.now())
         if interrupted is not None:
             raise interrupted
@@ -235,6 +236,9 @@ class SessionRunner:
             view=self.view,
             say=self._say,
             profile=met.profile,
+            preload=(load_the_props_fit, load_the_pictures_library)
+            if self.plot
+            else (load_the_props_fit,),
         )
         self.pilot = pilot
         await pilot.measure()
@@ -596,6 +600,16 @@ class SessionRunner:
         if pilot is not None:
             result = _with_pilot(result, pilot, await self._props_seen(pilot))
         return result.judged(evaluate(self.session.checks, result))
+
+    async def _draw(self, folder: Path) -> None:
+        """The pictures, in the session's own planning worker (idle at the end, it loaded
+        matplotlib while the session flew); here, with a pool handed in (a campaign's) or a
+        worker that is gone."""
+        if self._own_pool:
+            with contextlib.suppress(BrokenExecutor):
+                await asyncio.get_running_loop().run_in_executor(self.pool, draw_pictures, folder)
+                return
+        draw_pictures(folder)
 
     def _vehicle_summary(self) -> JsonObject | None:
         path = self.folder / "sim-summary.json"

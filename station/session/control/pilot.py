@@ -6,7 +6,7 @@ Level 2. It also reads every message the vehicle sends, for the view and the rec
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import BrokenExecutor, Executor
 from dataclasses import replace
 
@@ -14,7 +14,6 @@ import numpy as np
 
 import protocol as p
 
-from ...identify.props_seen import load_the_props_fit
 from ...planning.actuators import PropModel, VehiclePlan
 from ...planning.authority import attitude_only, controllability
 from ...planning.errors import PlanningError, TooFarForOneScript
@@ -63,8 +62,13 @@ class LinkPilot:
         view: SessionView,
         say: Callable[..., None],
         profile: VehicleProfile | None = None,
+        preload: Sequence[Callable[[], None]] = (),
     ) -> None:
+        """`preload`: what the session's end will ask of the planning worker, for it to
+        load (import) while the legs fly, where it is idle, one a leg (in lockstep only,
+        where a plan waiting behind it changes nothing but wall time)."""
         self.session = session
+        self._preload = tuple(preload)
         self.link = link
         self.streamer = streamer
         self.pool = pool
@@ -213,11 +217,9 @@ class LinkPilot:
             raise SessionAbort(
                 "the planning worker process died (killed, or out of memory) while it planned"
             ) from err
-        if not self.plans and self.link.engaged:
-            # the worker is idle while this leg flies: it loads the library of the props'
-            # fit at the session's end now, not then (0.6 s of a session run by name). In
-            # lockstep only, where a plan waiting behind it changes nothing but wall time
-            self.pool.submit(load_the_props_fit)
+        if self._preload and self.link.engaged:  # one a leg, while it flies (__init__)
+            self.pool.submit(self._preload[0])
+            self._preload = self._preload[1:]
         self.plans.append(
             PlanRecord(
                 round(self.now(), 3),

@@ -3,6 +3,7 @@ is read as far as it is whole, and what is missing or cut off is said in one lin
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 from dataclasses import dataclass, field
@@ -68,6 +69,20 @@ class SessionFolder:
         session_figure(self.telemetry, marks, session_png)
         path_figure(self.telemetry, self.truth, marks, path_png)
         return [session_png, path_png]
+
+
+def draw_pictures(folder: Path) -> list[Path]:
+    """session.png and path.png of a session folder as its files stand (needs matplotlib):
+    what a session draws at its end, in its planning worker."""
+    return SessionFolder.read(folder, checked=False).draw()
+
+
+def load_the_pictures_library() -> None:
+    """Import matplotlib for the pictures (0.8 s), ahead of them, where there is time."""
+    from .plots import pyplot
+
+    with contextlib.suppress(ImportError):  # not installed: the pictures say so when drawn
+        pyplot()
 
 
 def with_session_file(marks: Marks, path: Path) -> Marks:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import json
+from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol, TextIO
 
@@ -16,7 +17,7 @@ import protocol as p
 from ...planning import se3
 from ...planning.poses import pose_matrix
 from ..spec.result import Ending
-from .folder import SessionFolder
+from .folder import draw_pictures
 from .folder_writes import FolderWrites
 
 if TYPE_CHECKING:
@@ -161,9 +162,13 @@ class SessionOutputs:
             with contextlib.suppress(OSError):
                 out.close()
 
-    def close(self, result: SessionResult) -> tuple[str, ...]:
+    async def close(
+        self, result: SessionResult, draw: Callable[[Path], Awaitable[object]] | None = None
+    ) -> tuple[str, ...]:
         """summary.json, the pictures and summary.txt; the summary's lines for the terminal,
-        also when the folder takes none of them."""
+        also when the folder takes none of them. `draw`: how the pictures are drawn from the
+        folder once summary.json is in it (the session's planning worker, which loaded
+        matplotlib while the session flew); by default here."""
         self._close_csv()
         summary = result.summary()
         lines = summary_lines(result)
@@ -171,7 +176,10 @@ class SessionOutputs:
             (self.folder / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
             if self.poses and self.plot:
                 try:
-                    SessionFolder.read(self.folder, checked=False).draw()
+                    if draw is None:
+                        draw_pictures(self.folder)
+                    else:
+                        await draw(self.folder)
                 except ImportError:
                     lines.append(
                         "no session.png: matplotlib is not installed (pip install '.[plot]')"

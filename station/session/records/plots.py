@@ -123,7 +123,7 @@ def telemetry_from(header: Sequence[str], rows: list[list[str]]) -> Telemetry:
     )
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -182,12 +182,12 @@ def session_figure(telemetry: Telemetry, marks: Marks, out: Path) -> None:
 
 def _save(fig: Any, out: Path) -> None:
     fig.savefig(out, dpi=100)
-    _pyplot().close(fig)
+    pyplot().close(fig)
 
 
 def session_drawing(telemetry: Telemetry, marks: Marks) -> Any:
     """session.png's figure (a matplotlib Figure, left open)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(
         5, 1, figsize=(11, 12), sharex=True, gridspec_kw={"height_ratios": [1, 1, 1, 2, 2]}
     )
@@ -244,7 +244,7 @@ def path_drawing(telemetry: Telemetry, truth: np.ndarray | None, marks: Marks) -
     """path.png's figure (a matplotlib Figure, left open)."""
     if rotation_only(telemetry):
         return _attitude_drawing(telemetry, marks)
-    plt = _pyplot()
+    plt = pyplot()
     mm = 1000.0
     x, y = telemetry.position[:, 0] * mm, telemetry.position[:, 1] * mm
     targets = _distinct_targets(telemetry) * mm
@@ -321,7 +321,7 @@ def path_drawing(telemetry: Telemetry, truth: np.ndarray | None, marks: Marks) -
 def _attitude_drawing(telemetry: Telemetry, marks: Marks) -> Any:
     """A session of rotations only: yaw, roll and pitch against time, each beside its
     target and its band (Level 1's tolerance)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
     fig.subplots_adjust(left=0.1, right=0.8, top=0.93, bottom=0.08, hspace=0.12)
     t = telemetry.t
