@@ -224,3 +224,18 @@ def test_a_final_measurement_the_current_moved_says_it_drifted() -> None:
     vehicle 5 mm, and the line says it drifted with the current."""
     line = _held_line(_noisy_spells(np.array([1e-3, 0, 0]), 0.0, 1), 0.005, 35.0)
     assert "it drifted with the current (about 1.0 mm/s)" in line, line
+
+
+def test_a_landing_measured_by_several_poses_is_aimed_for_the_drift_to_their_mean_time() -> None:
+    """A measurement is the mean of its POSEs, at the mean of their times: (samples - 1) / 2
+    POSE periods after the first. The aim upstream allows for the water's drift until then:
+    five POSEs at 100 ms carry the vehicle 0.2 s longer than one."""
+    est = StillWaterCurrent(settle_s=1.0)
+    _still_spell(est, 0.0, 3.0, np.zeros(3))
+    aim = Aim(est, 50.0, 100, 0.6)
+    goal = np.eye(4)
+    goal[:3, 3] = [0.3, 0.0, 0.0]
+    one = aim.upstream(np.eye(4), goal, 20.0)
+    aim.samples = 5
+    five = aim.upstream(np.eye(4), goal, 20.0)
+    assert five[3:] - one[3:] == pytest.approx(-CURRENT * 0.2, abs=1e-9)

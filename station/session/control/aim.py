@@ -33,6 +33,7 @@ class Aim:
         self.planned_from_t = 0.0  # ... of the pose the plan being made started from
         self.start_at = 0.0  # vehicle time the next flight is to start (0: at once)
         self.plan_s = MIN_LEAD_S  # vehicle seconds the last planning took
+        self.samples = 1  # POSEs a measurement averages (Level 1's, as it last measured)
 
     @property
     def drift(self) -> np.ndarray:
@@ -62,13 +63,16 @@ class Aim:
     def drift_span(self, duration: float) -> float:
         """Vehicle seconds the water carries the vehicle from the measured pose to the pose
         that measures the landing: the lead, half a stream period on average to the flight's
-        first deadline, the flight, its settling, and half a POSE period to the next POSE."""
+        first deadline, the flight, its settling, and half a POSE period to the next POSE,
+        then (samples - 1) / 2 more to the mean time of the POSEs the landing averages. (The
+        measured pose is the mean of its POSEs too, and the lead counts from their mean
+        time.)"""
         return (
             self.lead()
             + 0.5 / self.stream_hz
             + duration
             + self.flight_settle_s
-            + 0.5 * self.pose_ms / 1000
+            + 0.5 * self.samples * self.pose_ms / 1000
         )
 
     def upstream(self, here: np.ndarray, goal: np.ndarray, duration: float) -> np.ndarray:

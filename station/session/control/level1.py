@@ -145,8 +145,9 @@ class Level1:
         self.met: tuple[float, float, float] | None = None
 
     async def measure(self) -> np.ndarray:
-        here, t = await self.pilot.measure(self.samples())
-        self.aim.pose_t = t
+        samples = self.samples()
+        here, t = await self.pilot.measure(samples)
+        self.aim.pose_t, self.aim.samples = t, samples
         return here
 
     async def maneuver(self, m: Maneuver, index: int) -> None:
