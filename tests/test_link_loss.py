@@ -4,6 +4,7 @@ and its parting zero and disarm reach the vehicle once it hears again."""
 
 import json
 import time
+from pathlib import Path
 
 from station.runtime.sim_process import SimProcess
 from tests.processes import resume, stop
@@ -24,7 +25,7 @@ def test_a_vehicle_silent_mid_session_stops_it_by_name_and_is_disarmed(tmp_path)
             code = station.wait(60)
         finally:
             resume(sim._proc.pid)
-        time.sleep(0.5)  # the vehicle reads what was said to it meanwhile
+        _until_disarmed(truth_file)  # the vehicle reads what was said to it meanwhile
     text = "".join(lines)
     assert code == 3, text  # the link failed mid-session
     assert "Traceback" not in text
@@ -43,3 +44,16 @@ def test_a_vehicle_silent_mid_session_stops_it_by_name_and_is_disarmed(tmp_path)
     ticks = [json.loads(ln) for ln in truth_file.read_text().splitlines()[1:]]
     assert ticks[-1]["mode"] == "DISARMED"
     assert ticks[-1]["cmd"] == [0] * 6
+
+
+def _until_disarmed(truth_file: Path, within_s: float = 30.0) -> None:
+    """Until the vehicle's truth log, as it writes it, ends on a tick DISARMED: resumed,
+    the vehicle trips its watchdog first and reads the parting disarm after, and on a
+    loaded machine how soon is not a fixed sleep's to say. (The test then reads the log
+    whole, as the vehicle closes it.)"""
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        whole = truth_file.read_text().rpartition("\n")[0].rpartition("\n")[2]
+        if '"mode": "DISARMED"' in whole:
+            return
+        time.sleep(0.05)

@@ -130,7 +130,8 @@ def test_someone_else_on_the_line_is_refused_and_said_in_real_time(tmp_path) -> 
     of its own making, signed-looking with a tag it guessed. The vehicle refuses each (none
     commands anything: the truth never shows the intruder's thrust), counts the four, and the
     station says in one line that someone else is on the line. (How well the session parks
-    in real time on a loaded machine is not this test's to judge.)"""
+    in real time on a loaded machine is not this test's to judge: it flies the leg alone,
+    Level 1 off, where a starved machine made its corrections run to 90 s.)"""
     from protocol import MotorCmd, encode
     from tests.session_helpers import station_run_to_first_leg
 
@@ -140,8 +141,9 @@ def test_someone_else_on_the_line_is_refused_and_said_in_real_time(tmp_path) -> 
     sim_words = ("--time-scale", "4", "--pendulum-tau", "0", "--truth-log", str(truth))
     with SimProcess(*sim_words, "--key", str(key)) as sim:
         station, lines = station_run_to_first_leg(
-            "park", "--port", sim.port, "--key", str(key), "--out", str(tmp_path / "out")
-        )
+            "park", "--port", sim.port, "--key", str(key), "--out", str(tmp_path / "out"),
+            "--set", "level1.enabled=false",  # the leg alone: no corrections chased in real time
+        )  # fmt: skip
         intruder = os.open(sim.port, os.O_WRONLY | os.O_NOCTTY)
         try:
             for seq in range(3):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import json
 import os
 import time
@@ -29,8 +30,7 @@ def _fields(message: p.Message) -> dict[str, object]:
     """A message's fields as JSON takes them: enums by name, bytes (a nonce) in hex, a
     message inside another (HELLO_ACK in HELLO_ACK_SIGNED) as its own fields."""
     fields: dict[str, object] = {}
-    for f in dataclasses.fields(message):
-        name = f.name
+    for name in _field_names(type(message)):
         value = getattr(message, name)
         if isinstance(value, p.Message):
             fields[name] = _fields(value)
@@ -39,6 +39,13 @@ def _fields(message: p.Message) -> dict[str, object]:
         else:
             fields[name] = value.name if hasattr(value, "name") else value
     return fields
+
+
+@functools.cache
+def _field_names(kind: type[p.Message]) -> tuple[str, ...]:
+    """A message type's fields, in order (dataclasses.fields, looked up once a type: the
+    frame log writes every frame on the stream's loop)."""
+    return tuple(f.name for f in dataclasses.fields(kind))
 
 
 class FrameLog:
@@ -72,10 +79,11 @@ class FrameLog:
         for key, value in described.items():
             # a field named like the frame's own keys (ACK's seq) is prefixed: ack_seq
             record[f"{name.lower()}_{key}" if key in record else key] = value
+        line = json.dumps(record, default=list) + "\n"  # ASCII: a character a byte
         try:
-            self._out.write(json.dumps(record, default=list) + "\n")
+            self._out.write(line)
             self._out.flush()
-            self._whole = self._out.tell()
+            self._whole += len(line)
         except OSError as err:
             self._give_up(err)
 
