@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import functools
 import json
 import os
 import time
@@ -41,11 +40,16 @@ def _fields(message: p.Message) -> dict[str, object]:
     return fields
 
 
-@functools.cache
+_FIELD_NAMES: dict[type[p.Message], tuple[str, ...]] = {}
+
+
 def _field_names(kind: type[p.Message]) -> tuple[str, ...]:
     """A message type's fields, in order (dataclasses.fields, looked up once a type: the
     frame log writes every frame on the stream's loop)."""
-    return tuple(f.name for f in dataclasses.fields(kind))
+    names = _FIELD_NAMES.get(kind)
+    if names is None:
+        names = _FIELD_NAMES[kind] = tuple(f.name for f in dataclasses.fields(kind))
+    return names
 
 
 class FrameLog:

@@ -6,6 +6,7 @@ Level 2. It also reads every message the vehicle sends, for the view and the rec
 from __future__ import annotations
 
 import asyncio
+import contextlib
 from collections.abc import Callable, Sequence
 from concurrent.futures import BrokenExecutor, Executor
 from dataclasses import replace
@@ -218,7 +219,8 @@ class LinkPilot:
                 "the planning worker process died (killed, or out of memory) while it planned"
             ) from err
         if self._preload and self.link.engaged:  # one a leg, while it flies (__init__)
-            self.pool.submit(self._preload[0])
+            with contextlib.suppress(BrokenExecutor, RuntimeError):  # the end will say
+                self.pool.submit(self._preload[0])
             self._preload = self._preload[1:]
         self.plans.append(
             PlanRecord(
