@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -40,6 +40,13 @@ from .kinematics import RigidBody, Vec3, rotate_inverse
 
 GRAVITY_M_S2 = 9.81
 Vec6 = tuple[float, float, float, float, float, float]
+
+
+#: what a body's change can name (`BodyModel.changed`, scamp-sim --body-change): factors on
+#: the file's added mass, its damping (linear and quadratic) and the pendulum's arm
+#: (cg_below_cb_m); and misalign_deg.N, prop N's thrust line tilted that far (degrees)
+#: further towards its pair's rotation axis
+BODY_CHANGES = ("added_mass", "drag", "pendulum", "misalign_deg")
 
 
 class BodyError(ValueError):
@@ -105,6 +112,40 @@ class BodyModel:
         out[0][4] = out[4][0] = m * zg
         out[1][3] = out[3][1] = -m * zg
         return out
+
+    def changed(self, key: str, value: float) -> BodyModel:
+        """This body with one coefficient changed (`BODY_CHANGES`), as a campaign draws a
+        body its file knows only roughly. The thrust stays the file's (calibrated or not):
+        the props are the same props in other water, so their steady speeds move with the
+        drag."""
+        name, _, prop = key.partition(".")
+        if name not in BODY_CHANGES or bool(prop) != (name == "misalign_deg"):
+            raise BodyError(
+                f"{key}: not a body change (added_mass, drag, pendulum: factors; "
+                "misalign_deg.N: prop N's thrust line tilted, degrees)"
+            )
+        if not math.isfinite(value):
+            raise BodyError(f"{key}: must be a number, got {value!r}")
+        if name == "misalign_deg":
+            if prop not in {str(n) for n in range(1, N_PROPS + 1)}:
+                raise BodyError(f"{key}: props are numbered 1..{N_PROPS}")
+            if abs(value) > 90:
+                raise BodyError(f"{key}: must be -90..90 degrees, got {value!r}")
+            props = list(self.props)
+            n = int(prop) - 1
+            props[n] = replace(props[n], axis=_tilted(props[n], value))
+            return replace(self, props=tuple(props))
+        if value < 0:
+            raise BodyError(f"{key}: a factor must be 0 or more, got {value!r}")
+        if name == "added_mass":
+            return replace(self, added_mass=_vec6([c * value for c in self.added_mass]))
+        if name == "drag":
+            return replace(
+                self,
+                linear_damping=_vec6([c * value for c in self.linear_damping]),
+                quadratic_damping=_vec6([c * value for c in self.quadratic_damping]),
+            )
+        return replace(self, cg_below_cb_m=self.cg_below_cb_m * value)  # the pendulum
 
     # ------------------------------------------------------------------ reading
     @classmethod
@@ -230,15 +271,7 @@ def _mount_from(table: Any, base: PropMount, where: str) -> PropMount:
     if tilt is not None:
         if "axis" in table:
             raise BodyError(f"{where}misalign_deg: give axis or misalign_deg, not both")
-        # towards the rotation axis of the pair: position x axis, normalised
-        px, py, pz = base.position_m
-        ax, ay, az = base.axis
-        rot = (py * az - pz * ay, pz * ax - px * az, px * ay - py * ax)
-        norm = math.sqrt(sum(c * c for c in rot)) or 1.0
-        a = math.radians(tilt)
-        axis = tuple(
-            math.cos(a) * b + math.sin(a) * c / norm for b, c in zip(base.axis, rot, strict=True)
-        )
+        axis = _tilted(base, tilt)
     length = math.sqrt(sum(c * c for c in axis))
     if length < 1e-9:
         raise BodyError(f"{where}axis: must not be zero")
@@ -248,6 +281,19 @@ def _mount_from(table: Any, base: PropMount, where: str) -> PropMount:
     reader.done()
     unit = tuple(c / length for c in axis)
     return PropMount(_vec3(position), _vec3(unit), forward, reverse, reaction)
+
+
+def _tilted(mount: PropMount, degrees: float) -> Vec3:
+    """The prop's thrust axis tilted `degrees` towards the rotation axis of its pair
+    (position x axis, normalised), a unit vector."""
+    px, py, pz = mount.position_m
+    ax, ay, az = mount.axis
+    rot = (py * az - pz * ay, pz * ax - px * az, px * ay - py * ax)
+    norm = math.sqrt(sum(c * c for c in rot)) or 1.0
+    a = math.radians(degrees)
+    return _vec3(
+        [math.cos(a) * b + math.sin(a) * c / norm for b, c in zip(mount.axis, rot, strict=True)]
+    )
 
 
 def _vec3(v: Sequence[float]) -> Vec3:

@@ -20,7 +20,7 @@ from scamp_cli import (
 )
 from scamp_cli.keys import add_key_arguments, read_key
 
-from .body import BodyModel, bundled_bodies
+from .body import BodyError, BodyModel, bundled_bodies
 from .emulator import EmulatorConfig
 from .prop_profile import ProfileError, PropProfile
 from .pty_server import PtyServer, announce
@@ -94,6 +94,15 @@ def build_parser() -> OneLineParser:
         help="the vehicle as a body in water: rigid-body dynamics, added mass, drag, the "
         "pendulum and each prop's thrust (TOML; docs/emulator.md), instead of the paper's "
         f"kinematics; bundled: {', '.join(bundled_bodies())}",
+    )
+    ap.add_argument(
+        "--body-change",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="one coefficient of the --body changed: added_mass=F, drag=F (linear and "
+        "quadratic), pendulum=F (its arm) as factors on the file's, misalign_deg.N=DEG (prop "
+        "N's thrust line tilted); the thrust stays the file's; repeat for more",
     )
     add_key_arguments(ap, "take")
     ap.add_argument(
@@ -191,10 +200,29 @@ def prop_profile_from_args(args: argparse.Namespace) -> PropProfile | None:
     return profile
 
 
+def body_from_args(args: argparse.Namespace) -> BodyModel | None:
+    """--body, with each --body-change over it in order."""
+    if args.body is None:
+        if args.body_change:
+            raise BodyError("--body-change changes a --body: give --body NAME|FILE too")
+        return None
+    body = BodyModel.load(args.body)
+    for change in args.body_change:
+        key, eq, value = change.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = None
+        if not eq or number is None:
+            raise BodyError(f"--body-change {change}: must be KEY=VALUE, as drag=0.5")
+        body = body.changed(key, number)
+    return body
+
+
 def config_from_args(args: argparse.Namespace) -> EmulatorConfig:
     return EmulatorConfig(
         props=prop_profile_from_args(args),
-        body=BodyModel.load(args.body) if args.body is not None else None,
+        body=body_from_args(args),
         key=read_key(args.key) if args.key is not None else None,
         key_id=args.key_id,
         require_signed=args.require_signed,

@@ -202,6 +202,9 @@ def test_without_a_body_the_truth_log_is_the_kinematic_vehicles(tmp_path) -> Non
         (["--body", "nosuch"], "nosuch: no such body file, and no bundled body of that name"),
         (["--body", "BAD"], "mass_kg: must be above 0"),
         (["--body", "UNKNOWN"], "drag: not a body key"),
+        (["--body", "scamp", "--body-change", "lift=2"], "lift: not a body change"),
+        (["--body", "scamp", "--body-change", "drag"], "must be KEY=VALUE, as drag=0.5"),
+        (["--body-change", "drag=0.5"], "--body-change changes a --body: give --body"),
     ],
 )
 def test_a_bad_body_is_one_line_and_exit_2(tmp_path, words, says) -> None:
@@ -265,3 +268,71 @@ def test_a_session_names_its_body_by_name_or_by_a_file_beside_it(tmp_path) -> No
     session_file.write_text(text.replace("bodies/mine.toml", "bodies/none.toml"))
     with pytest.raises(SessionError, match="no such file"):
         load(session_file)
+
+
+def test_a_changed_body_moves_as_its_changed_water_says() -> None:
+    """[sim.body_change] / scamp-sim --body-change: the body file's coefficients changed, as
+    a campaign draws a body known only roughly. The props stay the file's, so with half the
+    drag a pair at 100 units runs sqrt(2) times the calibrated 0.2 m/s (thrust against
+    quadratic drag); a prop's thrust line tilts as [prop.N] misalign_deg tilts it."""
+    scamp = BodyModel.load("scamp")
+    half = scamp.changed("drag", 0.5)
+    assert half.quadratic_damping == pytest.approx([d / 2 for d in scamp.quadratic_damping])
+    assert half.linear_damping == pytest.approx([d / 2 for d in scamp.linear_damping])
+    assert half.props == scamp.props
+    surge = [0.0, 0.0, 100.0, 100.0, 0.0, 0.0]  # pair 2 together: along b1
+    assert _steady(WaterBody(half), surge, 150.0)[0] == pytest.approx(math.sqrt(2) * 0.2, rel=5e-3)
+    heavier = scamp.changed("added_mass", 1.3).changed("pendulum", 1.2)
+    assert heavier.added_mass == pytest.approx([1.3 * a for a in scamp.added_mass])
+    assert heavier.cg_below_cb_m == pytest.approx(1.2 * scamp.cg_below_cb_m)
+    tilted = scamp.changed("misalign_deg.5", 3.0)
+    five = tilted.props[4]
+    assert five.axis == pytest.approx((0.0, math.cos(math.radians(3)), math.sin(math.radians(3))))
+    assert tilted.props[:4] == scamp.props[:4]
+    for key, value, says in (
+        ("lift", 2.0, "lift: not a body change"),
+        ("misalign_deg", 1.0, "misalign_deg: not a body change"),
+        ("misalign_deg.7", 1.0, r"misalign_deg\.7: props are numbered 1\.\.6"),
+        ("drag", -1.0, "drag: a factor must be 0 or more"),
+    ):
+        with pytest.raises(BodyError, match=says):
+            scamp.changed(key, value)
+
+
+@pytest.mark.parametrize(
+    ("sets", "says"),
+    [
+        (("sim.body_change.drag=0.5",), "sim.body_change: changes a body: give sim.body too"),
+        (('sim.body="scamp"', "sim.body_change.drag=20"), "drag: must be a factor 0..10"),
+        (('sim.body="scamp"', "sim.body_change.lift=2"), "lift: is not a key this table knows"),
+        (('sim.body="scamp"', "sim.body_change.misalign_deg.9=1"), "9: props are numbered"),
+    ],
+)
+def test_a_bad_body_change_is_one_line_before_anything_starts(sets, says) -> None:
+    from station.session.spec.config import SessionError, load
+    from station.session.spec.overrides import parse
+
+    park = resources.files("station") / "bundled" / "sessions" / "park.toml"
+    with pytest.raises(SessionError, match=says):
+        load(park, overrides=[parse(s) for s in sets])
+
+
+def test_a_session_hands_its_body_change_to_the_vehicle_and_keeps_it(tmp_path) -> None:
+    """The changes go to the vehicle as --body-change, and the truth log's header holds
+    the body as flown (the water the run's figures come from)."""
+    from tests.session_helpers import ROOT
+
+    run = subprocess.run(
+        [sys.executable, "-m", "station", "run", "park", "--out", str(tmp_path),
+         "--set", 'sim.body="scamp"', "--set", "sim.body_change.drag=0.5",
+         "--set", "sim.body_change.misalign_deg.3=2", "--set", "level1.enabled=false"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert run.returncode in (0, 1), run.stdout + run.stderr
+    (folder,) = tmp_path.iterdir()
+    header = json.loads((folder / "truth.jsonl").open().readline())["config"]["body"]
+    scamp = BodyModel.load("scamp")
+    assert header["quadratic_damping"] == pytest.approx([d / 2 for d in scamp.quadratic_damping])
+    tilt = scamp.changed("misalign_deg.3", 2.0).props[2].axis
+    assert header["props"][2]["axis"] == pytest.approx(list(tilt))
+    assert "[sim.body_change]" in (folder / "session.toml").read_text()

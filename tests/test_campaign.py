@@ -228,7 +228,9 @@ def test_a_bad_campaign_file_is_one_line_before_anything_runs(tmp_path, extra, m
 
 def test_the_bundled_campaigns_read_and_expand(tmp_path) -> None:
     campaigns = bundled("campaigns")
-    assert set(campaigns) == {"level2-robustness", "level2-gentle", "tank-experiment"}
+    assert set(campaigns) == {
+        "level2-robustness", "level2-gentle", "tank-experiment", "tank-dynamics"
+    }  # fmt: skip
     tank = load_campaign(campaigns["tank-experiment"])
     # the paper's question, decided by the yaw check alone at the paper's 10 degrees
     assert tank.decide == ("net yaw, open loop and uncompensated",)
@@ -239,6 +241,20 @@ def test_the_bundled_campaigns_read_and_expand(tmp_path) -> None:
     gentle = load_campaign(campaigns["level2-gentle"])
     assert len(gentle.runs) == 200
     assert all(0 <= dict(r.values)["current.speed_mm_s"] <= 3 for r in gentle.runs)
+    # the body in water known only roughly: each run a valid session on the scamp body,
+    # identified first, its coefficients within the ranges
+    from station.session.spec.config import load
+
+    dynamics = load_campaign(campaigns["tank-dynamics"])
+    assert len(dynamics.runs) == 200
+    for run in dynamics.runs[:20]:
+        values = dict(run.values)
+        assert 0.7 <= values["sim.body_change.added_mass"] <= 1.3
+        assert 0.5 <= values["sim.body_change.drag"] <= 1.5
+        assert 0.8 <= values["sim.body_change.pendulum"] <= 1.2
+        assert all(abs(values[f"sim.body_change.misalign_deg.{n}"]) <= 3 for n in range(1, 7))
+        session = load(dynamics.base, overrides=run.values)
+        assert session.identify and session.sim_args.count("--body-change") == 9
     (tmp_path / "no-base.toml").write_text("runs = 3\n")
     with pytest.raises(CampaignError, match="base: is required"):
         load_campaign(tmp_path / "no-base.toml")

@@ -16,7 +16,7 @@ from typing import Any
 
 import protocol as p
 from protocol import FaultKind, ScampError
-from protocol.vehicle import DEFAULT_BAUD, line_rate_bytes_per_s
+from protocol.vehicle import DEFAULT_BAUD, N_PROPS, line_rate_bytes_per_s
 from scamp_cli.json_documents import JsonObject
 
 from ...planning.body_response import BodyResponse, BodyResponseError
@@ -317,6 +317,43 @@ def _sim_body(sim: _Reader, session_path: Path) -> tuple[str, ...]:
     return ("--body", name)
 
 
+MAX_BODY_FACTOR = 10.0  # [sim.body_change] factors: 0..this times the body file's
+MAX_MISALIGN_DEG = 30.0  # ... and a prop's thrust line tilted at most this far
+
+
+def _sim_body_change(sim: _Reader) -> tuple[str, ...]:
+    """[sim.body_change]: the embedded body with coefficients changed from its file, as a
+    campaign draws a body known only roughly (scamp-sim --body-change): `added_mass`,
+    `drag` and `pendulum` factors, and `misalign_deg.N`, prop N's thrust line tilted."""
+    if "body_change" not in sim.table:
+        return ()
+    change = sim.sub("body_change")
+    if "body" not in sim.table:
+        raise sim._fail("body_change", "changes a body: give sim.body too")
+    args: list[str] = []
+    for key in ("added_mass", "drag", "pendulum"):
+        value = change.number(key)
+        if value is None:
+            continue
+        if not 0 <= value <= MAX_BODY_FACTOR:
+            raise change._fail(key, f"must be a factor 0..{MAX_BODY_FACTOR:g}, got {value!r}")
+        args += ["--body-change", f"{key}={value!r}"]
+    tilts = change.sub("misalign_deg")
+    for prop in sorted(tilts.table):
+        if prop not in {str(n) for n in range(1, N_PROPS + 1)}:
+            raise tilts._fail(prop, f"props are numbered 1..{N_PROPS}")
+        degrees = tilts.number(prop, required=True)
+        assert degrees is not None
+        if abs(degrees) > MAX_MISALIGN_DEG:
+            raise tilts._fail(
+                prop, f"must be -{MAX_MISALIGN_DEG:g}..{MAX_MISALIGN_DEG:g} deg, got {degrees!r}"
+            )
+        args += ["--body-change", f"misalign_deg.{prop}={degrees!r}"]
+    tilts.done()
+    change.done()
+    return tuple(args)
+
+
 def _link_key(link: _Reader, session_path: Path) -> tuple[str | None, int]:
     """[link] key = "FILE" (relative to the session file) and key_id: fly signed. The file
     is checked here (its mode and length), its key never kept: the tables keep the path."""
@@ -342,6 +379,7 @@ def _sim_args(sim: _Reader) -> tuple[str, ...]:
     keyed = {option: key for key, (option, _, _) in VEHICLE_OPTIONS.items()}
     keyed["--prop-profile"] = "prop_profile"
     keyed["--body"] = "body"
+    keyed["--body-change"] = "body_change"
     for a in args:
         if not isinstance(a, str):
             raise sim._fail("args", f"must be a list of strings, got {a!r}")
@@ -471,6 +509,7 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
             _vehicle_options(sim)
             + _sim_prop_profile(sim, path)
             + _sim_body(sim, path)
+            + _sim_body_change(sim)
             + _sim_args(sim)
         ),
         key_file=key_file,

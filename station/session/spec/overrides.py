@@ -16,7 +16,7 @@ from typing import Any
 from protocol import ScampError
 from scamp_cli.json_documents import JsonObject
 
-_PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)(?:\[(-?\d+)\])?$")
+_PART = re.compile(r"([A-Za-z0-9_-]+)(?:\[(-?\d+)\])?$")  # a TOML bare key, or key[N]
 
 
 class OverrideError(ScampError, ValueError):
