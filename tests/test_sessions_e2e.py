@@ -224,3 +224,27 @@ async def test_without_matplotlib_the_summary_says_there_is_no_plot(tmp_path, mo
     folder = Path(result["folder"])
     assert not (folder / "session.png").exists()
     assert "no session.png: matplotlib is not installed" in (folder / "summary.txt").read_text()
+
+
+def test_the_pictures_are_drawn_in_the_planning_worker_not_the_station(tmp_path) -> None:
+    """A session run by name leaves session.png and path.png, drawn in its planning worker
+    (which loads matplotlib while the legs fly): the station's own process never imports
+    matplotlib, which cost a session's end 0.8 s (docs/station.md, "The session folder")."""
+    import subprocess
+    import sys
+
+    from tests.session_helpers import ROOT
+
+    script = (
+        "import sys\n"
+        "from station.commands.main import main\n"
+        f"code = main(['run', 'park', '--out', {str(tmp_path)!r}])\n"
+        "print('matplotlib' in sys.modules, code)\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
+    assert run.stdout.strip().splitlines()[-1] == "False 0", run.stdout + run.stderr
+    (folder,) = tmp_path.iterdir()
+    assert (folder / "session.png").stat().st_size > 10_000
+    assert (folder / "path.png").stat().st_size > 10_000
