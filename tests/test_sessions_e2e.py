@@ -226,7 +226,7 @@ async def test_without_matplotlib_the_summary_says_there_is_no_plot(tmp_path, mo
     assert "no session.png: matplotlib is not installed" in (folder / "summary.txt").read_text()
 
 
-def test_the_pictures_are_drawn_in_the_planning_worker_not_the_station(tmp_path) -> None:
+async def test_the_pictures_are_drawn_in_the_planning_worker_not_the_station(tmp_path) -> None:
     """A session run by name leaves session.png and path.png, drawn in its planning worker
     (which loads matplotlib while the legs fly): the station's own process never imports
     matplotlib, which cost a session's end 0.8 s (docs/station.md, "The session folder")."""
