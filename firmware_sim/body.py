@@ -127,12 +127,10 @@ class BodyModel:
         if not math.isfinite(value):
             raise BodyError(f"{key}: must be a number, got {value!r}")
         if name == "misalign_deg":
-            if prop not in {str(n) for n in range(1, N_PROPS + 1)}:
-                raise BodyError(f"{key}: props are numbered 1..{N_PROPS}")
+            n = _prop_number(prop, f"{name}.") - 1
             if abs(value) > 90:
                 raise BodyError(f"{key}: must be -90..90 degrees, got {value!r}")
             props = list(self.props)
-            n = int(prop) - 1
             props[n] = replace(props[n], axis=_tilted(props[n], value))
             return replace(self, props=tuple(props))
         if value < 0:
@@ -252,9 +250,9 @@ def _spec_mount(n: int, arm: float, thrust: list[float], reaction: float) -> Pro
     return PropMount(_vec3(position), _vec3(axis), thrust[k], thrust[k], ratio * thrust[k])
 
 
-def _prop_number(key: str) -> int:
+def _prop_number(key: str, where: str = "prop.") -> int:
     if key not in {str(n) for n in range(1, N_PROPS + 1)}:
-        raise BodyError(f"prop.{key}: props are numbered 1..{N_PROPS}")
+        raise BodyError(f"{where}{key}: props are numbered 1..{N_PROPS}")
     return int(key)
 
 
