@@ -141,13 +141,17 @@ class ArgumentsError(ValueError):
     """Arguments a raising OneLineParser refused: the one line it would have printed."""
 
 
-def add_port_argument(ap: argparse.ArgumentParser, does: str) -> None:
+IN_PROCESS_VEHICLE = "its own emulated vehicle in this process (sim://, lockstep)"
+PTY_VEHICLE = "scamp-sim, its own installation's, on a pty"
+
+
+def add_port_argument(ap: argparse.ArgumentParser, does: str, own: str = PTY_VEHICLE) -> None:
     """`--port`, as every station command that can start its own vehicle takes it: `does`
-    says what the command does with the vehicle ("drives", "watches", "identifies")."""
+    says what the command does with the vehicle ("drives", "watches", "identifies"), and
+    `own` which vehicle it starts without one (IN_PROCESS_VEHICLE, PTY_VEHICLE)."""
     ap.add_argument(
         "--port",
-        help=f"the vehicle's port (pyserial URL); without it the station starts scamp-sim on "
-        f"a pty and {does} that",
+        help=f"the vehicle's port (pyserial URL); without it the station {does} {own}",
     )
 
 

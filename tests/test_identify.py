@@ -134,7 +134,7 @@ def test_identify_flies_the_vehicle_back_where_it_found_it_without_sim_reset(tmp
     """`--fly-back`, as on a vehicle without SIM_RESET: between the experiments and at the
     end the station steers the vehicle home on POSE, with what it has measured of the props
     so far. Slow props (lag 0.6 s, delay 0.2 s), one weak in reverse, one with a deadband,
-    and no pendulum to right it: the truth ends 0.28 mm and 0.13 degree from the start, as
+    and no pendulum to right it: the truth ends 0.29 mm and 0.13 degree from the start, as
     docs/station.md says (held to 0.3 mm and 0.15 degree; the homing aims for 5 mm and 1).
     With the lag of 0.6 s the Figure-11 line still reads 163 and 500 (it waits for the
     slowest prop to settle).

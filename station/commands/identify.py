@@ -9,7 +9,14 @@ import shlex
 import sys
 from pathlib import Path
 
-from scamp_cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_PASSED, add_port_argument, output_file
+from scamp_cli import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_PASSED,
+    IN_PROCESS_VEHICLE,
+    add_port_argument,
+    output_file,
+)
 from scamp_cli.keys import add_key_arguments, signing_key
 
 from ..runtime.lockstep import lockstep_loop_factory
@@ -25,7 +32,7 @@ def _sim_options(text: str) -> str:
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
-    add_port_argument(ap, "identifies")
+    add_port_argument(ap, "identifies", IN_PROCESS_VEHICLE)
     add_key_arguments(ap, "identify in")
     ap.add_argument(
         "--out",

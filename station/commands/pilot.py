@@ -10,6 +10,8 @@ from pathlib import Path
 import protocol as p
 from scamp_cli import (
     EXIT_BAD_INPUT,
+    IN_PROCESS_VEHICLE,
+    PTY_VEHICLE,
     add_port_argument,
     positive_float,
     seed,
@@ -35,7 +37,9 @@ def _fault(text: str) -> object:
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
-    add_port_argument(ap, "is flown by hand on")
+    add_port_argument(
+        ap, "starts", f"{PTY_VEHICLE}, to be flown by hand (with --script, {IN_PROCESS_VEHICLE})"
+    )
     device = ap.add_mutually_exclusive_group()
     device.add_argument(
         "--keys", action="store_true", help="the keyboard, on a terminal screen (the default)"

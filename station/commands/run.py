@@ -19,6 +19,8 @@ from scamp_cli import (
     EXIT_INTERRUPTED,
     EXIT_LINK_FAILED,
     EXIT_PASSED,
+    IN_PROCESS_VEHICLE,
+    PTY_VEHICLE,
     add_port_argument,
     seed,
     stop_signal,
@@ -49,7 +51,9 @@ DEMO_VEHICLE_MINUTES = {
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("session", help="a session file (TOML), or the name of a bundled one")
-    add_port_argument(p, "drives")
+    add_port_argument(
+        p, "drives", f"{IN_PROCESS_VEHICLE}, or with --time-scale or --sim-pty {PTY_VEHICLE}"
+    )
     add_key_arguments(p, "fly only")
     p.add_argument(
         "--clock",

@@ -2,9 +2,9 @@
 vehicle's (docs/protocol.md's messages; SIM_RESET where the vehicle offers it, to put it back where
 it started between experiments, as an operator in a tank would):
 
-1. each prop alone: a step to +c, a reversal to -c, a step back to 0, read off STATUS
-   prop speeds (delay, lag and gain each way); then a staircase of small commands (the
-   deadband);
+1. the six props at once, each read off its own STATUS prop speed: a step to +c, a
+   reversal to -c, a step back to 0 (delay, lag and gain each way); then a staircase of
+   small commands (the deadband);
 2. the paper's Figure 11: each pair opposed (a rotation) and together (a translation) at
    a few commands each way, the rate each gives measured from POSE over a steady stretch.
 
@@ -72,15 +72,19 @@ class Readings:
 Schedule = list[tuple[float, tuple[int, ...]]]  # (duration s, the six commands)
 
 
-def prop_schedule(prop: int) -> Schedule:
-    """Prop `prop` (0-based) alone: rest, +c, -c, rest, then the staircase."""
+def props_schedule() -> Schedule:
+    """The six props at once: rest, +c, -c, rest, then the staircase. STATUS reports each
+    prop's own speed, and a prop's speed answers its own command alone, so that the six
+    are measured in the vehicle time one of them takes. Each pair runs together, a
+    translation out and back (a rotation, the pairs opposed, would tumble the vehicle
+    about all three axes at once, and the pendulum would swing with it)."""
 
-    def alone(c: int) -> tuple[int, ...]:
-        return tuple(c if i == prop else 0 for i in range(N_PROPS))
+    def every(c: int) -> tuple[int, ...]:
+        return (c,) * N_PROPS
 
-    steps = [(1.0, alone(0)), (STEP_HOLD_S, alone(STEP_COMMAND))]
-    steps += [(STEP_HOLD_S, alone(-STEP_COMMAND)), (STEP_HOLD_S, alone(0))]
-    return steps + [(STAIR_HOLD_S, alone(c)) for c in STAIRS] + [(1.0, alone(0))]
+    steps = [(1.0, every(0)), (STEP_HOLD_S, every(STEP_COMMAND))]
+    steps += [(STEP_HOLD_S, every(-STEP_COMMAND)), (STEP_HOLD_S, every(0))]
+    return steps + [(STAIR_HOLD_S, every(c)) for c in STAIRS] + [(1.0, every(0))]
 
 
 def pair_commands(pair: int, command: int, rotation: bool) -> tuple[int, ...]:

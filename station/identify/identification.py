@@ -38,7 +38,7 @@ from .experiments import (
     Readings,
     Schedule,
     calibration_schedule,
-    prop_schedule,
+    props_schedule,
     props_status_ms,
     rate_over,
     resting,
@@ -231,7 +231,8 @@ def _mean(figures: Sequence[Figure]) -> Figure:
 
 
 def analyse_prop(prop: int, readings: Readings, times: list[float]) -> PropFigures:
-    """times: the schedule's change times (prop_schedule): rest, +c, -c, rest, stairs."""
+    """Prop `prop` (0-based) from its own STATUS speeds; times: the schedule's change times
+    (props_schedule): rest, +c, -c, rest, stairs."""
     t = [s[0] for s in readings.status]
     speed = [float(s[1][prop]) for s in readings.status]
     forward = fit_step(t, speed, times[1], times[2])
@@ -313,12 +314,11 @@ async def identify_on(link: VehicleLink, fly_back: bool = False) -> Identificati
             await homing.note_home()
         await link.arm()
         await experimenter.rates(props_status_ms(link), 0)
-        for prop in range(N_PROPS):
-            readings, times = await experimenter.play(prop_schedule(prop))
-            props.append(analyse_prop(prop, readings, times))
-            if homing is not None:
-                homing.props[prop] = props[-1].spec()
-            await experimenter.put_back(settle_of(props))
+        readings, times = await experimenter.play(props_schedule())
+        props = [analyse_prop(prop, readings, times) for prop in range(N_PROPS)]
+        if homing is not None:
+            homing.props[:] = [f.spec() for f in props]
+        await experimenter.put_back(settle_of(props))
         settle_s = settle_of(props)
         await experimenter.rates(STATUS_MS_CALIBRATION, POSE_MS_CALIBRATION)
         for rotating, out in ((True, rotation), (False, translation)):
