@@ -14,6 +14,7 @@ is computed here by integrating the body-frame flow, not taken from that approxi
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -189,8 +190,17 @@ def bracket_cycles(
     """For each axis the healthy props do not push directly, the single bracket of two
     they do that reaches it (the one of two rotations first, where there are several); an
     axis no single bracket reaches is left out."""
-    direct = direct_axes(prop_ok)
-    out: dict[str, BracketCycle] = {}
+    return {
+        axis: BracketCycle(axis, a, b, period_s, lag_s, calibration)
+        for axis, (a, b) in single_brackets(direct_axes(prop_ok)).items()
+    }
+
+
+def single_brackets(direct: Sequence[str]) -> dict[str, tuple[str, str]]:
+    """For each axis not in `direct`, the single bracket [a, b] of two direct axes that
+    reaches it (the one of two rotations first, where there are several); an axis no single
+    bracket reaches is left out."""
+    out: dict[str, tuple[str, str]] = {}
     for axis in AXES:
         if axis in direct:
             continue
@@ -206,5 +216,5 @@ def bracket_cycles(
                     found.append((-rotations, a, b, along))
         if found:
             _, a, b, _sign = min(found)
-            out[axis] = BracketCycle(axis, a, b, period_s, lag_s, calibration)
+            out[axis] = (a, b)
     return out

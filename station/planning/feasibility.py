@@ -84,13 +84,19 @@ def fastest_bracket(cycle: BracketCycle) -> float:
         c = BracketCycle(
             cycle.axis, cycle.first, cycle.second, period, cycle.lag_s, cycle.calibration
         )
-        r = c.r_max
-        if c.first in ROTATION_AXES:
-            r = min(r, MAX_SWING_RAD / 2.0)
-        if c.second in ROTATION_AXES:
-            r = min(r, MAX_SWING_RAD / 1.3)
-        best = max(best, c.rate_at(r))
+        best = max(best, c.rate_at(swing_capped(c)))
     return best
+
+
+def swing_capped(cycle: BracketCycle) -> float:
+    """The largest loop of the cycle that 8 bits carry and that swings neither borrowed
+    rotation axis further than MAX_SWING_RAD."""
+    r = cycle.r_max
+    if cycle.first in ROTATION_AXES:
+        r = min(r, MAX_SWING_RAD / 2.0)
+    if cycle.second in ROTATION_AXES:
+        r = min(r, MAX_SWING_RAD / 1.3)
+    return r
 
 
 @lru_cache(maxsize=64)

@@ -16,6 +16,7 @@ from protocol.vehicle import Calibration
 from ...planning import se3
 from ...planning.actuators import PropModel, VehiclePlan
 from ...planning.authority import Authority
+from ...planning.cycle_script import cycles_fly
 from ...planning.errors import TooFarForOneScript
 from ...planning.planner import leg_target
 from ...planning.poses import errors, relative_gamma, target_matrix
@@ -61,12 +62,16 @@ class LegAsk:
         rate_hz: float,
         calibration: Calibration,
         compensate: bool,
+        cycles: bool = False,
     ) -> LegRequest:
         """The leg for the worker process, on `authority` through `props`: a general leg
-        of a paper-form session flies the paper's script for the authority, with its own
-        eps and M."""
+        flies bracket cycles where `cycles` allows and the authority reaches each axis it
+        lacks through a single bracket; else, in a paper-form session, the paper's script
+        for the authority, with its own eps and M."""
         script, eps, periods = self.script, self.eps, self.periods
-        if script == "general" and self.paper_form:
+        if script == "general" and cycles and cycles_fly(authority):
+            script = "cycles"
+        elif script == "general" and self.paper_form:
             script = preferred_script(authority)
             eps, periods = None, None
         return LegRequest(
@@ -355,7 +360,13 @@ class Level1:
             t_f = plan.script.t_f
             if not self.aim.drift.any() or any(abs(t_f - d) <= 0.05 * d for d in aimed_for):
                 break
-            ask = replace(ask, candidates=((t_f, _floats(self.aim.upstream(here, target, t_f))),))
+            # a flight whose length grows with what it is aimed at (bracket cycles added
+            # to carry the drift) is aimed past its own length by as much as it grew
+            longest = max(aimed_for)
+            again = t_f if t_f <= longest else t_f + (t_f - longest)
+            ask = replace(
+                ask, candidates=((again, _floats(self.aim.upstream(here, target, again))),)
+            )
             try:
                 plan = await self._planned(ask)
             except TooFarForOneScript:

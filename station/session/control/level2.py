@@ -33,8 +33,11 @@ class Level2:
     """The session's authority (`declared`: a name, a list, or `props`) as the props' health
     leaves it. `authority` and `planned_ok` are what the next plan is made for."""
 
-    def __init__(self, declared: str, say: Say, judge: Judge | None = None) -> None:
+    def __init__(
+        self, declared: str, say: Say, judge: Judge | None = None, fly: str = "declared"
+    ) -> None:
         self.declared = declared
+        self.fly = fly  # [level2] fly: "declared", or "fastest" (what the props left push)
         self.say = say
         self.judge = judge
         self.verdict: Verdict | None = None  # the last one: before the flight, or a switch's
@@ -93,7 +96,9 @@ class Level2:
         new = authority_left(self.declared, ok)
         reason = health_change_text(before, ok)
         c = controllability(new)
-        if not c.controllable and self.declared != "props":
+        if self.fly == "fastest" and self.declared != "props":
+            new, c = authority_left("props", ok), controllability(authority_left("props", ok))
+        elif not c.controllable and self.declared != "props":
             own = authority_left("props", ok)
             if controllability(own).controllable:
                 self.say(
@@ -112,6 +117,12 @@ class Level2:
             )
         self.authority = new
         self.planned_ok = ok
+
+    @property
+    def cycles(self) -> bool:
+        """Legs are flown as bracket cycles where they need a direction the props left push
+        only through a bracket: [level2] fly = "fastest", after a switch."""
+        return self.fly == "fastest" and self.planned_ok != ALL_PROPS_OK
 
     def _refuse_a_stuck_prop(
         self, health: HealthMonitor, ok: int, calibration: Calibration

@@ -106,7 +106,7 @@ class LinkPilot:
             m.script not in ("general", "yaw", "experiment") for m in session.maneuvers
         )
         self.level1 = Level1(session.level1, self.aim, self, paper_form)
-        self.level2 = Level2(session.authority, self.say, self.judge)
+        self.level2 = Level2(session.authority, self.say, self.judge, session.level2_fly)
         self.faults = FaultInjector(link, session.faults, self.say)
         self.first_leg = asyncio.Event()  # set when the first leg starts, at t_start
         self.t_start = 0.0  # vehicle time the first leg started (until then: armed)
@@ -205,7 +205,12 @@ class LinkPilot:
             )
             return cut
         request = ask.request(
-            auth, self.props, self.session.stream_hz, self.calibration, self.session.compensate
+            auth,
+            self.props,
+            self.session.stream_hz,
+            self.calibration,
+            self.session.compensate,
+            self.level2.cycles,
         )
         try:
             work = asyncio.get_running_loop().run_in_executor(self.pool, best_leg, request)

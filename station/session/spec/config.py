@@ -101,6 +101,10 @@ class Session:
     faults: tuple[Fault, ...] = ()
     checks: tuple[Check, ...] = ()
     level1: Level1Settings = field(default_factory=Level1Settings)
+    # [level2] fly: after a switch, "declared" flies the session's authority as the props
+    # leave it (the paper's scripts where it is one of its examples); "fastest" what the
+    # props left push, a lost direction as its bracket's cycles (the verdict's own)
+    level2_fly: str = "declared"
     # the file's tables as read, --set values applied: what the session folder keeps
     tables: JsonObject = field(default_factory=dict, compare=False, repr=False)
 
@@ -484,6 +488,7 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
     sim = top.sub("sim")
     current = top.sub("current")
     level1 = top.sub("level1")
+    level2 = top.sub("level2")
     lockstep = top.sub("lockstep")
     link = top.sub("link")
     key_file, key_id = _link_key(link, path)
@@ -530,8 +535,9 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
             correction_tf=level1.value("correction_tf", _LEVEL1.correction_tf, positive=True),
             pose_samples=_pose_samples(level1),
         ),
+        level2_fly=_level2_fly(level2),
     )
-    for reader in (top, vehicle, sim, current, level1, lockstep, link):
+    for reader in (top, vehicle, sim, current, level1, level2, lockstep, link):
         reader.done()
     if not session.maneuvers:
         raise SessionError(f"{file}: maneuver: a session needs at least one [[maneuver]]")
@@ -552,6 +558,16 @@ def loads(text: str, path: Path, overrides: Sequence[tuple[str, Any]] = ()) -> S
         except PlanningError as err:
             raise SessionError(f"{file}: authority: {err}") from None
     return session
+
+
+LEVEL2_FLY = ("declared", "fastest")
+
+
+def _level2_fly(level2: _Reader) -> str:
+    fly = level2.get("fly", str, _SESSION.level2_fly)
+    if fly not in LEVEL2_FLY:
+        raise level2._fail("fly", f"must be {' or '.join(map(repr, LEVEL2_FLY))}, got {fly!r}")
+    return str(fly)
 
 
 def _table(file: str, where: str, t: object) -> _Reader:

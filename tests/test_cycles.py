@@ -1,0 +1,90 @@
+"""Level 2 flying as fast as the verdict says physics allows (`[level2] fly = "fastest"`):
+after a switch, what the props left push, and a lost direction as the cycles of its
+bracket (station/planning/cycle_script.py) instead of the paper's slow sinusoids."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from protocol.vehicle import Calibration
+from station.planning import se3
+from station.planning.authority import Authority
+from station.planning.commands import command_range
+from station.planning.cycle_script import cycle_script, cycles_fly
+from station.planning.flow import exact_flow
+from station.planning.planner import plan
+from station.planning.refine import refine
+from station.session.runner import SessionRunner
+from station.session.spec.config import SessionError, load, loads
+from tests.session_helpers import SESSIONS
+
+YAW_PAIR_LOST = Authority.from_healthy_props({1, 2, 3, 4})  # {A1, A2, A4, A6}
+SWAY_33_MM = np.array([0, 0, 0, 0, 0.033, 0])
+
+
+def _refined(gamma: np.ndarray, t_f: float):
+    return refine(cycle_script(YAW_PAIR_LOST, gamma, t_f, Calibration(), 0.3)).script
+
+
+def test_which_authorities_cycles_fly() -> None:
+    assert cycles_fly(YAW_PAIR_LOST)  # yaw by [roll, pitch], sway by [roll, heave]
+    assert cycles_fly(Authority.from_healthy_props({1, 2, 3, 4, 6}))  # prop 5 lost alone
+    assert not cycles_fly(Authority.parse("full"))  # nothing lost
+    # Example (b): sway only by the double bracket [[roll, pitch], surge]: the paper's (10)
+    assert not cycles_fly(Authority.parse("b"))
+
+
+def test_33_mm_of_sway_after_the_yaw_pair_s_loss_in_16_s_within_8_bits() -> None:
+    """What the yaw pair's loss leaves park-yaw-failure: 33 mm of sway. Two cycles of roll
+    and heave over the 16 s asked, landing exactly on the exact flow, within 8 bits unstretched;
+    the general planner on the same authority needs 17.6 s, script (10) on Example (b) 85 s."""
+    script = _refined(SWAY_33_MM, 16.0)
+    assert script.t_f == pytest.approx(16.0) and script.params["M"] == 2
+    assert np.abs(se3.gamma(exact_flow(script)) - SWAY_33_MM).max() < 1e-9
+    assert command_range(script, YAW_PAIR_LOST).fits
+    general = plan("general", tuple(SWAY_33_MM), 16.0, 0.1, None, YAW_PAIR_LOST, stretch=True)
+    assert general.script.t_f > 17.0
+
+
+def test_a_target_that_asks_more_gets_more_cycles_at_up_to_the_verdicts_reach() -> None:
+    """20 cm of sway asked in 16 s: more than two cycles of 8 s carry (11 mm/s at most), so
+    they are lengthened to 10 s (14.3 mm/s at most; 17.5 at 12 s, the verdict's reach)."""
+    script = _refined(np.array([0, 0, 0, 0, 0.2, 0]), 16.0)
+    assert script.t_f == pytest.approx(20.0) and script.params["T"] == pytest.approx(10.0)
+    assert 0.2 / script.t_f <= 0.0143
+    assert command_range(script, YAW_PAIR_LOST).fits
+
+
+def test_level2_fly_takes_declared_or_fastest(tmp_path) -> None:
+    text = (SESSIONS / "park-yaw-failure.toml").read_text()
+    assert loads(text, tmp_path / "s.toml").level2_fly == "declared"
+    assert loads(text, tmp_path / "s.toml", [("level2.fly", "fastest")]).level2_fly == "fastest"
+    with pytest.raises(SessionError) as err:
+        loads(text, tmp_path / "s.toml", [("level2.fly", "quick")])
+    assert str(err.value) == "s.toml: level2.fly: must be 'declared' or 'fastest', got 'quick'"
+
+
+async def _in_the_current(tmp_path, fly: str) -> dict:
+    session = load(
+        SESSIONS / "park-yaw-failure.toml",
+        [("level2.fly", fly), ("current.speed_mm_s", 10.0), ("current.heading_deg", 200.0)],
+    )
+    return (await SessionRunner(session, None, tmp_path / fly).run()).summary()  # lockstep
+
+
+@pytest.mark.asyncio
+async def test_the_yaw_pair_lost_in_10_mm_s_of_water_parks_flying_fastest(tmp_path) -> None:
+    """park-yaw-failure in 10 mm/s of water (9.4 of it across the vehicle, 2.7 along):
+    flying the session's Example (b) after the switch, script (10) cannot carry the drift
+    ("too far for one script"); flying what the props left push, cycles of roll and heave
+    park it within the session's 2 mm."""
+    declared = await _in_the_current(tmp_path, "declared")
+    assert not declared["passed"] and "too far from the identity" in declared["error"]
+    fastest = await _in_the_current(tmp_path, "fastest")
+    assert fastest["passed"], fastest["checks"]
+    assert fastest["switches"][0]["new"] == "{A1, A2, A4, A6}"
+    assert [p["script"] for p in fastest["plans"][1:]] == ["cycles (refined)"] * (
+        len(fastest["plans"]) - 1
+    )
+    assert fastest["final"]["position_error_mm"] <= 2.0
