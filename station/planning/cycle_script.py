@@ -23,6 +23,7 @@ from .axes import AXES
 from .bracket_cycles import BracketCycle, single_brackets
 from .errors import PlanningError
 from .feasibility import MAX_PERIOD_S, swing_capped
+from .refine import direct_terms
 from .script import MotionScript, Term
 from .se3 import Array
 
@@ -130,17 +131,13 @@ def cycle_script(
             f"off_{axis}_a": loop.offset[0],
             f"off_{axis}_b": loop.offset[1],
         }
-    direct = np.linalg.lstsq(authority.directions.T, g, rcond=None)[0]
-    half = math.pi / total
-    for j, name in enumerate(authority.names):
-        terms.append(Term(j, 0.0, total, "sin", half / omega, 0.0, f"d_{name}", half / 2))
-        amps[f"d_{name}"] = float(direct[j])
+    direct, starts = direct_terms(authority, g, total, omega)
     return MotionScript(
         name="cycles",
         directions=authority.directions,
         direction_names=authority.names,
-        terms=tuple(terms),
-        amplitudes=amps,
+        terms=(*terms, *direct),
+        amplitudes=amps | starts,
         t_f=total,
         omega=omega,
         params={"T": period, "omega": omega, "M": n},

@@ -101,6 +101,21 @@ def refine(script: MotionScript, tol: float = TOLERANCE) -> Refined:
     return newton(with_corrections(script), tol)
 
 
+def direct_terms(
+    authority: Authority, gamma_f: Array, t_f: float, omega: float
+) -> tuple[list[Term], dict[str, float]]:
+    """A half-sine over [0, t_f] on every control (`d_NAME`), each starting at its share of
+    the first-order projection of gamma_f onto the authority (a half-sine of this scale
+    integrates to its amplitude)."""
+    direct = np.linalg.lstsq(authority.directions.T, np.asarray(gamma_f, dtype=float), rcond=None)
+    half = math.pi / t_f
+    terms = [
+        Term(j, 0.0, t_f, "sin", half / omega, 0.0, f"d_{name}", half / 2)
+        for j, name in enumerate(authority.names)
+    ]
+    return terms, {f"d_{name}": float(direct[0][j]) for j, name in enumerate(authority.names)}
+
+
 def harmonic_script(
     authority: Authority,
     gamma_f: Array,
@@ -121,12 +136,10 @@ def harmonic_script(
     # pi a b M per pair of amplitudes (depth 1) and so on: twice that size was found to make
     # Newton converge fastest over random targets for authorities (a), (b), (c) and failures
     size = 2.0 * (max(float(np.linalg.norm(g)), 1e-3) / (math.pi * periods)) ** (1.0 / (depth + 1))
-    direct = np.linalg.lstsq(authority.directions.T, g, rcond=None)[0]
-    half = math.pi / t_f
-    terms, amps = [], {}
+    direct, amps = direct_terms(authority, g, t_f, omega)
+    terms = []
     for j, name in enumerate(authority.names):
-        terms.append(Term(j, 0.0, t_f, "sin", half / omega, 0.0, f"d_{name}", half / 2))
-        amps[f"d_{name}"] = float(direct[j])
+        terms.append(direct[j])  # each control's terms together, its half-sine first
         for k in range(1, harmonics + 1):
             for func in ("sin", "cos"):
                 key = f"{func}{k}_{name}"
