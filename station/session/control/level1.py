@@ -28,6 +28,11 @@ from .leg_planner import LegRequest, preferred_script
 
 # of the Level 1 tolerance: the shortest correction predicted to land this close is taken
 GOOD_ENOUGH_SHARE = 0.2
+#: vehicle seconds a correction flown as bracket cycles is asked to take, at most (one
+#: cycle at the verdict's reach: the cycles script lengthens it where the target asks
+#: more); a session's correction_tf is sized for the paper's slow scripts (60 s for script
+#: (10)), over which a current's drift outgrows what the aim knows of it
+CYCLES_CORRECTION_TF = 12.0
 # the durations tried for a correction, as shares of [level1] correction_tf
 CORRECTION_DURATIONS = (1.0, 1.25, 1.5, 0.8)
 # vehicle seconds Level 1 holds still, props at zero, at most, before a flight it aims, for
@@ -141,6 +146,7 @@ class Level1:
         self.aim = aim
         self.pilot = pilot
         self.paper_form = paper_form
+        self.correction_tf = settings.correction_tf  # what a correction is asked to take
         self.maneuver_index = 0
         self.legs_done = 0  # in all maneuvers so far
         self.corrections = 0
@@ -148,6 +154,11 @@ class Level1:
         self.stops: list[Level1Stop] = []
         # the last time Level 1 met its tolerance: vehicle time, mm and degrees off, or None
         self.met: tuple[float, float, float] | None = None
+
+    def flying_cycles(self) -> None:
+        """From now on corrections are flown as bracket cycles (Level 2 flying fastest):
+        asked for CYCLES_CORRECTION_TF at most."""
+        self.correction_tf = min(self.settings.correction_tf, CYCLES_CORRECTION_TF)
 
     async def measure(self) -> np.ndarray:
         samples = self.samples()
@@ -262,7 +273,9 @@ class Level1:
                     attitude_only,
                 )
                 return
-            if not attitude_only and await self._know_the_current(lv.correction_tf, "a correction"):
+            if not attitude_only and await self._know_the_current(
+                self.correction_tf, "a correction"
+            ):
                 here = await self.measure()  # it drifted while it held still
                 dp, da = errors(here, target)
             what = (
@@ -276,7 +289,7 @@ class Level1:
             self.correction_times.append(round(self.pilot.now(), 3))
             self.aim.schedule()
             # several durations, each aimed upstream of the current for its own length
-            durations = [share * lv.correction_tf for share in CORRECTION_DURATIONS]
+            durations = [share * self.correction_tf for share in CORRECTION_DURATIONS]
             candidates = tuple((d, _floats(self.aim.upstream(here, target, d))) for d in durations)
             good_enough = (
                 math.radians(lv.tolerance_deg) if attitude_only else lv.tolerance_mm / 1000

@@ -342,6 +342,8 @@ class LinkPilot:
             self.calibration,
             self.faults.injected_before(t),
         )
+        if self.level2.cycles:
+            self.level1.flying_cycles()
 
     # ----------------------------------------------------------------------- what it hears
     def progress(self) -> SessionProgress:
