@@ -78,13 +78,14 @@ async def test_the_yaw_pair_lost_in_10_mm_s_of_water_parks_flying_fastest(tmp_pa
     """park-yaw-failure in 10 mm/s of water (9.4 of it across the vehicle, 2.7 along):
     flying the session's Example (b) after the switch, script (10) cannot carry the drift
     ("too far for one script"); flying what the props left push, cycles of roll and heave
-    park it within the session's 2 mm."""
+    park it within the session's 2 mm, its corrections asked for 12 s at most."""
     declared = await _in_the_current(tmp_path, "declared")
     assert not declared["passed"] and "too far from the identity" in declared["error"]
     fastest = await _in_the_current(tmp_path, "fastest")
     assert fastest["passed"], fastest["checks"]
     assert fastest["switches"][0]["new"] == "{A1, A2, A4, A6}"
-    assert [p["script"] for p in fastest["plans"][1:]] == ["cycles (refined)"] * (
-        len(fastest["plans"]) - 1
-    )
+    after = fastest["plans"][1:]
+    assert [p["script"] for p in after] == ["cycles (refined)"] * len(after)
+    corrections = [p for p in after if p["t"] > after[0]["t"] + after[0]["t_f"]]
+    assert all(p["t_f"] <= 12.0 for p in corrections)  # the session's correction_tf is 60
     assert fastest["final"]["position_error_mm"] <= 2.0

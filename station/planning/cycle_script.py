@@ -13,6 +13,7 @@ it pushes directly; Newton on the exact flow (refine.py) then meets the target e
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -92,11 +93,11 @@ def cycle_script(
     n = max(1, math.ceil(t_f / MAX_PERIOD_S))
     period = min(MAX_PERIOD_S, max(MIN_PERIOD_S, t_f / n))
     while True:
-        cycles = {a: BracketCycle(a, *brackets[a], period, lag_s, calibration) for a in lost}
+        cycles = {a: _cycle(a, *brackets[a], period, lag_s, calibration) for a in lost}
         slow = [
             a
             for a, c in cycles.items()
-            if abs(g[AXES.index(a)]) / (n * period) > RATE_SHARE * c.rate_at(swing_capped(c))
+            if abs(g[AXES.index(a)]) / (n * period) > RATE_SHARE * _reach(c)
         ]
         if not slow:
             break
@@ -143,6 +144,21 @@ def cycle_script(
         params={"T": period, "omega": omega, "M": n},
         gamma_f=tuple(float(v) for v in g),
     )
+
+
+@lru_cache(maxsize=256)
+def _cycle(
+    axis: str, first: str, second: str, period: float, lag_s: float, calibration: Calibration
+) -> BracketCycle:
+    """One cycle, kept: its tables of loop sizes (about a second to build) serve every plan
+    of the same period in this process (a leg's lag compensation plans it three times)."""
+    return BracketCycle(axis, first, second, period, lag_s, calibration)
+
+
+@lru_cache(maxsize=256)
+def _reach(cycle: BracketCycle) -> float:
+    """The fastest the cycle flies its axis, its swing capped (the verdict's reach)."""
+    return cycle.rate_at(swing_capped(cycle))
 
 
 def _control(authority: Authority, index: dict[str, int], axis: str) -> int:
