@@ -369,14 +369,14 @@ class Level1:
         plan = await self._plan(ask)
         best = plan, self._landing_errors(here, target, plan)
         for _ in range(0 if attitude_only else MAX_REAIMS):
-            aimed_for = [d for d, _ in ask.candidates]
+            # the duration the plan taken was aimed for (of the several a correction asks)
+            aimed_for = ask.candidates[plan.candidate][0]
             t_f = plan.script.t_f
-            if not self.aim.drift.any() or any(abs(t_f - d) <= 0.05 * d for d in aimed_for):
+            if not self.aim.drift.any() or abs(t_f - aimed_for) <= 0.05 * aimed_for:
                 break
             # a flight whose length grows with what it is aimed at (bracket cycles added
             # to carry the drift) is aimed past its own length by as much as it grew
-            longest = max(aimed_for)
-            again = t_f if t_f <= longest else t_f + (t_f - longest)
+            again = t_f if t_f <= aimed_for else t_f + (t_f - aimed_for)
             ask = replace(
                 ask, candidates=((again, _floats(self.aim.upstream(here, target, again))),)
             )
