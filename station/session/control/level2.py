@@ -31,7 +31,8 @@ def health_change_text(before: int, ok: int) -> str:
 
 class Level2:
     """The session's authority (`declared`: a name, a list, or `props`) as the props' health
-    leaves it. `authority` and `planned_ok` are what the next plan is made for."""
+    leaves it, or with `fly` "fastest" what the props left push. `authority` and
+    `planned_ok` are what the next plan is made for."""
 
     def __init__(
         self, declared: str, say: Say, judge: Judge | None = None, fly: str = "declared"
@@ -96,8 +97,9 @@ class Level2:
         new = authority_left(self.declared, ok)
         reason = health_change_text(before, ok)
         c = controllability(new)
-        if self.fly == "fastest" and self.declared != "props":
-            new, c = authority_left("props", ok), controllability(authority_left("props", ok))
+        if self.fly == "fastest" and self.declared != "props":  # what the props left push
+            new = authority_left("props", ok)
+            c = controllability(new)
         elif not c.controllable and self.declared != "props":
             own = authority_left("props", ok)
             if controllability(own).controllable:
