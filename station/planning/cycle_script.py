@@ -4,7 +4,7 @@ bracket's cycles (bracket_cycles.py) instead of the paper's slow sinusoids.
 The paper's scripts and the general planner reach a lost direction with small sinusoids
 whose bracket grows as eps^2; fitted to 8 bits after a yaw pair's loss, 33 mm of sway takes
 script (10) 85 s and the general planner 18 s. One cardioid of roll and heave carries 8
-bits' worth of their bracket: the fastest the feasibility verdict counts on, 17.8 mm/s of
+bits' worth of their bracket: the fastest the feasibility verdict counts on, 17.5 mm/s of
 sway. This script is n such cycles, one for each lost direction the target asks for, each
 sized for its share of the target over the leg, with a half-sine on every control for what
 it pushes directly; Newton on the exact flow (refine.py) then meets the target exactly.
@@ -28,8 +28,10 @@ from .refine import direct_terms
 from .script import MotionScript, Term
 from .se3 import Array
 
-#: the share of a cycle's top rate a leg asks of it: the rest of 8 bits is left for the
-#: direct terms, Newton's corrections and the props' lag compensation
+#: the share of a cycle's reach (the verdict's) a leg asks of it at most: all of it (at 0.6
+#: and 0.9 park-yaw-failure in 13 to 15 mm/s of sway could not carry the drift); a cycle
+#: takes 95 % of 8 bits at its reach, and a script the direct terms push past 8 bits is
+#: stretched to fit (commands.stretch_to_fit)
 RATE_SHARE = 1.0
 MIN_PERIOD_S = 4.0  # the shortest cycle (the longest: the verdict's MAX_PERIOD_S)
 #: a lost direction asked for less than this (rad or m) is left to Newton's corrections
@@ -77,7 +79,7 @@ def cycle_script(
     lag_s: float,
 ) -> MotionScript:
     """The cycles for `gamma_f` over about `t_f` seconds (longer where the lost directions
-    ask more than RATE_SHARE of their cycles' top rate), unrefined."""
+    ask more than RATE_SHARE of their cycles' reach), unrefined."""
     g = np.asarray(gamma_f, dtype=float)
     brackets = single_brackets(basis_axes(authority))
     lost = lost_axes(authority, g)  # a target that asks for none: the direct terms alone
