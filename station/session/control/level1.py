@@ -369,8 +369,9 @@ class Level1:
         plan = await self._plan(ask)
         best = plan, self._landing_errors(here, target, plan)
         for _ in range(0 if attitude_only else MAX_REAIMS):
-            # the duration the plan taken was aimed for (of the several a correction asks)
-            aimed_for = ask.candidates[plan.candidate][0]
+            # the duration the plan taken was aimed for (of the several a correction asks;
+            # a cut script flown on, the pilot's own, counts as the first)
+            aimed_for = ask.candidates[min(plan.candidate, len(ask.candidates) - 1)][0]
             t_f = plan.script.t_f
             if not self.aim.drift.any() or abs(t_f - aimed_for) <= 0.05 * aimed_for:
                 break
