@@ -4,19 +4,25 @@ bracket (station/planning/cycle_script.py) instead of the paper's slow sinusoids
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from protocol.vehicle import Calibration
 from station.planning import se3
+from station.planning.actuators import PropModel, VehiclePlan
 from station.planning.authority import Authority
 from station.planning.commands import command_range
 from station.planning.cycle_script import cycle_script, cycles_fly
 from station.planning.flow import exact_flow
 from station.planning.planner import plan
 from station.planning.refine import refine
+from station.session.control.aim import Aim
+from station.session.control.leg_planner import best_leg
+from station.session.control.level1 import LegAsk, Level1
 from station.session.runner import SessionRunner
-from station.session.spec.config import SessionError, load, loads
+from station.session.spec.config import Level1Settings, SessionError, load, loads
 from tests.session_helpers import SESSIONS
 
 YAW_PAIR_LOST = Authority.from_healthy_props({1, 2, 3, 4})  # {A1, A2, A4, A6}
@@ -89,3 +95,53 @@ async def test_the_yaw_pair_lost_in_10_mm_s_of_water_parks_flying_fastest(tmp_pa
     corrections = [p for p in after if p["t"] > after[0]["t"] + after[0]["t_f"]]
     assert all(p["t_f"] <= 12.0 for p in corrections)  # the session's correction_tf is 60
     assert fastest["final"]["position_error_mm"] <= 2.0
+
+
+class _Water:
+    """A current already measured, for the aim (what StillWaterCurrent gives after a still
+    spell): 13 mm/s across the vehicle."""
+
+    def velocity(self) -> np.ndarray:
+        return np.array([0.0, 0.013, 0.0])
+
+    def estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.velocity(), np.zeros(3)
+
+
+class _Planner:
+    """Level 1's pilot as far as planning goes: the first plan comes back lengthened past
+    the duration its own candidate was aimed for; every ask is kept."""
+
+    def __init__(self, first: VehiclePlan) -> None:
+        self.first, self.asks = first, []
+
+    def now(self) -> float:
+        return 0.0
+
+    async def plan(self, ask: LegAsk) -> VehiclePlan:
+        self.asks.append(ask)
+        if len(self.asks) == 1:
+            return self.first
+        ((duration, _),) = ask.candidates
+        return replace(self.first, script=replace(self.first.script, t_f=duration), candidate=0)
+
+
+@pytest.mark.asyncio
+async def test_a_flight_longer_than_its_own_aim_is_aimed_again_though_another_matches() -> None:
+    """A correction asks for 12, 15, 18 and 9.6 s; the plan taken was aimed for 9.6 s and
+    came back 12 s long (a cycle lengthened). That it matches the 12-s candidate does not
+    make it aimed for 12 s: it is aimed again, past its own length."""
+    base = best_leg(
+        LegAsk(((12.0, (0, 0, 0, 0, 0.001, 0)),), "general", None, None, True).request(
+            Authority.parse("full"), PropModel(0.3, 0.1), 50.0, Calibration(), True
+        )
+    )
+    first = replace(base, script=replace(base.script, t_f=12.0), candidate=3)
+    pilot = _Planner(first)
+    level1 = Level1(Level1Settings(), Aim(_Water(), 50.0, 100, 1.0), pilot)  # type: ignore[arg-type]
+    durations = (12.0, 15.0, 18.0, 9.6)
+    ask = LegAsk(tuple((d, (0, 0, 0, 0, 0.001, 0)) for d in durations), "general", None, None, True)
+    await level1._aimed_plan(ask, np.eye(4), np.eye(4), attitude_only=False)
+    assert len(pilot.asks) == 2  # aimed again once, then its length is its aim's
+    ((again, _),) = pilot.asks[1].candidates
+    assert again == pytest.approx(12.0 + (12.0 - 9.6))
