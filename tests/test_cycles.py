@@ -138,7 +138,7 @@ async def test_a_flight_longer_than_its_own_aim_is_aimed_again_though_another_ma
     )
     first = replace(base, script=replace(base.script, t_f=12.0), candidate=3)
     pilot = _Planner(first)
-    level1 = Level1(Level1Settings(), Aim(_Water(), 50.0, 100, 1.0), pilot)  # type: ignore[arg-type]
+    level1 = Level1(Level1Settings(), Aim(_Water(), 50.0, 100, 1.0), pilot)
     durations = (12.0, 15.0, 18.0, 9.6)
     ask = LegAsk(tuple((d, (0, 0, 0, 0, 0.001, 0)) for d in durations), "general", None, None, True)
     await level1._aimed_plan(ask, np.eye(4), np.eye(4), attitude_only=False)
