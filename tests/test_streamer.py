@@ -141,24 +141,20 @@ async def test_zeroing_mid_stall_drops_what_was_owed() -> None:
     assert firsts[4:] == [0] * len(firsts[4:])
 
 
-async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_shows(
-    tmp_path,
-) -> None:
-    """scamp-sim is stopped (SIGSTOP) just before the station sends the first command of a
-    step from 0 to 60; the station then stalls 0.3 s itself and scamp-sim runs again as it
-    wakes, as a machine stalls both. The vehicle reads the command only then, and sat on 0
-    through ticks the station believed at 60 (about 15 of them: 900 short). STATUS shows which
-    command it was on (last_cmd_seq): the stream pays the difference back, and over the flight
-    the vehicle applies what the script asked, to within a few ticks of the step. The step
-    lasts 3 s, so that the payback has time for STATUS delayed by a loaded machine (a step of
-    1 s was once over before any was paid back: 2,040 of 3,000)."""
-    step_end = 160  # the step: slots 10 to 159 at 50 Hz
+STEP_END = 160  # the paid-back step: slots 10 to 159 at 50 Hz
+STALL_ATTEMPTS = 3
+
+
+async def _stalled_step(folder) -> tuple[int, int]:
+    """One flight of the step with scamp-sim stopped at its first command: the ledger's
+    mismatches and the sum of prop 1's commands the vehicle applied (its truth log)."""
     import json
     import time
 
     from station.runtime.sim_process import SimProcess
 
-    truth = tmp_path / "truth.jsonl"
+    folder.mkdir()
+    truth = folder / "truth.jsonl"
     with SimProcess("--truth-log", str(truth), "--lag", "0", "--delay", "0") as sim:
         assert sim._proc is not None
         pid = sim._proc.pid
@@ -179,24 +175,49 @@ async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_sho
                 stalls.append(k)
                 time.sleep(0.3)  # the station stalled too; nothing is timed against it
                 resume(pid)
-            return (60 if 10 <= k < step_end else 0,) * 6
+            return (60 if 10 <= k < STEP_END else 0,) * 6
 
         streamer.hand(step)
         task = asyncio.create_task(streamer.run())
         await link.clock.sleep(0.2)
-        await link.clock.sleep_until(streamer.t0 + step_end / 50 + 1.3)
+        await link.clock.sleep_until(streamer.t0 + STEP_END / 50 + 1.3)
         streamer.stop()
         await task
         await link.disarm()
         await link.close(zero_motors=False)
     ticks = [json.loads(line) for line in truth.read_text().splitlines()[1:]]
-    applied = sum(r["cmd"][0] for r in ticks)
-    assert streamer.ledger is not None and streamer.ledger.mismatches > 0
+    assert streamer.ledger is not None
+    return streamer.ledger.mismatches, sum(r["cmd"][0] for r in ticks)
+
+
+async def test_a_command_the_vehicle_took_late_is_paid_back_from_what_status_shows(
+    tmp_path,
+) -> None:
+    """scamp-sim is stopped (SIGSTOP) just before the station sends the first command of a
+    step from 0 to 60; the station then stalls 0.3 s itself and scamp-sim runs again as it
+    wakes, as a machine stalls both. The vehicle reads the command only then, and sat on 0
+    through ticks the station believed at 60 (about 15 of them: 900 short). STATUS shows which
+    command it was on (last_cmd_seq): the stream pays the difference back, and over the flight
+    the vehicle applies what the script asked, to within a few ticks of the step. The step
+    lasts 3 s, so that the payback has time for STATUS delayed by a loaded machine (a step of
+    1 s was once over before any was paid back: 2,040 of 3,000).
+
+    On a loaded machine the stop may land after the vehicle has read the command (seen once
+    in CI: no mismatch at all); the vehicle then took nothing late, and still applied what
+    was asked. Such a flight is flown again, up to STALL_ATTEMPTS in all: the test holds the
+    payback of one that made the vehicle late, and every flight to what the script asked."""
     # unpaid, the stall would have cost about 15 ticks of 60 (900). The ledger takes the
     # lag between two STATUS as small as they allow, so a stall of the machine's own
     # besides the test's can leave a tick or so unpaid (seen once: 2,813)
-    asked = (step_end - 10) * 60
-    assert abs(applied - asked) <= 4 * 60, f"applied {applied}, the script asked {asked}"
+    asked = (STEP_END - 10) * 60
+    flights = []
+    for attempt in range(STALL_ATTEMPTS):
+        mismatches, applied = await _stalled_step(tmp_path / f"flight-{attempt}")
+        flights.append((mismatches, applied))
+        assert abs(applied - asked) <= 4 * 60, f"applied {applied}, the script asked {asked}"
+        if mismatches > 0:
+            break
+    assert flights[-1][0] > 0, f"no flight made the vehicle late: {flights}"
 
 
 @pytest.mark.parametrize(("baud", "limit_hz"), [(9600, 71.6), (19200, 143.3)])
