@@ -19,7 +19,7 @@ import numpy as np
 
 from protocol.vehicle import Calibration
 
-from .authority import Authority
+from .authority import Authority, controllability
 from .axes import AXES
 from .bracket_cycles import BracketCycle, single_brackets
 from .errors import PlanningError
@@ -49,18 +49,14 @@ def basis_axes(authority: Authority) -> list[str]:
 
 
 def lost_axes(authority: Authority, gamma: Array | None = None) -> list[str]:
-    """The axes no control of the authority pushes directly (those the target `gamma`
-    asks for beyond NEGLIGIBLE, if given)."""
-    span = authority.directions
-    out = []
-    for k, axis in enumerate(AXES):
-        if gamma is not None and abs(gamma[k]) <= NEGLIGIBLE:
-            continue
-        unit = np.eye(6)[k]
-        coef = np.linalg.lstsq(span.T, unit, rcond=None)[0]
-        if np.linalg.norm(span.T @ coef - unit) > 1e-9:
-            out.append(axis)
-    return out
+    """The axes no control of the authority pushes directly, the rank condition's depth 0
+    (those the target `gamma` asks for beyond NEGLIGIBLE, if given)."""
+    depth = controllability(authority).direction_depth
+    return [
+        axis
+        for k, axis in enumerate(AXES)
+        if depth[f"A{k + 1}"] != 0 and (gamma is None or abs(gamma[k]) > NEGLIGIBLE)
+    ]
 
 
 def cycles_fly(authority: Authority) -> bool:

@@ -14,7 +14,7 @@ from ...planning.actuators import PropModel, VehiclePlan, fit_and_predict, predi
 from ...planning.authority import Authority
 from ...planning.authority import rotations_only as authority_rotations_only
 from ...planning.commands import stretch_to_fit
-from ...planning.cycle_script import cycle_script, cycles_fly
+from ...planning.cycle_script import cycle_script
 from ...planning.errors import PlanningError
 from ...planning.planner import SCRIPT_AUTHORITY, plan
 from ...planning.refine import refine
@@ -104,10 +104,10 @@ def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
     def make(aim: np.ndarray) -> tuple[MotionScript, Authority]:
         if rotations_only:
             aim = np.concatenate([aim[:3], np.zeros(3)])
-        if script == "cycles" and cycles_fly(authority):
+        if script == "cycles":  # asked only of an authority cycles fly (LegAsk.request)
             scr = refine(cycle_script(authority, aim, tf, calibration, props.lag_s)).script
             return stretch_to_fit(scr, authority), authority
-        if script in ("general", "cycles"):
+        if script == "general":
             pl = plan("general", tuple(aim), tf, eps, m, authority, stretch=True)
             return pl.script, pl.authority
         # the paper's script for the leg itself; another aim is reached by refining it
