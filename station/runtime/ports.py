@@ -150,6 +150,25 @@ async def open_port(url: str, baudrate: int) -> tuple[asyncio.StreamReader, asyn
     transport: asyncio.Transport
     if has_descriptor(port):
         transport = serial_asyncio_fast.SerialTransport(loop, protocol, port)
+        _quiet_fatal_errors(loop, transport)
     else:
         transport = ThreadedSerialTransport(loop, protocol, port)
     return reader, asyncio.StreamWriter(transport, protocol, reader, loop)
+
+
+def _quiet_fatal_errors(loop: asyncio.AbstractEventLoop, transport: asyncio.Transport) -> None:
+    """pyserial-asyncio-fast reports a port that failed under it (a write to a vehicle that
+    has just died) to the loop's exception handler, whose default prints a traceback, and
+    then aborts the transport with the error, which the link says in one line as the link
+    lost. This transport's reports are left to that; every other goes where it went."""
+    before = loop.get_exception_handler()
+
+    def handler(loop: asyncio.AbstractEventLoop, context: dict[str, Any]) -> None:
+        if context.get("transport") is transport:
+            return
+        if before is not None:
+            before(loop, context)
+        else:
+            loop.default_exception_handler(context)
+
+    loop.set_exception_handler(handler)
