@@ -1,6 +1,6 @@
 """What a session's recording costs: park-yaw-failure in the station's process, in
 lockstep, with everything recorded and with the records taken away one by one (session.mcap,
-then frames.jsonl, then the truth log's lines), interleaved round by round in one run.
+then frames.bin, then the truth log's lines), interleaved round by round in one run.
 
 Prints, for each way, the median over the rounds of the wall seconds engaged less those
 held for plans (the station's and the vehicle's own work, which is one process's CPU
@@ -29,7 +29,7 @@ from station.session.records.view import SessionView
 from station.session.runner import SessionRunner
 from station.session.spec.config import load
 
-WAYS = ("everything", "no session.mcap", "no mcap, no frames.jsonl", "no mcap, frames, truth")
+WAYS = ("everything", "no session.mcap", "no mcap, no frames.bin", "no mcap, frames, truth")
 SESSION = "park-yaw-failure"
 
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import json
 import multiprocessing as mp
 import os
 import pty
@@ -40,6 +39,7 @@ from benchmarks.machine import (
     format_lateness,
     wakeup_lateness_ms,
 )
+from station.runtime import frame_log
 from station.runtime.frame_log import FrameLog
 from station.runtime.link import VehicleLink
 from station.runtime.streamer import MOTOR_CMD_FRAME, SPIN_S, CommandStreamer, max_stream_rate
@@ -104,12 +104,12 @@ def measure(rate: float, seconds: float) -> dict[str, float]:
     proc.start()
     witness = StallWitness(seconds + 2.0)
     with tempfile.TemporaryDirectory() as tmp:
-        log = Path(tmp) / "frames.jsonl"
+        log = Path(tmp) / "frames.bin"
         streamer = asyncio.run(stream_for(path, rate, seconds, log))
         written = [
-            r["wall"]
-            for r in map(json.loads, log.read_text().splitlines())
-            if r["dir"] == "tx" and r["msg"] == "MOTOR_CMD"
+            f.wall
+            for f in frame_log.read(log).frames
+            if f.direction == "tx" and isinstance(f.message, p.MotorCmd)
         ]
     stop.set()
     arrivals = receive.recv()

@@ -17,6 +17,8 @@ from .errors import (
     UnknownTypeError,
 )
 from .framing import (
+    CRC_SIZE,
+    HEADER_SIZE,
     MAX_FRAME,
     MAX_PAYLOAD,
     OVERHEAD,
@@ -76,6 +78,8 @@ from .stream import MessageDecoder, Undecodable
 
 __all__ = [
     "ALL_PROPS_OK",
+    "CRC_SIZE",
+    "HEADER_SIZE",
     "HELLO_ACK_FLAG_LOCKSTEP",
     "HELLO_ACK_FLAG_SIMULATOR",
     "KEY_BYTES",

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from station.runtime import frame_log
 from tests.session_helpers import ROOT
 
 
@@ -40,8 +41,7 @@ class Flown:
     def commands(self) -> list[tuple[float, list[int]]]:
         """Each MOTOR_CMD sent: (vehicle time, commands)."""
         out = []
-        for line in (self.folder / "frames.jsonl").read_text().splitlines():
-            frame = json.loads(line)
+        for frame in frame_log.records(self.folder):
             if frame["dir"] == "tx" and frame["msg"] == "MOTOR_CMD":
                 out.append((frame["vehicle_t"], frame["commands"]))
         return out

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from station.runtime import frame_log
 from station.session.runner import SessionRunner
 from station.session.spec.config import Session, load
 
@@ -83,12 +84,12 @@ def angle_deg(r: np.ndarray) -> float:
 
 def assert_session_folder(result: dict) -> None:
     """What a session leaves behind, as an engineer opens it: every frame sent and received
-    in frames.jsonl, a CSV row per POSE with the commands and prop health, the plot, and the
+    in frames.bin, a CSV row per POSE with the commands and prop health, the plot, and the
     summary in both forms."""
     import csv
 
     folder = Path(result["folder"])
-    frames = [json.loads(line) for line in (folder / "frames.jsonl").read_text().splitlines()]
+    frames = list(frame_log.records(folder))
     link = result["link"]
     assert sum(f["dir"] == "tx" for f in frames) == link["frames_sent"]
     assert sum(f["dir"] == "rx" for f in frames) == link["frames_received"] + link["undecodable"]

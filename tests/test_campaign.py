@@ -18,6 +18,7 @@ import pytest
 
 from station.campaign.report import rerun_command
 from station.campaign.spec import CampaignError, load_campaign
+from station.runtime import frame_log
 from station.session.spec.bundled_files import bundled
 from tests.processes import children
 from tests.session_helpers import ROOT, station_process
@@ -402,8 +403,8 @@ def test_a_signed_campaign_on_a_tls_cluster_elsewhere(tmp_path) -> None:
     assert station.returncode in (0, 1), text
     (row,) = pq.read_table(out / "results.parquet").to_pylist()
     assert row["error"] == "", row
-    frames = (Path(row["folder"]) / "frames.jsonl").read_text().splitlines()
-    assert '"HELLO_SIGNED"' in frames[0]
+    first = next(frame_log.records(Path(row["folder"])))
+    assert first["msg"] == "HELLO_SIGNED"
 
 
 def test_the_report_counts_infeasible_runs_apart(tmp_path, monkeypatch) -> None:

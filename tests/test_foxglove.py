@@ -19,6 +19,7 @@ from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 
 import protocol as p
+from station.runtime import frame_log
 from station.session.records.foxglove_record import TOPICS
 from station.session.records.live_view import LiveView
 from tests.session_helpers import run_session, station_process, truth
@@ -42,7 +43,7 @@ def start_ns(path: Path) -> int:
 
 
 def frames(folder: Path) -> list[dict]:
-    return [json.loads(line) for line in (folder / "frames.jsonl").read_text().splitlines()]
+    return list(frame_log.records(folder))
 
 
 @pytest.mark.asyncio

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from station.runtime import frame_log
 from station.session.records.view import SessionView
 from station.session.runner import SessionRunner
 from station.session.spec.config import load
@@ -38,12 +39,11 @@ PINNED_COMMANDS = {
 }
 
 
-def commands_sent(frames: Path) -> tuple[str, int]:
+def commands_sent(folder: Path) -> tuple[str, int]:
     """The MOTOR_CMDs a session folder's frame log says the station sent, as a fingerprint
     (the first 16 hex digits of a SHA-256 over their vehicle times and commands) and a count."""
     digest, count = hashlib.sha256(), 0
-    for line in frames.read_text().splitlines():
-        record = json.loads(line)
+    for record in frame_log.records(folder):
         if record.get("dir") == "tx" and record.get("msg") == "MOTOR_CMD":
             digest.update(f"{record['vehicle_t']:.4f} {record['commands']}\n".encode())
             count += 1
@@ -76,8 +76,8 @@ async def test_in_process_and_pty_fly_the_same_session(name: str, tmp_path: Path
     truth = (in_process.folder / "truth.jsonl").read_bytes()
     assert len(truth.splitlines()) > 500
     assert truth == (pty.folder / "truth.jsonl").read_bytes()
-    assert commands_sent(in_process.folder / "frames.jsonl") == PINNED_COMMANDS[name]
-    assert commands_sent(pty.folder / "frames.jsonl") == PINNED_COMMANDS[name]
+    assert commands_sent(in_process.folder) == PINNED_COMMANDS[name]
+    assert commands_sent(pty.folder) == PINNED_COMMANDS[name]
     summaries = [json.loads((r.folder / "summary.json").read_text()) for r in (in_process, pty)]
     assert _comparable(summaries[0]) == _comparable(summaries[1])
     assert summaries[0]["vehicle"]["lockstep"] == summaries[1]["vehicle"]["lockstep"]

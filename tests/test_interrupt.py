@@ -5,6 +5,7 @@ import json
 import signal
 import time
 
+from station.runtime import frame_log
 from station.runtime.sim_process import SimProcess
 from tests.session_helpers import session_folder, station_run_to_first_leg
 
@@ -29,7 +30,7 @@ def test_ctrl_c_mid_session_disarms_the_vehicle_and_keeps_the_session_folder(tmp
     folder = session_folder(lines)
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["error"] == "interrupted by the operator (Ctrl-C)" and not summary["passed"]
-    frames = [json.loads(ln) for ln in (folder / "frames.jsonl").read_text().splitlines()]
+    frames = list(frame_log.records(folder))
     assert sum(f["dir"] == "tx" and f["msg"] == "MOTOR_CMD" for f in frames) > 20
     ticks = [json.loads(ln) for ln in truth_file.read_text().splitlines()[1:]]
     assert ticks[-1]["mode"] == "DISARMED"

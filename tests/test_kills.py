@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from station.runtime import frame_log
 from station.session.control.planning_pool import PLANNER_NAME
 from tests.processes import children
 from tests.session_helpers import session_folder, station_process, station_run_to_first_leg
@@ -44,10 +45,10 @@ def _kill_child(station_pid: int, marker: str, deadline_s: float = 30.0) -> None
 
 
 def _frames(folder: Path) -> list[dict]:
-    """frames.jsonl, every line whole and valid JSON."""
-    text = (folder / "frames.jsonl").read_text()
-    assert text.endswith("\n")
-    return [json.loads(line) for line in text.splitlines()]
+    """frames.bin, every record whole."""
+    contents = frame_log.read(folder)
+    assert not contents.cut_off
+    return [frame.record() for frame in contents.frames]
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="reads /proc")
@@ -120,7 +121,7 @@ def test_a_results_folder_that_fills_up_stops_the_session_in_one_line(tmp_path) 
         assert "Traceback" not in out
         stopped = [ln for ln in out.splitlines() if "session stopped:" in ln]
         assert len(stopped) == 1, out
-        assert "cannot write frames.jsonl: No space left on device" in stopped[0]
+        assert "cannot write frames.bin: No space left on device" in stopped[0]
         assert "the folder took no summary: No space left on device" in out
         (folder,) = full.iterdir()
         frames = _frames(folder)  # every line it kept is whole

@@ -3,13 +3,13 @@ LinkError that names it, a malformed frame is counted and survived, the motors a
 to zero while the port still takes it, and the frame log stays whole."""
 
 import asyncio
-import json
 import os
 import socket
 
 import pytest
 
 import protocol as p
+from station.runtime import frame_log
 from station.runtime.frame_log import FrameLog
 from station.runtime.link import VehicleLink
 from station.session.runner import FINAL_HELLO_TIMEOUT_S
@@ -160,7 +160,7 @@ async def test_garbage_and_damaged_frames_are_counted_and_survived() -> None:
 
 
 async def test_a_silent_vehicle_is_one_error_and_still_hears_the_motors_zeroed(tmp_path) -> None:
-    log_path = tmp_path / "frames.jsonl"
+    log_path = tmp_path / "frames.bin"
     async with scripted_vehicle(hello_ack=FAST) as (vehicle, port):
         link = await _open(port, FrameLog(log_path))
         await link.handshake()
@@ -175,7 +175,7 @@ async def test_a_silent_vehicle_is_one_error_and_still_hears_the_motors_zeroed(t
         await _until(lambda: len(vehicle.heard_of(p.Arm)) == 2)
         assert vehicle.heard_of(p.MotorCmd)[-1] == p.MotorCmd((0,) * 6)
         assert vehicle.heard_of(p.Arm)[-1] == p.Arm(False)
-    records = [json.loads(line) for line in log_path.read_text().splitlines()]
+    records = list(frame_log.records(log_path))
     assert [r["msg"] for r in records if r["dir"] == "tx"][-2:] == ["MOTOR_CMD", "ARM"]
 
 

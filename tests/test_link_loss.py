@@ -6,6 +6,7 @@ import json
 import time
 from pathlib import Path
 
+from station.runtime import frame_log
 from station.runtime.sim_process import SimProcess
 from tests.processes import resume, stop
 from tests.session_helpers import session_folder, station_run_to_first_leg
@@ -35,7 +36,7 @@ def test_a_vehicle_silent_mid_session_stops_it_by_name_and_is_disarmed(tmp_path)
     folder = session_folder(lines)
     summary = json.loads((folder / "summary.json").read_text())
     assert "vehicle silent" in summary["error"] and not summary["passed"]
-    frames = [json.loads(ln) for ln in (folder / "frames.jsonl").read_text().splitlines()]
+    frames = list(frame_log.records(folder))
     sent = [f for f in frames if f["dir"] == "tx"]
     assert len(sent) > 100  # the leg streamed before the silence, and all of it was kept
     assert [f["msg"] for f in sent[-2:]] == ["MOTOR_CMD", "ARM"]

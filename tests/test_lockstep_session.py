@@ -10,6 +10,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from station.runtime import frame_log
 from station.runtime.sim_process import SimProcess
 from tests.processes import children, resume, stop
 from tests.session_helpers import session_folder, station_run_to_first_leg
@@ -134,7 +135,7 @@ def test_asking_lockstep_of_a_vehicle_that_does_not_offer_it_is_one_line(tmp_pat
     folder = next(tmp_path.iterdir())  # kept, with what was said
     summary = json.loads((folder / "summary.json").read_text())
     assert "does not offer lockstep" in summary["error"]
-    assert (folder / "frames.jsonl").read_text().count('"HELLO_ACK"') >= 1
+    assert sum(f["msg"] == "HELLO_ACK" for f in frame_log.records(folder)) >= 1
 
 
 def test_a_port_vehicle_that_offers_lockstep_is_engaged_and_let_go(tmp_path) -> None:

@@ -214,7 +214,7 @@ def test_the_folder_is_a_session_folder_show_reads(tmp_path) -> None:
     flown = fly(tmp_path, {"t": 0.5, "surge": 0.4}, {"t": 4.0, "quit": True})
     assert flown.run.returncode == 0, flown.text
     for name in (
-        "frames.jsonl",
+        "frames.bin",
         "telemetry.csv",
         "session.mcap",
         "truth.jsonl",

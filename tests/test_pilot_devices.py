@@ -18,6 +18,7 @@ import pytest
 from station.hand.faults import parse_fault
 from station.hand.keys_app import SessionThread, fly_with_test_pilot
 from station.hand.session import HandSession, PilotOptions, PilotResult
+from station.runtime import frame_log
 from station.runtime.lockstep import lockstep_loop_factory
 from tests.pilot_helpers import Flown, heading_deg
 from tests.session_helpers import ROOT
@@ -322,7 +323,7 @@ def test_a_watchdog_trip_stops_the_commands_until_the_pilot_centres_and_it_re_ar
     # in the order the station heard and sent them: from the first STATUS saying FAILSAFE
     # to the ARM that re-arms, HEARTBEAT only (the station's clock estimate is not used,
     # for the stall is what shifts it)
-    frames = [json.loads(line) for line in (result.folder / "frames.jsonl").open()]
+    frames = list(frame_log.records(result.folder))
     heard = next(i for i, f in enumerate(frames) if f.get("mode") == "FAILSAFE")
     rearm = next(i for i, f in enumerate(frames) if i > heard and f["msg"] == "ARM")
     sent = {f["msg"] for f in frames[heard:rearm] if f["dir"] == "tx"}

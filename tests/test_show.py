@@ -39,13 +39,13 @@ def test_show_prints_the_summary_and_draws_the_pictures_again(park_folder, tmp_p
 
 
 def test_show_reads_a_folder_a_crash_cut_off(park_folder, tmp_path, capsys):
-    """No summary, frames.jsonl and telemetry.csv ending mid-line, session.mcap without its
+    """No summary, frames.bin ending mid-record, telemetry.csv mid-line, session.mcap without its
     summary: each said in one line, the pictures drawn from what is whole."""
     folder = tmp_path / park_folder.name
     shutil.copytree(park_folder, folder)
     for name in ("summary.json", "summary.txt", "session.png"):
         (folder / name).unlink()
-    for name in ("frames.jsonl", "telemetry.csv", "session.mcap"):
+    for name in ("frames.bin", "telemetry.csv", "session.mcap"):
         data = (folder / name).read_bytes()
         cut = len(data) * 2 // 3
         while data[cut - 1 : cut] == b"\n":  # mid-line, as a crash cuts it
@@ -54,10 +54,10 @@ def test_show_reads_a_folder_a_crash_cut_off(park_folder, tmp_path, capsys):
     assert main(["show", str(folder)]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == "session large-maneuver: no summary (it did not finish)"
-    assert lines[1].endswith("frames in frames.jsonl")
+    assert lines[1].endswith("frames in frames.bin")
     notes = [ln for ln in lines if ln.startswith("note: ")]
     assert any("no summary.json" in n for n in notes)
-    assert any(n.startswith("note: frames.jsonl ends in a line cut off") for n in notes)
+    assert any(n.startswith("note: frames.bin ends in a record cut off") for n in notes)
     assert any(n.startswith("note: telemetry.csv ends in a line cut off") for n in notes)
     assert any(n.startswith("note: session.mcap was cut off before its summary") for n in notes)
     assert (folder / "session.png").exists() and (folder / "path.png").exists()

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from station.runtime import frame_log
 from station.runtime.sim_process import SimProcess
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -52,7 +53,7 @@ def test_a_session_flies_signed_on_its_embedded_vehicle_and_the_key_is_nowhere(t
     assert run.returncode == 0, run.stdout + run.stderr
     assert "auth_failures 0" in run.stdout and "vehicle_rx_bad_frames 0" in run.stdout
     (folder,) = (tmp_path / "out").iterdir()
-    frames = [json.loads(x) for x in (folder / "frames.jsonl").read_text().splitlines()]
+    frames = list(frame_log.records(folder))
     assert frames[0]["msg"] == "HELLO_SIGNED" and frames[0]["key_id"] == 1
     assert any(f["msg"] == "HELLO_ACK_SIGNED" for f in frames)
     for path in folder.iterdir():
@@ -107,9 +108,7 @@ def test_a_session_file_names_its_key_and_its_copy_keeps_the_path(tmp_path) -> N
     (folder,) = (tmp_path / "out").iterdir()
     kept = (folder / "session.toml").read_text()
     assert str(tmp_path / "k") in kept and key.hex() not in kept
-    assert (
-        json.loads((folder / "frames.jsonl").read_text().splitlines()[0])["msg"] == "HELLO_SIGNED"
-    )
+    assert next(frame_log.records(folder))["msg"] == "HELLO_SIGNED"
 
 
 def test_watch_and_identify_take_the_key_too(tmp_path) -> None:

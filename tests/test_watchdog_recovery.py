@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from station.runtime import frame_log
 from tests.processes import resume, stop
 from tests.session_helpers import (
     TIME_SCALE,
@@ -50,16 +51,15 @@ def _into_the_leg(wall_s: float) -> Callable[[Path], None]:
 
 def _after_the_script(script_s: float) -> Callable[[Path], None]:
     """Once the station has streamed `script_s` of vehicle time past its first non-zero
-    command (read from its frame log, flushed line by line): the props are spinning down."""
+    command (read from its frame log, written frame by frame): the props are spinning down."""
 
     def wait(folder: Path) -> None:
-        log = folder / "frames.jsonl"
+        log = folder / "frames.bin"
         first = None
         deadline = time.monotonic() + 120  # a bound on waiting, not a timing claim
         while time.monotonic() < deadline:
-            whole = log.read_text().rpartition("\n")[0]  # not a line still being written
-            for line in whole.splitlines():
-                r = json.loads(line)
+            for frame in frame_log.read(log).frames:  # not a record still being written
+                r = frame.record()
                 if r["dir"] != "tx" or r["msg"] != "MOTOR_CMD":
                     continue
                 if first is None and any(r["commands"]):

@@ -31,6 +31,7 @@ from ..planning.axes import AXES
 from ..planning.bracket_cycles import direct_axes
 from ..planning.poses import pose_matrix
 from ..planning.prop_specs import VehicleProfile
+from ..runtime.frame_log import FILE_NAME as FRAME_LOG
 from ..runtime.frame_log import FrameLog
 from ..runtime.link import VehicleLink
 from ..runtime.ports import in_process_url
@@ -246,7 +247,7 @@ class HandSession:
         link = VehicleLink(
             port,
             DEFAULT_BAUD,
-            FrameLog(self.folder / "frames.jsonl", self.writes.fail),
+            FrameLog(self.folder / FRAME_LOG, self.writes.fail),
             lockstep=options.clock != "real-time",
             key=options.key,
         )

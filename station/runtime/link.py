@@ -150,7 +150,9 @@ class VehicleLink:
         # until the next one, which takes them in the same write (one pty write, not two)
         self._outbox: list[bytes] = []
         # in lockstep, what came in since the last grant: handed on when SIM_CLOCK says when
-        self._arrived: list[tuple[Received, bytes]] = []
+        # in lockstep, what came in while the vehicle ran a grant: each message, its wire
+        # bytes and (signed) its payload as version 1 carries it
+        self._arrived: list[tuple[Received, bytes, bytes | None]] = []
 
     @property
     def engaged(self) -> bool:
@@ -337,15 +339,17 @@ class VehicleLink:
         if signing is not None and signing.in_session:
             assert signing.sender is not None
             seq = self.seq.take()
-            wire = signing.sender.sign(seq, int(message.TYPE), message.pack())
+            payload = message.pack()
+            wire = signing.sender.sign(seq, int(message.TYPE), payload)
         else:
             seq, wire = self.seq.frame(message)
+            payload = None
         if self.stepper is not None:
             self._outbox.append(wire)
         else:
             self._writer.write(wire)
         self.stats.frames_sent += 1
-        self._on_wire("tx", seq, message, self.clock.now(), wire)
+        self._on_wire("tx", seq, message, self.clock.now(), wire, payload)
         return seq
 
     async def send_and_wait(
@@ -473,20 +477,22 @@ class VehicleLink:
         """In-band bytes: in lockstep they came in while the vehicle ran a grant, and are
         handed on once its SIM_CLOCK says where its clock stands."""
         raw = self._tap.feed_raw(data)
+        payloads: list[bytes | None]
         if self.signing is not None:
-            messages, raw = self._verified(self.stream.decoder.feed(data), raw)
+            messages, raw, payloads = self._verified(self.stream.decoder.feed(data), raw)
         else:
             messages = self.stream.feed(data)
+            payloads = [None] * len(messages)
         if self.stepper is not None:
-            self._arrived += zip(messages, raw, strict=True)
+            self._arrived += zip(messages, raw, payloads, strict=True)
             return
         self._last_rx = now
-        for msg, wire in zip(messages, raw, strict=True):
-            self._dispatch(msg, now, wire)
+        for msg, wire, payload in zip(messages, raw, payloads, strict=True):
+            self._dispatch(msg, now, wire, payload)
 
     def _verified(
         self, frames: list[p.Frame], raw: list[bytes]
-    ) -> tuple[list[Received], list[bytes]]:
+    ) -> tuple[list[Received], list[bytes], list[bytes | None]]:
         """A signed session's frames, each verified and decoded; one that fails goes to the
         frame log as such (nothing recorded is lost) and no further. A HELLO_ACK_SIGNED that
         fails wakes the handshake, which says so."""
@@ -494,6 +500,7 @@ class VehicleLink:
         assert signing is not None
         messages: list[Received] = []
         kept: list[bytes] = []
+        payloads: list[bytes | None] = []
         for frame, wire in zip(frames, raw, strict=True):
             taken = signing.incoming(frame)
             if taken is None:
@@ -507,7 +514,8 @@ class VehicleLink:
             except p.ProtocolError as err:
                 messages.append(p.Undecodable(taken, err))
             kept.append(wire)
-        return messages, kept
+            payloads.append(taken.payload)
+        return messages, kept, payloads
 
     def _out_of_band(self, frame: p.Frame) -> None:
         """A SIM_CLOCK: the vehicle's answer to SIM_LOCKSTEP or to a grant. Anything else
@@ -531,12 +539,24 @@ class VehicleLink:
         arrived, self._arrived = self._arrived, []
         if arrived:
             self._last_rx = now
-        for m, wire in arrived:
-            self._dispatch(m, now, wire)
+        for m, wire, payload in arrived:
+            self._dispatch(m, now, wire, payload)
 
-    def _on_wire(self, direction: str, seq: int, msg: Received, vt: float, wire: bytes) -> None:
-        """An in-band frame sent or received: into the frame log and to each wire listener."""
-        self.log.write(direction, seq, msg, vt)
+    def _on_wire(
+        self,
+        direction: str,
+        seq: int,
+        msg: Received,
+        vt: float,
+        wire: bytes,
+        payload: bytes | None = None,
+    ) -> None:
+        """An in-band frame sent or received: into the frame log and to each wire listener.
+        `payload`: the message's as version 1 carries it, where `wire` is signed (else it is
+        the wire frame's own)."""
+        if payload is None:
+            payload = wire[p.HEADER_SIZE : -p.CRC_SIZE]
+        self.log.write(direction, seq, msg, vt, payload)
         for listener in self._wire_listeners:
             listener(direction, seq, msg, vt, wire)
 
@@ -544,7 +564,9 @@ class VehicleLink:
         self.stats.undecodable += 1
         self._on_wire("rx", msg.frame.seq, msg, self.clock.now(), msg.frame.to_bytes())
 
-    def _dispatch(self, msg: Received, received_at: float, wire: bytes) -> None:
+    def _dispatch(
+        self, msg: Received, received_at: float, wire: bytes, payload: bytes | None = None
+    ) -> None:
         if isinstance(msg, p.Undecodable):  # counted and survived, never fatal
             self._undecodable(msg)
             self._answer_waiters(msg)  # the handshake names a HELLO_ACK it cannot read
@@ -559,7 +581,7 @@ class VehicleLink:
             else:
                 self.pose = msg
         vt = self.clock.now()
-        self._on_wire("rx", wire[3], msg, vt, wire)  # SYNC1 SYNC2 LEN SEQ
+        self._on_wire("rx", wire[3], msg, vt, wire, payload)  # SYNC1 SYNC2 LEN SEQ
         self._answer_waiters(msg)
         for listener in self._listeners:
             listener(msg, vt)

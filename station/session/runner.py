@@ -32,6 +32,7 @@ from ..identify.props_seen import load_the_props_fit, props_seen, props_seen_eac
 from ..planning.errors import PlanningError
 from ..planning.poses import errors, relative_gamma
 from ..planning.prop_specs import VehicleProfile
+from ..runtime.frame_log import FILE_NAME as FRAME_LOG
 from ..runtime.frame_log import FrameLog
 from ..runtime.link import CLOCK_CHOICES, VehicleLink
 from ..runtime.ports import in_process_url
@@ -422,7 +423,7 @@ class SessionRunner:
             link = VehicleLink(
                 port,
                 self.session.baud,
-                FrameLog(self.folder / "frames.jsonl", self.writes.fail),
+                FrameLog(self.folder / FRAME_LOG, self.writes.fail),
                 lockstep=self.clock_choice != "real-time",
                 key=self.key,
             )

@@ -13,10 +13,11 @@ import numpy as np
 
 from scamp_cli.json_documents import JsonObject
 
+from ...runtime import frame_log
 from .plots import Marks, Telemetry, marks_from, path_figure, session_figure, telemetry_from
 
 #: the files a session folder may hold; one of the first three makes a folder a session's
-SESSION_FILES = ("frames.jsonl", "telemetry.csv", "summary.json", "session.toml")
+SESSION_FILES = (frame_log.FILE_NAME, "telemetry.csv", "summary.json", "session.toml")
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
@@ -32,12 +33,12 @@ class SessionFolder:
     summary_text: str | None
     telemetry: Telemetry
     truth: np.ndarray | None  # (n, 4): t, x, y, z, where the emulator's truth log is
-    frames: int  # whole lines of frames.jsonl
+    frames: int  # whole records of frames.bin
     notes: list[str] = field(default_factory=list)  # what is missing or cut off
 
     @classmethod
     def read(cls, path: Path, checked: bool = True) -> SessionFolder:
-        """`checked`: also read frames.jsonl line by line and session.mcap's ending, for
+        """`checked`: also read frames.bin record by record and session.mcap's ending, for
         what a crash cut off (`show`); a session that just wrote its folder reads only what
         its pictures need."""
         if not path.exists():
@@ -54,7 +55,7 @@ class SessionFolder:
         summary_text = text_path.read_text() if text_path.exists() else None
         name = str(summary["session"]) if summary else path.name.rsplit("-", 2)[0]
         telemetry = _telemetry(path, notes)
-        frames = _count_lines(path / "frames.jsonl", notes) if checked else 0
+        frames = _count_frames(path / frame_log.FILE_NAME, notes) if checked else 0
         truth = _truth(path, notes)
         if checked:
             _check_mcap(path / "session.mcap", notes)
@@ -132,18 +133,19 @@ def _whole_lines(f: Path, notes: list[str]) -> list[str]:
     return lines
 
 
-def _count_lines(f: Path, notes: list[str]) -> int:
+def _count_frames(f: Path, notes: list[str]) -> int:
     if not f.exists():
         notes.append(f"no {f.name}")
         return 0
-    lines = _whole_lines(f, notes)
-    for n, line in enumerate(lines, 1):
-        try:
-            json.loads(line)
-        except ValueError:
-            notes.append(f"{f.name} line {n} is not JSON: read up to it")
-            return n - 1
-    return len(lines)
+    try:
+        contents = frame_log.read(f)
+    except frame_log.FrameLogError as err:
+        notes.append(str(err))
+        return 0
+    n = len(contents.frames)
+    if contents.cut_off:
+        notes.append(f"{f.name} ends in a record cut off (after frame {n}): read up to it")
+    return n
 
 
 def _telemetry(path: Path, notes: list[str]) -> Telemetry:

@@ -127,6 +127,22 @@ def nanoseconds(vehicle_t: float, start_ns: int = 0) -> int:
     return start_ns + max(0, round(vehicle_t * 1e9))
 
 
+_TICK_START = b'{"t": '
+
+
+def _truth_time(line: bytes) -> float | None:
+    """A truth log line's vehicle time, read off its start (a tick's line begins with it:
+    json.dumps keeps the record's order), without decoding the rest: one in every two or
+    three lines is drawn. None for the header, or a line that is not a tick's."""
+    if not line.startswith(_TICK_START):
+        return None
+    end = line.find(b",", len(_TICK_START))
+    try:
+        return float(line[len(_TICK_START) : end])
+    except ValueError:
+        return None
+
+
 def _timestamp(ns: int) -> Timestamp:
     return Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
 
@@ -417,22 +433,26 @@ class FoxgloveRecord:
         self._truth_at += len(data)
         lines = (self._truth_rest + data).split(b"\n")
         self._truth_rest = lines.pop()  # a line not yet whole
-        skipped: dict[str, Any] | None = None
+        skipped: bytes | None = None
         for line in lines:
-            try:
-                record = json.loads(line)
-            except ValueError:
-                continue
-            t = record.get("t") if isinstance(record, dict) else None
-            if not isinstance(t, (int, float)):
-                continue  # the header
+            t = _truth_time(line)
+            if t is None:
+                continue  # the header, or a line that is not a tick's
             if t - self._truth_t < TRUTH_EVERY_S:
-                skipped = record
+                skipped = line
                 continue
             skipped = None
-            self._truth_out(record)
+            self._truth_line_out(line)
         if to_the_end and skipped is not None:  # where the vehicle ended
-            self._truth_out(skipped)
+            self._truth_line_out(skipped)
+
+    def _truth_line_out(self, line: bytes) -> None:
+        try:
+            record = json.loads(line)
+        except ValueError:
+            return
+        if isinstance(record, dict):
+            self._truth_out(record)
 
     def _truth_out(self, record: dict[str, Any]) -> None:
         t = float(record["t"])

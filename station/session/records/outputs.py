@@ -1,4 +1,4 @@
-"""The session folder: frames.jsonl (written by the link), telemetry.csv, session.mcap
+"""The session folder: frames.bin (written by the link), telemetry.csv, session.mcap
 (written by the Foxglove record), the pictures and the summary."""
 
 from __future__ import annotations
