@@ -21,6 +21,9 @@ MIN_MOVING = 5.0  # command units: a flight that never commanded more has nothin
 LAG_AT_BOUND_S = 0.005  # a lag fitted this small sits at its bound (0): the props follow
 #: at once, and the lag's uncertainty (the fit's slope there is flat) means nothing
 MAX_SIGMA_S = {"delay": 0.1, "lag": 0.5}  # past these a fit cannot tell the figure
+#: command units: a fit whose residual is this small explains every STATUS exactly (whole
+#: units of speed carry 0.29 of rounding alone): no other start can do better
+EXACT_RMS = 0.05
 
 
 @dataclass(frozen=True, slots=True)
@@ -194,6 +197,7 @@ def _fit(
         out: np.ndarray = ((predicted(x) - sv) * mask).ravel()
         return out
 
+    n = max(1, int(mask.sum()))
     best = None
     for lag0 in (0.05, 0.3, 0.8):
         fit = least_squares(
@@ -205,8 +209,12 @@ def _fit(
         )
         if best is None or fit.cost < best.cost:
             best = fit
+        if math.sqrt(2 * best.cost / n) < EXACT_RMS:
+            # props with no lag follow integer commands to the unit: the fit is exact, and
+            # the true delay sits on a kink of the interpolation, where each start takes
+            # its 200 evaluations to settle (3 s each); the others cannot do better
+            break
     assert best is not None
-    n = max(1, int(mask.sum()))
     sigma2 = max(2 * best.cost / max(1, n - 2), 1 / 12)
     try:
         cov = np.linalg.inv(best.jac.T @ best.jac) * sigma2
