@@ -160,3 +160,13 @@ def test_show_frames_prints_each_record_as_a_json_line(tmp_path) -> None:
     )  # fmt: skip
     assert missing.returncode == 2
     assert missing.stderr.count("\n") == 1 and "has no frames.bin" in missing.stderr
+
+
+def test_show_frames_prints_an_older_folders_frames_jsonl_as_it_is(tmp_path) -> None:
+    line = '{"wall": 1.5, "vehicle_t": 0.0, "dir": "tx", "seq": 0, "msg": "HELLO"}\n'
+    (tmp_path / "frames.jsonl").write_text(line * 2)
+    shown = subprocess.run(
+        [sys.executable, "-m", "station", "show", str(tmp_path), "--frames"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert shown.returncode == 0 and shown.stdout == line * 2, shown.stderr

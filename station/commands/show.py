@@ -41,11 +41,16 @@ def summary_text(folder: SessionFolder) -> str:
 
 
 def print_frames(folder: Path) -> int:
-    """frames.bin as JSON lines on stdout; a folder without one, or a file that is not one,
+    """frames.bin as JSON lines on stdout (a folder from before frames.bin: its frames.jsonl
+    as it is, the same lines); a folder without either, or a file that is not a frame log,
     in one line on stderr."""
     try:
         contents = frame_log.read(folder)
     except FileNotFoundError:
+        older = folder / "frames.jsonl"
+        if older.is_file():
+            sys.stdout.write(older.read_text(errors="replace"))
+            return EXIT_PASSED
         print(f"scamp-station show: {folder} has no {frame_log.FILE_NAME}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (frame_log.FrameLogError, OSError) as err:

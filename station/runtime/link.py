@@ -149,9 +149,8 @@ class VehicleLink:
         # in lockstep, frames written since the last grant: the vehicle's clock stands still
         # until the next one, which takes them in the same write (one pty write, not two)
         self._outbox: list[bytes] = []
-        # in lockstep, what came in since the last grant: handed on when SIM_CLOCK says when
-        # in lockstep, what came in while the vehicle ran a grant: each message, its wire
-        # bytes and (signed) its payload as version 1 carries it
+        # in lockstep, what came in since the last grant, handed on when SIM_CLOCK says when:
+        # each message, its wire bytes and (signed) its payload as version 1 carries it
         self._arrived: list[tuple[Received, bytes, bytes | None]] = []
 
     @property
