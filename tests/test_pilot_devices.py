@@ -79,9 +79,9 @@ SCREEN_SIM_ARGS = ("--watchdog-ms", "2000")
 
 
 def _fly(
-    tmp_path: Path, source: object, faults: tuple[str, ...] = ()
+    tmp_path: Path, source: object, faults: tuple[str, ...] = (), time_scale: int = TIME_SCALE
 ) -> tuple[HandSession, PilotResult]:
-    session = HandSession(_options(tmp_path, faults))
+    session = HandSession(_options(tmp_path, faults, time_scale))
     with asyncio.Runner(loop_factory=lockstep_loop_factory) as runner:
         result = runner.run(session.run(source))  # type: ignore[arg-type]
     return session, result
@@ -251,13 +251,15 @@ def test_the_gamepad_sticks_fly_the_vehicle_and_unplugging_it_is_a_lost_input(
             await asyncio.sleep(0.2)
             pad.axis(3, 32767)  # right stick full right: yaw at its top
             pad.axis(1, -16384)  # left stick half up: surge forward
-            await asyncio.sleep(1.5)
+            await asyncio.sleep(3.0)
             pad.axis(3, 1000)  # inside the deadzone: centred
             pad.axis(1, 0)
             await asyncio.sleep(0.5)
             pad.unplug()
 
-    _, result = _fly(tmp_path, Hands())
+    # in real time, as the keys' screen flies: at twice real time a 250 ms stall of this
+    # loaded machine now and then tripped the watchdog mid-demand (no turn at all in CI)
+    _, result = _fly(tmp_path, Hands(), time_scale=1)
     assert result.exit_status == 1 and result.ended.startswith("input lost"), result.lines
     flown = Flown(None, result.folder)  # type: ignore[arg-type]
     steps = [d for d in flown.demands() if d["event"] == "sticks"]
@@ -267,8 +269,15 @@ def test_the_gamepad_sticks_fly_the_vehicle_and_unplugging_it_is_a_lost_input(
     rows = flown.truth()
     assert any(r["mode"] == "FAILSAFE" for r in rows)  # the watchdog starved once unplugged
     assert rows[-1]["mode"] == "DISARMED"
-    turned = _between(flown, full["vehicle_t"] + 2.0, full["vehicle_t"] + 4.0)
-    assert 0.5 * 2 * ROT_TOP_DEG_S < turned < 1.15 * 2 * ROT_TOP_DEG_S  # as above: real time
+    # from the full stick to its centring, once the props' delay and lag settled (1.5 s), at
+    # about its top rate (as above: real time)
+    pressed = full["vehicle_t"]
+    centred = next(
+        d["vehicle_t"] for d in steps if d["vehicle_t"] > pressed and d["sticks"]["yaw"] == 0.0
+    )
+    assert centred - pressed > 2.5
+    rate = _between(flown, pressed + 1.5, centred) / (centred - pressed - 1.5)
+    assert 0.5 * ROT_TOP_DEG_S < rate < 1.15 * ROT_TOP_DEG_S, rate
 
 
 def test_the_gamepad_quit_button_ends_the_flight(tmp_path, pad) -> None:
