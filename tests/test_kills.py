@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import time
 from pathlib import Path
@@ -103,7 +104,8 @@ def _tiny_folder(path: Path, size: str) -> bool:
 def test_a_results_folder_that_fills_up_stops_the_session_in_one_line(tmp_path) -> None:
     """The disk fills mid-session: the station stops with the props zeroed and the vehicle
     disarmed (its truth log, on a disk with room, ends so), says which file the folder
-    refused, prints the summary it could not write, and exits 2."""
+    refused (whichever met the full disk first), prints the summary it could not write,
+    and exits 2."""
     import subprocess
 
     from station.runtime.sim_process import SimProcess
@@ -121,7 +123,12 @@ def test_a_results_folder_that_fills_up_stops_the_session_in_one_line(tmp_path) 
         assert "Traceback" not in out
         stopped = [ln for ln in out.splitlines() if "session stopped:" in ln]
         assert len(stopped) == 1, out
-        assert "cannot write frames.bin: No space left on device" in stopped[0]
+        # whichever of the files written as the session goes met the full disk first
+        assert re.search(
+            r"cannot write (frames\.bin|telemetry\.csv|session\.mcap): "
+            "No space left on device",
+            stopped[0],
+        ), stopped[0]
         assert "the folder took no summary: No space left on device" in out
         (folder,) = full.iterdir()
         frames = _frames(folder)  # every line it kept is whole
