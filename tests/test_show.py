@@ -3,12 +3,14 @@ are one line and exit status 2."""
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
 import pytest
 
 from station.commands.main import main
+from station.runtime import frame_log
 from tests.session_helpers import run_session
 
 
@@ -36,6 +38,27 @@ def test_show_prints_the_summary_and_draws_the_pictures_again(park_folder, tmp_p
         png = (folder / name).read_bytes()
         assert png.startswith(b"\x89PNG") and len(png) > 20_000
     assert "note:" not in out  # a whole folder: nothing missing
+
+
+def test_show_reads_a_folder_an_older_station_wrote_with_frames_jsonl(
+    park_folder, tmp_path, capsys
+):
+    """A folder from before frames.bin holds frames.jsonl: `show` counts its lines, and
+    `show --frames` prints them as they are."""
+    folder = tmp_path / park_folder.name
+    shutil.copytree(park_folder, folder)
+    for name in ("summary.json", "summary.txt"):  # a crash: the summary says the count
+        (folder / name).unlink()
+    records = list(frame_log.records(folder))
+    older = "".join(json.dumps(r, default=list) + "\n" for r in records)
+    (folder / "frames.jsonl").write_text(older)
+    (folder / "frames.bin").unlink()
+    assert main(["show", str(folder), "--no-plots"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1].endswith(f"; {len(records)} frames in frames.jsonl"), lines
+    assert not any("frames" in ln for ln in lines if ln.startswith("note: ")), lines
+    assert main(["show", str(folder), "--frames"]) == 0
+    assert capsys.readouterr().out == older
 
 
 def test_show_reads_a_folder_a_crash_cut_off(park_folder, tmp_path, capsys):

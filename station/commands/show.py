@@ -13,7 +13,7 @@ from pathlib import Path
 from scamp_cli import EXIT_BAD_INPUT, EXIT_PASSED
 
 from ..runtime import frame_log
-from ..session.records.folder import FolderError, SessionFolder
+from ..session.records.folder import OLDER_FRAME_LOG, FolderError, SessionFolder
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
@@ -35,7 +35,7 @@ def summary_text(folder: SessionFolder) -> str:
     if len(t):
         lines.append(
             f"{len(t)} POSEs recorded, vehicle time {t[0]:.2f} s to {t[-1]:.2f} s; "
-            f"{folder.frames} frames in {frame_log.FILE_NAME}"
+            f"{folder.frames} frames in {folder.frames_file}"
         )
     return "\n".join(lines)
 
@@ -47,7 +47,7 @@ def print_frames(folder: Path) -> int:
     try:
         contents = frame_log.read(folder)
     except FileNotFoundError:
-        older = folder / "frames.jsonl"
+        older = folder / OLDER_FRAME_LOG
         if older.is_file():
             sys.stdout.write(older.read_text(errors="replace"))
             return EXIT_PASSED

@@ -18,6 +18,7 @@ from .plots import Marks, Telemetry, marks_from, path_figure, session_figure, te
 
 #: the files a session folder may hold; one of the first three makes a folder a session's
 SESSION_FILES = (frame_log.FILE_NAME, "telemetry.csv", "summary.json", "session.toml")
+OLDER_FRAME_LOG = "frames.jsonl"  # the frame log of a folder an older station wrote
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
@@ -35,6 +36,7 @@ class SessionFolder:
     truth: np.ndarray | None  # (n, 4): t, x, y, z, where the emulator's truth log is
     frames: int  # whole records of frames.bin
     notes: list[str] = field(default_factory=list)  # what is missing or cut off
+    frames_file: str = frame_log.FILE_NAME  # frames.jsonl in a folder an older station wrote
 
     @classmethod
     def read(cls, path: Path, checked: bool = True) -> SessionFolder:
@@ -55,11 +57,20 @@ class SessionFolder:
         summary_text = text_path.read_text() if text_path.exists() else None
         name = str(summary["session"]) if summary else path.name.rsplit("-", 2)[0]
         telemetry = _telemetry(path, notes)
-        frames = _count_frames(path / frame_log.FILE_NAME, notes) if checked else 0
+        frames_file = frame_log.FILE_NAME
+        if not (path / frames_file).exists() and (path / OLDER_FRAME_LOG).exists():
+            frames_file = OLDER_FRAME_LOG
+        frames = 0
+        if checked:
+            frames = (
+                _count_lines(path / frames_file, notes)
+                if frames_file == OLDER_FRAME_LOG
+                else _count_frames(path / frames_file, notes)
+            )
         truth = _truth(path, notes)
         if checked:
             _check_mcap(path / "session.mcap", notes)
-        return cls(path, name, summary, summary_text, telemetry, truth, frames, notes)
+        return cls(path, name, summary, summary_text, telemetry, truth, frames, notes, frames_file)
 
     def draw(self) -> list[Path]:
         """session.png and path.png in the folder, from its files (needs matplotlib)."""
@@ -131,6 +142,18 @@ def _whole_lines(f: Path, notes: list[str]) -> list[str]:
         notes.append(f"{f.name} ends in a line cut off (line {len(lines)}): read up to it")
         lines.pop()
     return lines
+
+
+def _count_lines(f: Path, notes: list[str]) -> int:
+    """The whole JSON lines of an older station's frames.jsonl."""
+    lines = _whole_lines(f, notes)
+    for n, line in enumerate(lines, 1):
+        try:
+            json.loads(line)
+        except ValueError:
+            notes.append(f"{f.name} line {n} is not JSON: read up to it")
+            return n - 1
+    return len(lines)
 
 
 def _count_frames(f: Path, notes: list[str]) -> int:
