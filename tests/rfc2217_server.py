@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import socket
 import threading
+import time
 from collections.abc import Iterator
 
 import serial
@@ -90,13 +91,24 @@ class Rfc2217Server:
         done = threading.Event()
 
         def vehicle_to_client() -> None:
+            failed = 0  # reads failed in a row
             while not done.is_set():
                 try:
                     data = port.read(port.in_waiting or 1)
+                    failed = 0
                     if data:
                         Out().write(escape(data))
-                except (OSError, serial.SerialException):
-                    break
+                except serial.SerialException:  # an OSError too: asked first
+                    # a pty now and then reports readiness and then no data (pyserial
+                    # issue 341: "device disconnected or multiple access on port?"); a
+                    # serial-over-network server keeps its client through one such read,
+                    # and lets go only of a port that keeps failing (0.5 s of them)
+                    failed += 1
+                    if failed > 20:
+                        break
+                    time.sleep(0.025)
+                except OSError:
+                    break  # the client's socket: it is gone
             done.set()
 
         reader = threading.Thread(target=vehicle_to_client, daemon=True)
