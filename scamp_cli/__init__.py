@@ -5,6 +5,8 @@ the argument types, and the package's version."""
 from __future__ import annotations
 
 import argparse
+import contextlib
+import faulthandler
 import math
 import signal
 import sys
@@ -83,14 +85,26 @@ def stop_words(sig: int | None = None) -> str:
     return "interrupted" if sig == signal.SIGINT else f"stopped by {signal.Signals(sig).name}"
 
 
+def dump_stacks_on_sigusr1() -> None:
+    """`kill -USR1 PID`: every thread's stack on stderr (faulthandler), the process going
+    on; its planning worker, forked from it, answers the same."""
+    if not hasattr(signal, "SIGUSR1"):
+        return
+    # a stderr with no file behind it (a test capturing it) has nowhere to print to
+    with contextlib.suppress(AttributeError, ValueError, OSError, RuntimeError):
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
+
+
 def exit_status_of(prog: str, body: Callable[[], int]) -> int:
     """Run a console script's body and turn however it ends into one line and its exit
     status: the one place every CLI of the project does so. A ScampError (no vehicle, a
     link that could not be opened) is bad input or nothing started (2), Ctrl-C is 130, a
     closed pipe (output into `head`) is a quiet end, and any other exception, a fault of
     the project's own, is one line naming it, its traceback kept in a file. SIGTERM and
-    SIGHUP stop it as Ctrl-C does, with 143 and 129."""
+    SIGHUP stop it as Ctrl-C does, with 143 and 129. SIGUSR1 prints where every thread of
+    it stands, to stderr, and it goes on: what a process that seems stuck is doing."""
     stop_like_ctrl_c()
+    dump_stacks_on_sigusr1()
     try:
         return body()
     except ScampError as err:

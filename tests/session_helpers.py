@@ -163,6 +163,23 @@ def station_run_to_first_leg(
     return station_to(first_leg, "run", *args, own_group=own_group)
 
 
+def communicate_or_dump(proc: subprocess.Popen[str], timeout: float) -> str:
+    """proc's output once it ends; if it has not ended in `timeout` s (a hang), the stacks
+    its every thread stands at (SIGUSR1: faulthandler, as every console script of ours
+    registers it), then it is killed and the test fails with them."""
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+        return out
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGUSR1)
+        try:
+            out, _ = proc.communicate(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+        raise AssertionError(f"still running after {timeout:g} s; where it stood:\n{out}") from None
+
+
 def session_folder(lines: list[str]) -> Path:
     """The folder a `scamp-station run` said it wrote."""
     return Path(

@@ -18,7 +18,12 @@ import pytest
 from station.runtime import frame_log
 from station.session.control.planning_pool import PLANNER_NAME
 from tests.processes import children
-from tests.session_helpers import session_folder, station_process, station_run_to_first_leg
+from tests.session_helpers import (
+    communicate_or_dump,
+    session_folder,
+    station_process,
+    station_run_to_first_leg,
+)
 
 
 def _children(pid: int) -> dict[int, str]:
@@ -56,7 +61,7 @@ def _frames(folder: Path) -> list[dict]:
 def test_a_killed_planning_worker_stops_the_session_in_one_line_and_disarmed(tmp_path) -> None:
     station = station_process("run", "park", "--out", str(tmp_path))
     _kill_child(station.pid, PLANNER_NAME)
-    out, _ = station.communicate(timeout=120)
+    out = communicate_or_dump(station, 120)  # it hung once in CI: then, where it stood
     assert station.returncode == 1, out  # the session stopped: its checks fail
     assert "Traceback" not in out
     stopped = [ln for ln in out.splitlines() if "session stopped:" in ln]

@@ -163,3 +163,16 @@ def test_sigterm_to_a_campaign_ends_its_runs_in_flight_disarmed(tmp_path) -> Non
     # every run the signal met in flight was ended and written; one that finished just
     # before it (a loaded machine reads the folders late) ended as it ended
     assert "interrupted" in endings and set(endings) <= {"interrupted", "passed", "failed"}, endings
+
+
+def test_sigusr1_prints_where_each_thread_stands_and_the_session_goes_on(tmp_path) -> None:
+    """`kill -USR1` of a station that seems stuck: every thread's stack on stderr
+    (faulthandler), and the session flies on to its end as if nothing happened."""
+    station, lines = station_run_to_first_leg("park", "--out", str(tmp_path))
+    assert station.stdout is not None
+    station.send_signal(signal.SIGUSR1)
+    lines += station.stdout.readlines()
+    assert station.wait(timeout=120) == 0, "".join(lines)
+    text = "".join(lines)
+    assert "Current thread" in text and "most recent call first" in text, text
+    assert "PASS position_error_mm" in text
