@@ -118,6 +118,11 @@ def test_a_log_a_crash_cut_off_reads_up_to_its_last_whole_record(tmp_path) -> No
     path.write_bytes(b"not a frame log")
     with pytest.raises(frame_log.FrameLogError, match="is not a SCAMP frame log"):
         frame_log.read(path)
+    damaged = bytearray(data)
+    damaged[len(frame_log.MAGIC) + size + 20] = 200  # the second record's length byte
+    path.write_bytes(bytes(damaged))
+    with pytest.raises(frame_log.FrameLogError, match="record 2 is not a frame's"):
+        frame_log.read(path)
 
 
 def test_a_write_the_disk_refuses_stops_the_log_with_every_record_before_it(tmp_path) -> None:

@@ -175,6 +175,10 @@ def read(path: str | Path) -> FrameLogContents:
         if end - at < _RECORD.size:
             return FrameLogContents(frames, True)
         kind, type_, wall, vehicle_t, seq, length = _RECORD.unpack_from(data, at)
+        if kind > (RECEIVED | UNDECODABLE) or length > p.MAX_PAYLOAD or seq > 0xFF:
+            raise FrameLogError(
+                f"{path.name}: record {len(frames) + 1} is not a frame's (the file is damaged)"
+            )
         at += _RECORD.size
         payload = data[at : at + length]
         at += length
