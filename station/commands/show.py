@@ -13,7 +13,12 @@ from pathlib import Path
 from scamp_cli import EXIT_BAD_INPUT, EXIT_PASSED
 
 from ..runtime import frame_log
-from ..session.records.folder import OLDER_FRAME_LOG, FolderError, SessionFolder
+from ..session.records.folder import (
+    OLDER_FRAME_LOG,
+    FolderError,
+    SessionFolder,
+    frames_file_of,
+)
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
@@ -44,13 +49,12 @@ def print_frames(folder: Path) -> int:
     """frames.bin as JSON lines on stdout (a folder from before frames.bin: its frames.jsonl
     as it is, the same lines); a folder without either, or a file that is not a frame log,
     in one line on stderr."""
+    if frames_file_of(folder) == OLDER_FRAME_LOG:
+        sys.stdout.write((folder / OLDER_FRAME_LOG).read_text(errors="replace"))
+        return EXIT_PASSED
     try:
         contents = frame_log.read(folder)
     except FileNotFoundError:
-        older = folder / OLDER_FRAME_LOG
-        if older.is_file():
-            sys.stdout.write(older.read_text(errors="replace"))
-            return EXIT_PASSED
         print(f"scamp-station show: {folder} has no {frame_log.FILE_NAME}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (frame_log.FrameLogError, OSError) as err:

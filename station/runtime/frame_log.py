@@ -68,28 +68,18 @@ class FrameLog:
         frame's own is taken from it)."""
         if self._fd is None:
             return
-        kind = _DIRECTIONS[direction]
+        kind, type_, tail = _DIRECTIONS[direction], 0, b""
         if isinstance(message, p.Undecodable):
-            frame = message.frame
             error = str(message.error).encode()
-            record = (
-                _RECORD.pack(
-                    kind | UNDECODABLE, frame.type, time.time(), vehicle_t,
-                    -1 if seq is None else seq, len(frame.payload),
-                )
-                + frame.payload
-                + _ERROR.pack(len(error))
-                + error
-            )  # fmt: skip
+            kind |= UNDECODABLE
+            type_, payload = message.frame.type, message.frame.payload
+            tail = _ERROR.pack(len(error)) + error
         else:
-            record = (
-                _RECORD.pack(
-                    kind, message.TYPE, time.time(), vehicle_t,
-                    -1 if seq is None else seq, len(payload),
-                )
-                + payload
-            )  # fmt: skip
-        self._put(record)
+            type_ = message.TYPE
+        head = _RECORD.pack(
+            kind, type_, time.time(), vehicle_t, -1 if seq is None else seq, len(payload)
+        )
+        self._put(head + payload + tail)
 
     def _put(self, data: bytes) -> None:
         assert self._fd is not None

@@ -57,16 +57,8 @@ class SessionFolder:
         summary_text = text_path.read_text() if text_path.exists() else None
         name = str(summary["session"]) if summary else path.name.rsplit("-", 2)[0]
         telemetry = _telemetry(path, notes)
-        frames_file = frame_log.FILE_NAME
-        if not (path / frames_file).exists() and (path / OLDER_FRAME_LOG).exists():
-            frames_file = OLDER_FRAME_LOG
-        frames = 0
-        if checked:
-            frames = (
-                _count_lines(path / frames_file, notes)
-                if frames_file == OLDER_FRAME_LOG
-                else _count_frames(path / frames_file, notes)
-            )
+        frames_file = frames_file_of(path)
+        frames = _count_frames(path / frames_file, notes) if checked else 0
         truth = _truth(path, notes)
         if checked:
             _check_mcap(path / "session.mcap", notes)
@@ -81,6 +73,14 @@ class SessionFolder:
         session_figure(self.telemetry, marks, session_png)
         path_figure(self.telemetry, self.truth, marks, path_png)
         return [session_png, path_png]
+
+
+def frames_file_of(folder: Path) -> str:
+    """The folder's frame log: frames.bin, or frames.jsonl where an older station wrote the
+    folder (and no frames.bin is there)."""
+    if not (folder / frame_log.FILE_NAME).exists() and (folder / OLDER_FRAME_LOG).exists():
+        return OLDER_FRAME_LOG
+    return frame_log.FILE_NAME
 
 
 def draw_pictures(folder: Path) -> list[Path]:
@@ -160,6 +160,8 @@ def _count_frames(f: Path, notes: list[str]) -> int:
     if not f.exists():
         notes.append(f"no {f.name}")
         return 0
+    if f.name == OLDER_FRAME_LOG:
+        return _count_lines(f, notes)
     try:
         contents = frame_log.read(f)
     except frame_log.FrameLogError as err:
