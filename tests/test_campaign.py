@@ -20,6 +20,7 @@ from station.campaign.report import rerun_command
 from station.campaign.spec import CampaignError, load_campaign
 from station.runtime import frame_log
 from station.session.spec.bundled_files import bundled
+from station.session.spec.config import load
 from tests.processes import children
 from tests.session_helpers import ROOT, station_process
 
@@ -216,6 +217,10 @@ def test_a_worker_killed_mid_run_has_its_run_flown_elsewhere(tmp_path) -> None:
         ('[[param]]\nkey = "sim.ber"\ngauss = [0, 1]', "param[4].gauss: is not a key"),
         ('[[param]]\nkey = "sim.ber"\nvalues = [2.0]', "sim.ber: must be 0..0.5, got 2.0"),
         ('[[param]]\nkey = "maneuver[0].tf"\nvalues = [2.0]', "tables are counted from 1"),
+        (
+            '[[param]]\nkeys = ["fault[1].kind", "fault[1].value"]\nchoice = [["STUCK"]]',
+            "param[4].choice[1]: must be a list of 2 values, one a key",
+        ),
     ],
 )
 def test_a_bad_campaign_file_is_one_line_before_anything_runs(tmp_path, extra, message) -> None:
@@ -244,8 +249,6 @@ def test_the_bundled_campaigns_read_and_expand(tmp_path) -> None:
     assert all(0 <= dict(r.values)["current.speed_mm_s"] <= 3 for r in gentle.runs)
     # the body in water known only roughly: each run a valid session on the scamp body,
     # identified first, its coefficients within the issue's ranges
-    from station.session.spec.config import load
-
     dynamics = load_campaign(campaigns["tank-dynamics"])
     assert len(dynamics.runs) == 200
     for run in dynamics.runs[:20]:
@@ -284,6 +287,27 @@ def test_a_campaign_decides_on_the_checks_it_names_and_says_which_failed(tmp_pat
     assert report.count("; failed: never") == 2
     assert "every check of the base session passed" in report
     assert "these checks passed: `position_error_mm`" in (tmp_path / "d" / "report.md").read_text()
+
+
+def test_a_small_campaign_of_stuck_props_passes_every_run_physics_allows(tmp_path) -> None:
+    """park-stuck with the stuck prop and its speed drawn together, in up to 3 mm/s of
+    water: each run feasible, and each parks (the issue's small campaign)."""
+    campaign = tmp_path / "stuck.toml"
+    campaign.write_text(
+        'name = "stuck"\nbase = "park-stuck"\nseed = 5\nruns = 4\n'
+        '[[param]]\nkeys = ["fault[1].prop", "fault[1].value"]\n'
+        "choice = [[5, 4], [1, -4], [3, 3], [2, 4]]\n"
+        '[[param]]\nkey = "current.speed_mm_s"\nuniform = [0.0, 3.0]\n'
+        '[[param]]\nkey = "current.heading_deg"\nuniform = [0.0, 360.0]\n'
+    )
+    station = _station("campaign", str(campaign), "--workers", "2", "--out",
+                       str(tmp_path / "out"))  # fmt: skip
+    text, _ = station.communicate(timeout=600)
+    assert station.returncode == 0, text
+    rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
+    assert len(rows) == 4 and all(r["fault[1].value"] != 0 for r in rows)
+    assert [r["verdict"] for r in rows] == ["feasible"] * 4
+    assert all(r["passed"] for r in rows), [(r["position_error_mm"], r["error"]) for r in rows]
 
 
 def test_a_decide_that_names_no_check_is_one_line(tmp_path) -> None:

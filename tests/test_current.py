@@ -239,3 +239,28 @@ def test_a_landing_measured_by_several_poses_is_aimed_for_the_drift_to_their_mea
     aim.samples = 5
     five = aim.upstream(np.eye(4), goal, 20.0)
     assert five[3:] - one[3:] == pytest.approx(-CURRENT * 0.2, abs=1e-9)
+
+
+def test_with_a_prop_held_against_a_stuck_one_the_estimate_is_the_water_alone() -> None:
+    """Prop 5 stuck at 4 and prop 6 held at 4 push 8 mm/s of sway in the body frame: at rest
+    the vehicle drifts with the water and that push, seen at its attitude (here yawed 90
+    degrees: the push is along world -x). The estimate restarts (its spells measured
+    another drift), counts a STATUS within a unit of the held speeds as at rest, and takes
+    the push off."""
+    est = StillWaterCurrent(settle_s=1.0)
+    _still_spell(est, 0.0, 3.0, np.zeros(3))
+    push = np.array([0.0, 0.008, 0.0])
+    yawed = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    est.restart((0, 0, 0, 0, 4, 4), push)
+    assert est.estimate() is None  # what was measured before the switch is dropped
+    p0 = np.array([0.1, 0.2, 0.0])
+    for k in range(80):
+        t = 10.0 + 0.05 * k
+        est.status(t, (0, 0, 0, 0, 4, 3 if k % 3 else 4))  # prop 6 reads a unit low at times
+        if k % 2 == 0:
+            est.pose(t, p0 + (CURRENT + yawed @ push) * (t - 10.0), yawed)
+    assert est.velocity() == pytest.approx(CURRENT, abs=1e-9)
+    est.status(14.0, (0, 0, 0, 0, 4, 9))  # prop 6 commanded on: a flight, not rest
+    est.pose(14.0, p0)
+    est.restart((0,) * 6)  # the stuck prop recovered: every prop still at 0 again
+    assert est.push is None and est.estimate() is None

@@ -20,7 +20,10 @@ from tests.session_helpers import SESSIONS
 pytestmark = pytest.mark.asyncio
 
 # tank-experiment-180 identifies its vehicle first: identify's own tests fly it in process
-SAME = ["tank-experiment", "park", "park-yaw-failure", "park-yaw-recovery", "large-maneuver"]
+SAME = [
+    "tank-experiment", "park", "park-yaw-failure", "park-yaw-recovery", "large-maneuver",
+    "park-stuck",
+]  # fmt: skip
 
 
 # The commands each session sends, pinned (seed 0, lockstep): a change meant to change no
@@ -36,6 +39,7 @@ PINNED_COMMANDS = {
     "park-yaw-failure": ("e6b152973b228eba", 4837),
     "park-yaw-recovery": ("90e82a4466dadf08", 2632),
     "large-maneuver": ("71cc79132f7d3d8c", 7337),
+    "park-stuck": ("448663eec352c88f", 1542),  # pinned when it was bundled
 }
 
 

@@ -297,10 +297,34 @@ def test_level2_refuses_an_authority_that_is_not_controllable() -> None:
     assert str(level2.authority) == "{A1, A2, A3, A4}"  # not taken
 
 
-def test_level2_refuses_a_failed_prop_that_still_spins() -> None:
+def test_level2_holds_the_partner_of_a_stuck_prop_and_flies_the_props_left() -> None:
+    """Prop 5 stuck at 20 units: prop 6, held at 20, cancels the yaw pair's yaw; the push
+    left is sway alone, and prop 6 is no longer free to fly (no P6 in the authority)."""
+    tank = Tank(EmulatorConfig(pendulum_tau_s=0.0))
+    said: list[str] = []
+    level2 = Level2("props", lambda text, level: said.append(text))
+    tank.send(p.SimFault(5, p.FaultKind.STUCK, 20))
+    tank.run_for(0.2)
+    switch = asyncio.run(_switch(level2, tank))
+    hold = level2.hold
+    assert hold is not None and hold.stuck == {5: 20} and hold.held == {6: 20}
+    assert hold.left == pytest.approx((0, 0, 0, 0, 0.040, 0))
+    assert str(level2.authority) == "{A1, A2, A4, A6}" == switch.new
+    assert any(
+        "prop 6 held at 20 units against prop 5's yaw; left, a constant push of sway +0.040" in s
+        for s in said
+    )
+
+
+def test_level2_refuses_a_failed_pair_that_spins_apart() -> None:
+    """Both yaw props failed, stuck at 20 and 10 units: nothing cancels the pair's yaw, and
+    the station flies against translations only."""
     tank = Tank(EmulatorConfig(pendulum_tau_s=0.0))
     level2 = Level2("props", lambda text, level: None)
     tank.send(p.SimFault(5, p.FaultKind.STUCK, 20))
+    tank.send(p.SimFault(6, p.FaultKind.STUCK, 10))
     tank.run_for(0.2)
-    with pytest.raises(SessionAbort, match="prop 5 is stuck at 20 units"):
+    with pytest.raises(SessionAbort, match="nothing cancels its yaw") as err:
         asyncio.run(_switch(level2, tank))
+    assert str(err.value).startswith("prop 5 is stuck at 20 units, prop 6 is stuck at 10 units")
+    assert level2.hold is None

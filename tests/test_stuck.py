@@ -1,17 +1,24 @@
-"""A prop that fails STUCK at a speed other than 0 keeps pushing the vehicle; no drift-free
-motion script can be planned around that, so the session stops at the Level 2 switch and
-says what the prop pushes, instead of flying scripts the push carries off course."""
+"""A prop that fails STUCK at a speed other than 0 keeps pushing the vehicle. Its partner,
+held at the same speed, cancels the pair's rotation; what is left is a translation fixed in
+the body, which the station flies against (planned into every forecast, taken off the
+current's estimate, aimed for while the vehicle rests), where physics allows: park-stuck
+parks. Where the props left cannot reach what is left, the run is infeasible at the switch;
+where nothing cancels a rotation (both props of a pair failed and spinning apart), it stops."""
 
 from dataclasses import replace
 
+import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from protocol import FaultKind
 from protocol.vehicle import Calibration
-from station.session.control.stuck import stuck_push
+from station.session.control.stuck import HoldAgainst, hold_against, stuck_push
 from station.session.runner import SessionRunner
 from station.session.spec.config import Fault, load
-from tests.session_helpers import SESSIONS
+from tests.session_helpers import SESSIONS, run_session, truth
+
+YAW_PAIR_5_FAILED = 0b101111  # STATUS's prop_ok with prop 5 failed
 
 
 def test_the_push_of_a_stuck_prop_in_words() -> None:
@@ -23,31 +30,71 @@ def test_the_push_of_a_stuck_prop_in_words() -> None:
     assert stuck_push((30, 0, 0, 0, 0, 0), [5], Calibration()) is None  # prop 1 is healthy
 
 
+def test_the_partner_held_at_the_stuck_speed_leaves_a_translation_alone() -> None:
+    hold = hold_against((0, 0, 0, 0, 4, 0), YAW_PAIR_5_FAILED, Calibration())
+    assert isinstance(hold, HoldAgainst)
+    assert hold.held == {6: 4} and hold.stuck == {5: 4}
+    # a pair's rotation is the difference of its props' speeds, its translation their sum:
+    # (4 + 4) / (2 * 500 units per m/s) = 8 mm/s of sway, and no yaw
+    assert hold.left == pytest.approx((0, 0, 0, 0, 0.008, 0))
+    assert hold.speeds() == (0, 0, 0, 0, 0, 4) and hold.resting() == (0, 0, 0, 0, 4, 4)
+    assert hold.held_mask() == 1 << 5
+    assert hold.line() == (
+        "prop 5 is stuck at 4 units: prop 6 held at 4 units against prop 5's yaw; left, a "
+        "constant push of sway +0.008 m/s"
+    )
+    # the roll pair's prop 1 stuck in reverse: prop 2 held in reverse, heave left
+    roll = hold_against((-7, 0, 0, 0, 0, 0), 0b111110, Calibration())
+    assert isinstance(roll, HoldAgainst) and roll.held == {2: -7}
+    assert roll.left == pytest.approx((0, 0, 0, 0, 0, -0.014))
+    # both props of a pair stuck at one speed: their rotation cancels already
+    both = hold_against((0, 0, 0, 0, 5, 5), 0b001111, Calibration())
+    assert isinstance(both, HoldAgainst) and both.held == {}
+    assert both.left == pytest.approx((0, 0, 0, 0, 0.010, 0))
+    # ... at two speeds, or one stuck and its partner dead: nothing cancels it
+    apart = hold_against((0, 0, 0, 0, 5, 0), 0b001111, Calibration())
+    assert isinstance(apart, str) and "nothing cancels its yaw +0.015 rad/s" in apart
+    assert hold_against((0, 0, 0, 0, 0, 0), 0b001111, Calibration()) is None  # DEAD, DEAD
+
+
 @pytest.mark.asyncio
-async def test_a_prop_stuck_spinning_stops_the_session_at_the_switch(tmp_path) -> None:
-    """Stuck at 10 units, prop 5 pushes 1.76 deg/s of yaw, within what the props left reach
-    (3.08 deg/s: prop 6 alone, its sway cancelled by brackets): physics allows the run, but
-    no drift-free script of this station's can be planned around the push, so it stops."""
-    session = load(SESSIONS / "park-yaw-failure.toml")
-    session = replace(session, faults=(Fault(5.33, 5, FaultKind.STUCK, 10),))
-    result = (await SessionRunner(session, None, tmp_path).run()).summary()  # lockstep
-    assert not result["ok"] and not result["passed"]
-    assert result["error"].startswith("prop 5 is stuck at 10 units: a constant push of yaw")
-    assert "session stopped" in result["error"]
-    assert result["ended"] == "stopped" and result["verdict"]["verdict"] == "feasible"
-    assert len(result["switches"]) == 1
-    assert len(result["plans"]) == 1  # nothing was planned after the switch
+async def test_park_stuck_parks_flying_against_what_the_stuck_prop_leaves(tmp_path) -> None:
+    """The bundled park-stuck: prop 5 sticks at 4 units a third of the way in; the issue's
+    goal is the target within 2 mm and 0.5 degree, on the emulator's ground truth."""
+    summary = await run_session("park-stuck", tmp_path)
+    assert summary["passed"], summary["checks"]
+    records = truth(summary)
+    # where the vehicle was when the final POSE measured it (after that the session ends,
+    # the props are zeroed and disarmed, and the stuck prop carries it off)
+    (final,) = [r for r in records if abs(r["t"] - summary["final"]["pose_time_s"]) < 1e-9]
+    p, q = np.array(final["p"]), final["q"]
+    assert np.linalg.norm(p - [0, 0.05, 0]) * 1000 <= 2.0
+    w, x, y, z = q
+    assert np.degrees(Rotation.from_quat([x, y, z, w]).magnitude()) <= 0.5
+    # from the switch on prop 5 spins at 4 whatever it is told, and prop 6 is held at 4
+    # whenever no plan asks otherwise: at rest, both read 4
+    (switch,) = summary["switches"]
+    after = [r for r in records if switch["time_s"] + 2.0 < r["t"] <= final["t"]]
+    assert all(r["speeds"][4] == 4.0 for r in after)
+    resting = [r for r in after if r["cmd"][:4] == [0, 0, 0, 0]]
+    assert resting and all(r["cmd"][5] == 4 for r in resting)
+    assert summary["verdict"]["verdict"] == "feasible"
+    assert summary["verdict"]["push"]["sway"] == pytest.approx(0.008)
+    assert summary["verdict"]["push"]["yaw"] == 0
+    # the estimate is the water's alone: still water, though the vehicle drifted at rest
+    assert summary["final"]["current_mm_s"] == [0.0, 0.0, 0.0]
 
 
 @pytest.mark.asyncio
 async def test_a_prop_stuck_faster_than_the_props_left_reach_is_infeasible(tmp_path) -> None:
-    """Stuck at 20 units, prop 5 pushes 3.52 deg/s of yaw: more than the props left reach."""
+    """Stuck at 20 units, prop 5 and prop 6 held against it leave 40 mm/s of sway: more than
+    the 17.5 mm/s the props left reach through the bracket of roll and heave."""
     session = load(SESSIONS / "park-yaw-failure.toml")
     session = replace(session, faults=(Fault(5.33, 5, FaultKind.STUCK, 20),))
     result = (await SessionRunner(session, None, tmp_path).run()).summary()  # lockstep
     assert result["ended"] == "infeasible" and not result["passed"]
     assert result["verdict"]["reason"] == (
-        "after prop 5 failed: the push's yaw 3.52 deg/s is above the 3.08 deg/s the props "
-        "left reach in yaw (prop 6 alone, its sway cancelled by brackets)"
+        "after prop 5 failed: the push's sway 40.0 mm/s is above the 17.5 mm/s the props "
+        "left reach in sway (brackets of roll and heave)"
     )
     assert len(result["plans"]) == 1

@@ -13,6 +13,10 @@
     uniform = [0.0, 16.0]      # also normal = [mean, sd], loguniform = [lo, hi],
                                # choice = [...], and round = true for whole numbers
 
+    [[param]]                  # keys drawn together: one choice sets them all
+    keys = ["fault[1].kind", "fault[1].value"]
+    choice = [["DEAD", 0], ["STUCK", 4]]
+
     plot = ["net_yaw_deg"]     # metrics drawn against each varied key in the report
     decide = ["net yaw"]       # the checks (by name, or kind) that decide whether a run
                                # passed; by default all of the base session's
@@ -54,6 +58,17 @@ class Param:
     draw: str | None = None  # or a draw: one of DRAWS
     args: tuple[Any, ...] = ()
     whole: bool = False  # round a drawn number to an integer
+    also: tuple[str, ...] = ()  # keys a choice sets together with `key` (each choice a list)
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        return (self.key, *self.also)
+
+    def pairs(self, value: Any) -> list[tuple[str, Any]]:
+        """(key, value) for each key the param sets: a joint choice, one per key."""
+        if not self.also:
+            return [(self.key, value)]
+        return list(zip(self.keys, value, strict=True))
 
     def sample(self, rng: np.random.Generator) -> Any:
         assert self.draw is not None
@@ -97,7 +112,7 @@ class Campaign:
 
     @property
     def keys(self) -> tuple[str, ...]:
-        return tuple(p.key for p in self.params)
+        return tuple(k for p in self.params for k in p.keys)
 
     def first(self, n: int) -> Campaign:
         """The same campaign, its first n runs only."""
@@ -114,16 +129,15 @@ def _param(file: str, i: int, table: object) -> Param:
     where = f"param[{i}]"
     if not isinstance(table, dict):
         raise _fail(file, where, "must be a table")
-    unknown = sorted(set(table) - {"key", "values", "round", *DRAWS})
+    unknown = sorted(set(table) - {"key", "keys", "values", "round", *DRAWS})
     if unknown:
         raise _fail(file, f"{where}.{unknown[0]}", "is not a key this table knows")
+    if "keys" in table:
+        return _joint_param(file, where, table)
     key = table.get("key")
     if not isinstance(key, str):
         raise _fail(file, f"{where}.key", "is required: the session key to vary")
-    try:
-        split_key(key)
-    except OverrideError as err:
-        raise _fail(file, f"{where}.key", str(err).removeprefix("--set ")) from None
+    _check_key(file, f"{where}.key", key)
     given = [d for d in ("values", *DRAWS) if d in table]
     if len(given) != 1:
         raise _fail(
@@ -154,6 +168,36 @@ def _param(file: str, i: int, table: object) -> Param:
     return Param(key, draw=kind, args=(a, b), whole=whole)
 
 
+def _check_key(file: str, where: str, key: str) -> None:
+    try:
+        split_key(key)
+    except OverrideError as err:
+        raise _fail(file, where, str(err).removeprefix("--set ")) from None
+
+
+def _joint_param(file: str, where: str, table: dict[str, Any]) -> Param:
+    """keys = [K1, K2, ...] with choice = [[V1, V2, ...], ...]: keys whose values go
+    together (a fault's kind and the value it takes), drawn as one choice."""
+    keys = table["keys"]
+    if "key" in table:
+        raise _fail(file, where, "give key (one) or keys (drawn together), not both")
+    if not isinstance(keys, list) or len(keys) < 2 or not all(isinstance(k, str) for k in keys):
+        raise _fail(file, f"{where}.keys", "must be a list of two or more session keys")
+    for n, key in enumerate(keys, 1):
+        _check_key(file, f"{where}.keys[{n}]", key)
+    if set(table) - {"keys", "choice"}:
+        raise _fail(file, where, "keys drawn together take a choice, and nothing else")
+    choice = table.get("choice")
+    if not isinstance(choice, list) or not choice:
+        raise _fail(file, f"{where}.choice", "must be a non-empty list")
+    for n, option in enumerate(choice, 1):
+        if not isinstance(option, list) or len(option) != len(keys):
+            raise _fail(
+                file, f"{where}.choice[{n}]", f"must be a list of {len(keys)} values, one a key"
+            )
+    return Param(keys[0], draw="choice", args=tuple(tuple(o) for o in choice), also=tuple(keys[1:]))
+
+
 def expand(campaign: Campaign) -> tuple[Run, ...]:
     """Every run: the grid's cells in order, runs_per_cell each, the draws of run i from
     the generator seeded with (campaign seed, i)."""
@@ -169,7 +213,7 @@ def expand(campaign: Campaign) -> tuple[Run, ...]:
             values = []
             for p in campaign.params:
                 value = chosen[p.key] if p.values is not None else p.sample(rng)
-                values.append((p.key, value))
+                values += p.pairs(value)
             runs.append(Run(index, vehicle_seed, tuple(values)))
     return tuple(runs)
 

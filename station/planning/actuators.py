@@ -122,6 +122,10 @@ class PropModel:
     #: the vehicle as a body in water (body_response.py): the props' thrust drives each
     #: axis's speed through inertia, drag and the pendulum; None, the paper's kinematics
     body: BodyResponse | None = None
+    #: a constant body twist (rad/s, m/s) that moves the vehicle whatever the props are
+    #: told: what a prop stuck spinning leaves once its partner is held against it
+    #: (session/control/stuck.py); None, nothing
+    push: tuple[float, ...] | None = None
 
     #: lag time constants the props take to spin down to nothing worth counting (e^-5)
     SETTLE_TAUS = 5.0
@@ -368,8 +372,10 @@ class PropModel:
         dt = 1.0 / (rate_hz * substeps)
         if self.body is not None:
             twists = self.body.twists(s, dt, calibration, substeps)
+            if self.push is not None:
+                twists = twists + np.asarray(self.push)
             return se3.gamma(se3.product(se3.exp(dt * substeps * twists)))
-        return held_speeds_gamma(s, dt, calibration)
+        return held_speeds_gamma(s, dt, calibration, self.push)
 
 
 @dataclass(frozen=True)

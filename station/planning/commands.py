@@ -9,6 +9,7 @@ c times slower (u(t/c)/c on [0, c t_f]) reaches exactly the same X(t_f).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -141,11 +142,19 @@ def to_commands(speeds: Array) -> Array:
     return commands
 
 
-def held_speeds_gamma(speeds: Array, dt: float, calibration: Calibration | None = None) -> Array:
-    """gamma of X after each row of prop speeds is held for dt in turn: the exact motion."""
+def held_speeds_gamma(
+    speeds: Array,
+    dt: float,
+    calibration: Calibration | None = None,
+    push: Sequence[float] | None = None,
+) -> Array:
+    """gamma of X after each row of prop speeds is held for dt in turn: the exact motion
+    (with `push`, a constant body twist added to every row's)."""
     cal = calibration or Calibration()
     mixing = np.array([cal.twist_from_speeds(row.tolist()) for row in np.eye(6)])  # linear
     twist = np.asarray(speeds, dtype=float) @ mixing
+    if push is not None:
+        twist = twist + np.asarray(push, dtype=float)
     # a twist held constant over an interval: its Magnus series is the twist times dt alone
     # (every bracket is zero), so each interval's motion is exp(dt twist), exactly
     return se3.gamma(se3.product(se3.exp(dt * twist)))

@@ -73,15 +73,21 @@ class ScriptFlow:
         self.script = script
         self.grid = FlowGrid.for_breaks(script.breaks, max_step)
         self.basis, self.dirs = script.design(self.grid.t_gauss)
+        self.drift = None if script.drift is None else np.asarray(script.drift, dtype=float)
 
     def end(self, amplitudes: Array | None = None) -> Array:
         a = self.script.amplitude_vector() if amplitudes is None else amplitudes
-        return flow_of_twists(self.basis @ (a[:, None] * self.dirs), self.grid.h)
+        twists = self.basis @ (a[:, None] * self.dirs)
+        if self.drift is not None:
+            twists = twists + self.drift
+        return flow_of_twists(twists, self.grid.h)
 
     def ends(self, amplitudes: Array) -> Array:
         """X(t_f) for each row of amplitudes, (k, m) -> (k, 4, 4), in one pass: the same
         arithmetic as `end` row by row (a Jacobian's columns, say), batched."""
         twists = self.basis @ (amplitudes[:, :, None] * self.dirs)
+        if self.drift is not None:
+            twists = twists + self.drift
         return flow_of_twists(twists, self.grid.h)
 
     def gamma_end(self, amplitudes: Array | None = None) -> Array:

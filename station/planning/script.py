@@ -52,6 +52,10 @@ class MotionScript:
     params: dict[str, float] = field(default_factory=dict)
     gamma_f: tuple[float, ...] = (0.0,) * 6
     notes: tuple[str, ...] = ()
+    #: a constant body twist (rad/s, m/s) that moves the vehicle besides its controls (what
+    #: a prop stuck spinning leaves): in the script's flow, so that Newton meets gamma_f
+    #: with it; None, nothing
+    drift: tuple[float, ...] | None = None
 
     @property
     def period(self) -> float:
@@ -97,10 +101,11 @@ class MotionScript:
         return basis, dirs
 
     def twist(self, t: Array | float) -> Array:
-        """Body twist eps*u (rad/s, m/s) at time(s) t, as (len(t), 6)."""
+        """Body twist eps*u (rad/s, m/s) at time(s) t, as (len(t), 6), with the drift."""
         t_arr = np.atleast_1d(np.asarray(t, dtype=float))
         basis, dirs = self.design(t_arr)
-        return basis @ (self.amplitude_vector()[:, None] * dirs)
+        twist: Array = basis @ (self.amplitude_vector()[:, None] * dirs)
+        return twist if self.drift is None else twist + np.asarray(self.drift)
 
     def controls(self, t: Array | float) -> Array:
         """The authority's controls eps*u_j(t), as (len(t), m)."""

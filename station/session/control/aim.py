@@ -34,6 +34,9 @@ class Aim:
         self.start_at = 0.0  # vehicle time the next flight is to start (0: at once)
         self.plan_s = MIN_LEAD_S  # vehicle seconds the last planning took
         self.samples = 1  # POSEs a measurement averages (Level 1's, as it last measured)
+        #: a known push, body frame (m/s): what a prop stuck spinning leaves (stuck.py),
+        #: which the plans' forecasts carry over each flight; None, nothing
+        self.push: np.ndarray | None = None
 
     @property
     def drift(self) -> np.ndarray:
@@ -46,11 +49,13 @@ class Aim:
 
     def schedule(self) -> None:
         """Fix when the flight planned from the pose just measured starts. Under a current
-        the vehicle drifts while the planner works, so the start is set ahead by what
-        planning last took (and held to): the drift until then is aimed for too."""
+        (or a known push) the vehicle drifts while the planner works, so the start is set
+        ahead by what planning last took (and held to): the drift until then is aimed for
+        too."""
         self.planned_from_t = self.pose_t
         budget = max(MIN_LEAD_S, PLAN_BUDGET_FACTOR * self.plan_s)
-        self.start_at = self.pose_t + budget if self.drift.any() else 0.0
+        carried = self.drift.any() or self.push is not None
+        self.start_at = self.pose_t + budget if carried else 0.0
 
     def planned(self, now: float) -> None:
         """A plan is in hand at vehicle time `now`: the next lead is set by how long it took."""
@@ -75,11 +80,34 @@ class Aim:
             + 0.5 * self.samples * self.pose_ms / 1000
         )
 
+    def rest_span(self) -> float:
+        """The part of drift_span the vehicle spends at rest outside the flight and its
+        settling (which the plan's own forecast covers): the lead, half a stream period, and
+        the half POSE periods."""
+        return self.lead() + 0.5 / self.stream_hz + 0.5 * self.samples * self.pose_ms / 1000
+
+    def pushed(self, here: np.ndarray) -> np.ndarray:
+        """How far the known push carries the vehicle while it rests at the attitude of
+        `here` (world, m): the plan's forecast has it over the flight, not before or
+        after."""
+        push = self.push
+        if push is None:
+            return np.zeros(3)
+        moved: np.ndarray = (here[:3, :3] @ push) * self.rest_span()
+        return moved
+
+    def resting_drift(self, here: np.ndarray) -> np.ndarray:
+        """The vehicle's drift at rest at the attitude of `here` (world, m/s): the water's,
+        and a known push's."""
+        push = self.push
+        drift: np.ndarray = self.drift if push is None else self.drift + here[:3, :3] @ push
+        return drift
+
     def upstream(self, here: np.ndarray, goal: np.ndarray, duration: float) -> np.ndarray:
         """The relative target that lands on `goal` once the current has carried the vehicle
         through the lead, `duration` and the settling (vehicle seconds)."""
         shifted = goal.copy()
-        shifted[:3, 3] -= self.drift * self.drift_span(duration)
+        shifted[:3, 3] -= self.drift * self.drift_span(duration) + self.pushed(here)
         return relative_gamma(here, shifted)
 
     def unknown_drift_m(self, duration: float) -> float | None:
@@ -98,5 +126,5 @@ class Aim:
         """Where a flight whose props move the vehicle by `moved` (a pose relative to `here`)
         lands once the current has carried it too."""
         out: np.ndarray = here @ moved
-        out[:3, 3] += self.drift * self.drift_span(duration)
+        out[:3, 3] += self.drift * self.drift_span(duration) + self.pushed(here)
         return out

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 MIN_WINDOW_S = 0.3  # vehicle seconds: a still spell shorter than this is not used
+HELD_SLACK_UNITS = 1  # units a prop held at a speed may read off it and count as at rest
 # m/s: below this the water is taken as still (the props' lag tail can leave tens of um/s)
 STILL_WATER_M_S = 5e-5
 # a current smaller than this many standard errors of its own estimate is the tracking
@@ -82,10 +83,29 @@ class StillWaterCurrent:
         self._moving_until = 0.0  # vehicle time of the last STATUS with a prop turning
         self._spells: list[_Spell] = []  # closed, each MIN_WINDOW_S long at least
         self._open: _Spell | None = None
+        self._rest: tuple[int, ...] | None = None  # what STATUS reads at rest, None: all 0
+        self.push: np.ndarray | None = None  # a known push, body frame (m/s), left out
+
+    def restart(self, rest: tuple[int, ...], push: np.ndarray | None = None) -> None:
+        """What moves the vehicle at rest changed (props held against a stuck one, or no
+        longer): the spells so far measured another drift, and are dropped; from now on a
+        prop is still at its `rest` speed (STATUS's reading), and the known `push` (body
+        frame, m/s: what the stuck prop leaves) is taken off what the POSEs show, so that
+        the estimate is the water's alone."""
+        self._spells, self._open = [], None
+        self._rest = rest if any(rest) else None
+        self.push = None if push is None or not np.any(push) else np.asarray(push, dtype=float)
 
     def status(self, t: float, prop_speeds: tuple[int, ...]) -> None:
         """A STATUS stamped at vehicle time t."""
-        if any(prop_speeds):
+        rest = self._rest
+        if rest is None:
+            moving = any(prop_speeds)
+        else:  # a held prop on a curve of its own may read a unit either side of its speed
+            moving = any(
+                abs(s - r) > HELD_SLACK_UNITS for s, r in zip(prop_speeds, rest, strict=True)
+            )
+        if moving:
             self._moving_until = t
             self._close()
 
@@ -97,11 +117,14 @@ class StillWaterCurrent:
         self._close()
         self._moving_until = max(self._moving_until, end)
 
-    def pose(self, t: float, position: np.ndarray) -> None:
-        """A POSE stamped at vehicle time t (position in the world frame, m)."""
+    def pose(self, t: float, position: np.ndarray, attitude: np.ndarray | None = None) -> None:
+        """A POSE stamped at vehicle time t (position in the world frame, m; `attitude`, body
+        to world, where a known push is to be taken off)."""
         if t < self._moving_until + self.settle_s:
             self._close()
             return
+        if self.push is not None and attitude is not None:
+            position = position - (attitude @ self.push) * t
         if self._open is None:
             self._open = _Spell(t, np.asarray(position, dtype=float))
         else:

@@ -9,6 +9,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Literal
 
+import numpy as np
+
 from protocol.vehicle import N_PROPS
 
 from ...planning.actuators import VehiclePlan
@@ -65,11 +67,25 @@ class Flight:
         self.stops = stops
         self.settle_s = settle_s  # after the last command: the props' settling, the line
         self.under_way: tuple[float, float] | None = None  # (start, t_f) of the flight
+        #: the speeds props are held at where no plan asks otherwise (props held against a
+        #: stuck one: stuck.py), or None: every prop at zero
+        self.rest: tuple[float, ...] | None = None
+        self._resting: Callable[[float], tuple[float, ...]] = _holding
         self.hold()
 
     def hold(self) -> None:
-        """Every prop at zero."""
-        self.streamer.hand(_holding)
+        """Every prop at rest: at zero, or as `hold_at` last said."""
+        self.streamer.hand(self._resting)
+
+    def hold_at(self, rest: tuple[float, ...] | None) -> None:
+        """From now on, hold the props at `rest` (command units, None: zero) between flights,
+        and add it to every flight's commands."""
+        self.rest = rest
+        if rest is None:
+            self._resting = _holding
+        else:
+            self._resting = lambda t: rest
+        self.hold()
 
     def start_after(self, t: float) -> float:
         """The first stream deadline at or after t, and at least two periods from now."""
@@ -82,16 +98,24 @@ class Flight:
         health is one the plan was not made for (Level2.answers); such a change ends the
         flight."""
         cmds, rate, n = plan.commands, self.streamer.rate_hz, len(plan.commands)
+        rest, resting = self.rest, self._resting
+        if rest is None:
 
-        def source(t: float) -> tuple[int, ...]:
-            k = round((t - start) * rate)
-            return tuple(cmds[k].tolist()) if 0 <= k < n else ZERO
+            def source(t: float) -> tuple[float, ...]:
+                k = round((t - start) * rate)
+                return tuple(cmds[k].tolist()) if 0 <= k < n else ZERO
+        else:
+            held = cmds + np.array(rest)
+
+            def source(t: float) -> tuple[float, ...]:
+                k = round((t - start) * rate)
+                return tuple(held[k].tolist()) if 0 <= k < n else resting(t)
 
         self.under_way = (start, plan.script.t_f)
         end = asyncio.ensure_future(self.clock.sleep_until(start + plan.script.t_f + self.settle_s))
         stopped = [asyncio.ensure_future(e.wait()) for e in self.stops]
         try:
-            with self.streamer.handed(source, then=_holding):
+            with self.streamer.handed(source, then=resting):
                 return await self._watch(plan, start, answers, end, stopped)
         finally:
             self.under_way = None
@@ -138,6 +162,6 @@ class Flight:
             # the health is back to what the plan was made for: the flight goes on
 
 
-def _holding(t: float) -> tuple[int, ...]:
+def _holding(t: float) -> tuple[float, ...]:
     """Between flights: every prop at zero."""
     return ZERO

@@ -101,9 +101,13 @@ def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
     # undo), and its miss is the attitude's
     rotations_only = authority_rotations_only(authority)
 
+    push = props.push
+
     def make(aim: np.ndarray) -> tuple[MotionScript, Authority]:
         if rotations_only:
             aim = np.concatenate([aim[:3], np.zeros(3)])
+        if push is not None and not rotations_only:  # a push of translation alone leaves
+            return _against_push(aim, push)  # the attitude as the controls take it
         if script == "cycles":  # asked only of an authority cycles fly (LegAsk.request)
             scr = refine(cycle_script(authority, aim, tf, calibration, props.lag_s)).script
             return stretch_to_fit(scr, authority), authority
@@ -116,6 +120,29 @@ def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
         if refined or not np.allclose(aim, gamma):
             scr = refine(replace(scr, gamma_f=tuple(float(v) for v in aim))).script
         return stretch_to_fit(scr, pl.authority), pl.authority
+
+    def _against_push(aim: np.ndarray, push: tuple[float, ...]) -> tuple[MotionScript, Authority]:
+        """A known push (a stuck prop's) moves the vehicle through the flight and its
+        settling: the script is sized for the aim less what the push carries (to first
+        order), then refined with the push in its flow to land on the aim once the settling
+        has carried it too, and again if it had to be stretched to fit the 8 bits."""
+        drift = np.asarray(push, dtype=float)
+        at_end = se3.from_gamma(aim) @ se3.exp(-props.settle_s * drift)
+        goal = tuple(float(v) for v in se3.gamma(at_end))
+        sized = np.asarray(goal) - tf * drift
+        if script == "cycles":
+            scr, auth = cycle_script(authority, sized, tf, calibration, props.lag_s), authority
+        elif script == "general":
+            pl = plan("general", tuple(sized), tf, eps, m, authority)
+            scr, auth = pl.script, pl.authority
+        else:  # the paper's script for the leg, refined to what the push leaves of it
+            pl = plan(script, tuple(gamma), tf, eps, m, ignore_limits=True)
+            scr, auth = pl.script, pl.authority
+        scr = refine(replace(scr, gamma_f=goal, drift=tuple(drift))).script
+        fitted = stretch_to_fit(scr, auth)
+        if fitted.t_f != scr.t_f:  # stretched: the push acts longer
+            fitted = refine(replace(fitted, name=scr.name)).script
+        return fitted, auth
 
     if request.compensate:
         return fit_and_predict(

@@ -472,17 +472,25 @@ class Level1:
             return
         met_t, met_dp, met_da = self.met
         held_s = final_t - met_t
-        drift = float(np.linalg.norm(self.aim.current_mm_s()))
+        pushed = self.aim.push is not None
+        if pushed:
+            drift = 1000 * float(np.linalg.norm(self.aim.resting_drift(final)))
+        else:
+            drift = float(np.linalg.norm(self.aim.current_mm_s()))
+        carrier = "the push a stuck prop leaves" if pushed else "the current"
+        held, resting = (
+            ("props at rest",) * 2 if pushed else ("props held at zero", "props at zero")
+        )
         noise_mm = self.measurement_noise_mm()
         met = f"it met the tolerance at t={met_t:.2f} s ({met_dp:.2f} mm, {met_da:.3f} deg off); "
         if noise_mm > drift * held_s:
             # a final measurement a tenth of a second later: its own noise, not a drift
             why = (
-                f"{met}the final measurement, {held_s:.2f} s later with the props at zero, is "
+                f"{met}the final measurement, {held_s:.2f} s later with the {resting}, is "
                 f"as noisy as any: the tracking noise leaves a measurement about "
                 f"{noise_mm:.2f} mm off"
                 + (
-                    f", and the current (about {drift:.1f} mm/s) moved it about "
+                    f", and {carrier} (about {drift:.1f} mm/s) moved it about "
                     f"{drift * held_s:.2f} mm"
                     if drift > 0.05
                     else ""
@@ -490,9 +498,9 @@ class Level1:
             )
         else:
             why = (
-                f"{met}then, with the props held at zero for {held_s:.2f} s until the final "
+                f"{met}then, with the {held} for {held_s:.2f} s until the final "
                 f"measurement, it drifted"
-                + (f" with the current (about {drift:.1f} mm/s)" if drift > 0.05 else "")
+                + (f" with {carrier} (about {drift:.1f} mm/s)" if drift > 0.05 else "")
             )
         self.pilot.say(
             f"Level 1 ends {dp:.2f} mm, {da:.3f} deg off target (tolerance "

@@ -8,19 +8,20 @@ from collections.abc import Awaitable, Callable
 from dataclasses import replace
 
 from protocol import ALL_PROPS_OK
-from protocol.vehicle import N_PROPS, Calibration
+from protocol.vehicle import Calibration
 
-from ...planning.authority import Authority, controllability
+from ...planning.authority import Authority, Controllability, controllability
 from ...planning.feasibility import Verdict
 from ..spec.result import Switch
 from .authority_left import authority_left
 from .errors import Infeasible, SessionAbort
 from .health import HealthMonitor, PropHealthChanged, failed_and_recovered
-from .stuck import stuck_push
+from .stuck import HoldAgainst, hold_against
 
 Say = Callable[[str, str], None]
-#: the feasibility verdict for a health (STATUS's prop_ok), naming the change it is for
-Judge = Callable[[int, str], Verdict]
+#: the feasibility verdict for a health (STATUS's prop_ok), naming the change it is for,
+#: with the props held against a stuck one, if any
+Judge = Callable[[int, str, HoldAgainst | None], Verdict]
 
 
 def health_change_text(before: int, ok: int) -> str:
@@ -45,6 +46,8 @@ class Level2:
         self.authority: Authority = authority_left(declared)
         self.planned_ok = ALL_PROPS_OK
         self.switches: list[Switch] = []
+        #: the props held against failed ones that still spin (stuck.py), since the last switch
+        self.hold: HoldAgainst | None = None
 
     def answers(self, change: PropHealthChanged) -> bool:
         """The change leaves the props' health other than the plans are made for: a switch."""
@@ -62,7 +65,8 @@ class Level2:
         """Take the authority for the props' health after `change` (the props are held at
         zero by the caller), let the props spin down (`settle`), and take each further change
         meanwhile (the second prop of a pair, say) into the same switch. Raises SessionAbort
-        when what is left is not controllable, or a failed prop still spins."""
+        when what is left is not controllable, or a failed prop spins in a way the props
+        left cannot hold against; with one they can, `hold` says how (stuck.py)."""
         before, old = self.planned_ok, self.authority
         self.switches.append(Switch(now, "", str(old), "", fault_time_s))
         ok = change.new
@@ -72,16 +76,25 @@ class Level2:
             ok = later.new
             self._adopt(before, ok, old)
             await settle()
-        self.judge_health(ok, f"after {health_change_text(before, ok)}")
-        self._refuse_a_stuck_prop(health, ok, calibration)
+        speeds = health.last_speeds
+        hold = None if speeds is None else hold_against(speeds, ok, calibration)
+        what = f"after {health_change_text(before, ok)}"
+        if isinstance(hold, HoldAgainst):
+            self._hold(hold, before, ok)
+            self.judge_health(ok, what, hold)
+        else:
+            self.hold = None
+            self.judge_health(ok, what)
+            if hold is not None:  # a failed pair spinning apart: a rotation nothing cancels
+                raise SessionAbort(f"{hold}: session stopped")
         return self.switches[-1]
 
-    def judge_health(self, ok: int, what: str) -> None:
+    def judge_health(self, ok: int, what: str, hold: HoldAgainst | None = None) -> None:
         """The feasibility verdict for health `ok` (before the flight, at a switch), kept;
         raises Infeasible when physics forbids the rest of the run (said in one line)."""
         if self.judge is None:
             return
-        verdict = self.judge(ok, what)
+        verdict = self.judge(ok, what, hold)
         self.verdict = verdict
         if not verdict.feasible:
             assert verdict.reason is not None
@@ -94,8 +107,24 @@ class Level2:
         controllable but what the props left push is (a declared Example (a) losing its
         pitch pair keeps {A1, A3}, while the roll and yaw pairs still push {A1, A3, A5,
         A6}), the props' own: physics allows the run, and the general planner flies it."""
-        new = authority_left(self.declared, ok)
         reason = health_change_text(before, ok)
+        new, c = self._authority_for(ok, reason)
+        self.switches[-1] = replace(self.switches[-1], reason=reason, new=str(new))
+        self.say(f"Level 2: {reason}: all commands zeroed; authority {old} -> {new}", "warning")
+        if not c.controllable:
+            self.judge_health(ok, f"after {reason}")  # physics, when the props left cannot either
+            raise SessionAbort(
+                f"after {reason} the authority {new} is not controllable (never reaches "
+                f"{', '.join(c.unreachable)}): session stopped"
+            )
+        self.authority = new
+        self.planned_ok = ok
+
+    def _authority_for(self, ok: int, reason: str) -> tuple[Authority, Controllability]:
+        """The authority to fly with the props of `ok` free: the session's declared one, as
+        they leave it, or what they push (fly "fastest", or where the declared one is no
+        longer controllable but theirs is)."""
+        new = authority_left(self.declared, ok)
         c = controllability(new)
         if self.fly == "fastest" and self.declared != "props":  # what the props left push
             new = authority_left("props", ok)
@@ -109,33 +138,26 @@ class Level2:
                     "warning",
                 )
                 new, c = own, controllability(own)
-        self.switches[-1] = replace(self.switches[-1], reason=reason, new=str(new))
-        self.say(f"Level 2: {reason}: all commands zeroed; authority {old} -> {new}", "warning")
+        return new, c
+
+    def _hold(self, hold: HoldAgainst, before: int, ok: int) -> None:
+        """Hold against a stuck prop: its partner is busy, so the authority is what the other
+        props push; the push left is flown against as a drift."""
+        reason = health_change_text(before, ok)
+        new, c = self._authority_for(ok & ~hold.held_mask(), reason)
+        self.say(f"Level 2: {hold.line()}; authority {self.authority} -> {new}", "warning")
+        self.switches[-1] = replace(self.switches[-1], new=str(new))
         if not c.controllable:
-            self.judge_health(ok, f"after {reason}")  # physics, when the props left cannot either
+            self.judge_health(ok, f"after {reason}", hold)
             raise SessionAbort(
-                f"after {reason} the authority {new} is not controllable (never reaches "
-                f"{', '.join(c.unreachable)}): session stopped"
+                f"{hold.line()}: the props left free, {new}, are not controllable (never "
+                f"reaches {', '.join(c.unreachable)}): session stopped"
             )
         self.authority = new
-        self.planned_ok = ok
+        self.hold = hold
 
     @property
     def cycles(self) -> bool:
         """Legs are flown as bracket cycles where they need a direction the props left push
         only through a bracket: [level2] fly = "fastest", after a switch."""
         return self.fly == "fastest" and self.planned_ok != ALL_PROPS_OK
-
-    def _refuse_a_stuck_prop(
-        self, health: HealthMonitor, ok: int, calibration: Calibration
-    ) -> None:
-        """Once the healthy props have spun down, a failed prop that still spins is a push
-        no drift-free script can be planned around: stop, and say what it pushes."""
-        failed = [i + 1 for i in range(N_PROPS) if not ok >> i & 1]
-        speeds = health.last_speeds
-        push = None if speeds is None else stuck_push(speeds, failed, calibration)
-        if push is not None:
-            raise SessionAbort(
-                f"{push}, which no motion script of {self.authority} can be planned "
-                "around (the planner's scripts assume no drift): session stopped"
-            )

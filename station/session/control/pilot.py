@@ -19,7 +19,7 @@ from ...planning.actuators import PropModel, VehiclePlan
 from ...planning.authority import attitude_only, controllability
 from ...planning.errors import PlanningError, TooFarForOneScript
 from ...planning.feasibility import Verdict, verdict
-from ...planning.poses import mean_pose
+from ...planning.poses import mean_pose, pose_matrix
 from ...planning.prop_specs import VehicleProfile
 from ...runtime.link import VehicleLink
 from ...runtime.streamer import CommandStreamer
@@ -40,6 +40,7 @@ from .leg_planner import best_leg
 from .level1 import LegAsk, Level1
 from .level2 import Level2
 from .phases import Phase, Phases
+from .stuck import HoldAgainst
 
 MAX_WATCHDOG_REARMS = 3  # a fourth trip in one session stops it
 CURRENT_SETTLE_TAUS = 3.0  # lag time constants after the props read 0 before drift is measured
@@ -124,16 +125,19 @@ class LinkPilot:
         link.add_listener(self.on_message)
 
     # ----------------------------------------------------------------------- the Pilot
-    def judge(self, prop_ok: int, what: str) -> Verdict:
+    def judge(self, prop_ok: int, what: str, hold: HoldAgainst | None = None) -> Verdict:
         """The feasibility verdict for the props of `prop_ok`: the current as estimated so
         far (with its standard error), seen from the maneuver's target attitude, and the
-        push of any failed prop that still spins."""
+        push of any failed prop that still spins; with `hold`, the push it leaves, against
+        what the props it leaves free reach."""
         estimate = self.current.estimate()
         current, sigma = estimate if estimate is not None else (None, None)
         target = self.maneuver_target
         speeds = self.health.last_speeds
         push = None
-        if speeds is not None:
+        if hold is not None:
+            push, prop_ok = np.array(hold.left), prop_ok & ~hold.held_mask()
+        elif speeds is not None:
             failed = [speeds[i] if not prop_ok >> i & 1 else 0 for i in range(6)]
             if any(failed):
                 push = np.array(self.calibration.twist_from_speeds(failed))
@@ -204,9 +208,10 @@ class LinkPilot:
                 "on from where the watchdog cut it"
             )
             return cut
+        hold = self.level2.hold
         request = ask.request(
             auth,
-            self.props,
+            self.props if hold is None else replace(self.props, push=hold.left),
             self.session.stream_hz,
             self.calibration,
             self.session.compensate,
@@ -342,8 +347,29 @@ class LinkPilot:
             self.calibration,
             self.faults.injected_before(t),
         )
+        self._hold_against(self.level2.hold)
         if self.level2.cycles:
             self.level1.flying_cycles()
+
+    def _hold_against(self, hold: HoldAgainst | None) -> None:
+        """From a switch on, the props Level 2 holds against a stuck one spin at their
+        partners' speed whenever no plan asks otherwise, and a still spell for the current's
+        estimate is one at those speeds; the drift changed, so it is measured again."""
+        if hold is None and self.flight.rest is None:
+            return
+        if hold is None:
+            self.flight.hold_at(None)
+            self.current.restart((0,) * 6)
+            self.aim.push = None
+            return
+        speeds = np.array(hold.speeds())
+        if self.props.props is not None:  # each prop's own curve: the command for that speed
+            specs = zip(self.props.props, speeds, strict=True)
+            speeds = np.array([float(spec.command_for(v)) for spec, v in specs])
+        self.flight.hold_at(tuple(float(v) for v in speeds))
+        push = np.array(hold.left[3:])
+        self.current.restart(hold.resting(), push)
+        self.aim.push = push
 
     # ----------------------------------------------------------------------- what it hears
     def progress(self) -> SessionProgress:
@@ -381,7 +407,8 @@ class LinkPilot:
                 self.record.link(vt, counters, lateness[self._lateness_seen :])
                 self._lateness_seen = len(lateness)
         elif isinstance(msg, p.Pose):
-            self.current.pose(msg.time_ms / 1000.0, np.array(msg.position_m))
+            attitude = pose_matrix(msg)[:3, :3] if self.current.push is not None else None
+            self.current.pose(msg.time_ms / 1000.0, np.array(msg.position_m), attitude)
             progress = self.progress()
             self.outputs.pose(msg, progress, self.streamer.last_command)
             self.view.pose(msg, progress)
