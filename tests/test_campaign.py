@@ -243,6 +243,14 @@ def test_the_bundled_campaigns_read_and_expand(tmp_path) -> None:
     assert dict(tank.runs[0].values)["check[2].tolerance"] == 10
     robustness = load_campaign(campaigns["level2-robustness"])
     assert len(robustness.runs) == 1000
+    # a fault's kind and value drawn together: a third STUCK at 3 or 6 units either way
+    faults = [(dict(r.values)["fault[1].kind"], dict(r.values)["fault[1].value"])
+              for r in robustness.runs]  # fmt: skip
+    assert set(faults) == {("DEAD", 0)} | {("STUCK", v) for v in (-6, -3, 3, 6)}
+    assert 0.25 < sum(kind == "STUCK" for kind, _ in faults) / len(faults) < 0.42
+    for run in robustness.runs[:40]:  # each a valid session
+        session = load(robustness.base, overrides=run.values)
+        assert session.faults[0].kind.name == dict(run.values)["fault[1].kind"]
     assert len(load_campaign(campaigns["tank-experiment"]).runs) == 25
     gentle = load_campaign(campaigns["level2-gentle"])
     assert len(gentle.runs) == 200
