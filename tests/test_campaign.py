@@ -21,6 +21,7 @@ from station.campaign.spec import CampaignError, load_campaign
 from station.runtime import frame_log
 from station.session.spec.bundled_files import bundled
 from station.session.spec.config import load
+from station.session.spec.overrides import parse
 from tests.processes import children
 from tests.session_helpers import ROOT, station_process
 
@@ -316,6 +317,33 @@ def test_a_small_campaign_of_stuck_props_passes_every_run_physics_allows(tmp_pat
     assert len(rows) == 4 and all(r["fault[1].value"] != 0 for r in rows)
     assert [r["verdict"] for r in rows] == ["feasible"] * 4
     assert all(r["passed"] for r in rows), [(r["position_error_mm"], r["error"]) for r in rows]
+    # the report's command flies a run alone to the same truth log, its whole numbers whole
+    command = shlex.split(rerun_command(load_campaign(campaign), rows[0]))
+    assert f"fault[1].value={rows[0]['fault[1].value']:.0f}" in command
+    alone = tmp_path / "alone"
+    subprocess.run([sys.executable, "-m", "station", *command[1:], "--out", str(alone)],
+                   capture_output=True, text=True, timeout=120, cwd=tmp_path)  # fmt: skip
+    truth = (next(alone.iterdir()) / "truth.jsonl").read_bytes()
+    assert truth == (Path(rows[0]["folder"]) / "truth.jsonl").read_bytes()
+
+
+def test_the_rerun_command_sets_each_key_as_the_campaign_drew_it() -> None:
+    """The table keeps numbers as floats and lists as JSON text; a rerun sets the values
+    the campaign drew: a list of props, a whole STUCK speed."""
+    robustness = load_campaign(bundled("campaigns")["level2-robustness"])
+    run = next(r for r in robustness.runs if dict(r.values)["fault[1].kind"] == "STUCK")
+    drawn = dict(run.values)
+    row = {"index": run.index, "seed": run.seed} | {
+        k: float(v) if isinstance(v, int) else json.dumps(v) if isinstance(v, list) else v
+        for k, v in drawn.items()
+    }
+    command = shlex.split(rerun_command(robustness, row))
+    props = drawn["fault[1].props"]
+    assert f"fault[1].props=[{', '.join(map(str, props))}]" in command
+    assert f"fault[1].value={drawn['fault[1].value']}" in command
+    sets = [command[i + 1] for i, arg in enumerate(command) if arg == "--set"]
+    session = load(robustness.base, overrides=tuple(parse(text) for text in sets))
+    assert session.faults[0].value == drawn["fault[1].value"]
 
 
 def test_a_decide_that_names_no_check_is_one_line(tmp_path) -> None:

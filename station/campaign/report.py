@@ -81,9 +81,15 @@ def _float(value: JsonValue) -> float:
 
 
 def rerun_command(campaign: Campaign, row: Row) -> str:
+    """The command that flies the row's run alone: the values the campaign drew for it, as
+    drawn (the table keeps every number as a float and a list as JSON text, which a session
+    key taking a whole number or a list refuses)."""
     parts = ["scamp-station", "run", campaign.base_name, "--seed", str(row["seed"])]
+    index = row["index"]
+    runs = campaign.runs
+    drawn = dict(runs[index].values) if 0 <= index < len(runs) else {}
     for key in campaign.keys:
-        parts += ["--set", assignment(key, row[key])]
+        parts += ["--set", assignment(key, drawn.get(key, row[key]))]
     return shlex.join(parts)
 
 
