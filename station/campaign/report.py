@@ -87,7 +87,7 @@ def rerun_command(campaign: Campaign, row: Row) -> str:
     parts = ["scamp-station", "run", campaign.base_name, "--seed", str(row["seed"])]
     index = row["index"]
     runs = campaign.runs
-    drawn = dict(runs[index].values) if 0 <= index < len(runs) else {}
+    drawn = dict(runs[index].values) if isinstance(index, int) and 0 <= index < len(runs) else {}
     for key in campaign.keys:
         parts += ["--set", assignment(key, drawn.get(key, row[key]))]
     return shlex.join(parts)

@@ -103,24 +103,6 @@ def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
 
     push = props.push
 
-    def make(aim: np.ndarray) -> tuple[MotionScript, Authority]:
-        if rotations_only:
-            aim = np.concatenate([aim[:3], np.zeros(3)])
-        if push is not None and not rotations_only:  # a push of translation alone leaves
-            return _against_push(aim, push)  # the attitude as the controls take it
-        if script == "cycles":  # asked only of an authority cycles fly (LegAsk.request)
-            scr = refine(cycle_script(authority, aim, tf, calibration, props.lag_s)).script
-            return stretch_to_fit(scr, authority), authority
-        if script == "general":
-            pl = plan("general", tuple(aim), tf, eps, m, authority, stretch=True)
-            return pl.script, pl.authority
-        # the paper's script for the leg itself; another aim is reached by refining it
-        pl = plan(script, tuple(gamma), tf, eps, m, ignore_limits=True)
-        scr = pl.script
-        if refined or not np.allclose(aim, gamma):
-            scr = refine(replace(scr, gamma_f=tuple(float(v) for v in aim))).script
-        return stretch_to_fit(scr, pl.authority), pl.authority
-
     def _against_push(aim: np.ndarray, push: tuple[float, ...]) -> tuple[MotionScript, Authority]:
         """A known push (a stuck prop's) moves the vehicle through the flight and its
         settling: the script is sized for the aim less what the push carries (to first
@@ -143,6 +125,24 @@ def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
         if fitted.t_f != scr.t_f:  # stretched: the push acts longer
             fitted = refine(replace(fitted, name=scr.name)).script
         return fitted, auth
+
+    def make(aim: np.ndarray) -> tuple[MotionScript, Authority]:
+        if rotations_only:
+            aim = np.concatenate([aim[:3], np.zeros(3)])
+        if push is not None and not rotations_only:  # a push of translation alone leaves
+            return _against_push(aim, push)  # the attitude as the controls take it
+        if script == "cycles":  # asked only of an authority cycles fly (LegAsk.request)
+            scr = refine(cycle_script(authority, aim, tf, calibration, props.lag_s)).script
+            return stretch_to_fit(scr, authority), authority
+        if script == "general":
+            pl = plan("general", tuple(aim), tf, eps, m, authority, stretch=True)
+            return pl.script, pl.authority
+        # the paper's script for the leg itself; another aim is reached by refining it
+        pl = plan(script, tuple(gamma), tf, eps, m, ignore_limits=True)
+        scr = pl.script
+        if refined or not np.allclose(aim, gamma):
+            scr = refine(replace(scr, gamma_f=tuple(float(v) for v in aim))).script
+        return stretch_to_fit(scr, pl.authority), pl.authority
 
     if request.compensate:
         return fit_and_predict(

@@ -110,7 +110,9 @@ class Level2:
         reason = health_change_text(before, ok)
         new, c = self._authority_for(ok, reason)
         self.switches[-1] = replace(self.switches[-1], reason=reason, new=str(new))
-        self.say(f"Level 2: {reason}: all commands zeroed; authority {old} -> {new}", "warning")
+        # a prop held against a stuck one stays at its speed through a later switch
+        rest = "all commands zeroed" if self.hold is None else "every command at rest"
+        self.say(f"Level 2: {reason}: {rest}; authority {old} -> {new}", "warning")
         if not c.controllable:
             self.judge_health(ok, f"after {reason}")  # physics, when the props left cannot either
             raise SessionAbort(

@@ -117,6 +117,7 @@ class LinkPilot:
         self._legs = sum(m.legs for m in session.maneuvers)  # in the whole session
         self.maneuver_target: np.ndarray | None = None
         self._cut: VehiclePlan | None = None  # what a watchdog trip left of the last flight
+        self._held: HoldAgainst | None = None  # the props held against a stuck one, if any
         self._lateness_seen = 0  # stream lateness figures already in session.mcap
         # what the props were told and what STATUS said they did, for props_seen
         self.sent: tuple[list[float], list[tuple[int, ...]]] = ([], [])
@@ -355,8 +356,9 @@ class LinkPilot:
         """From a switch on, the props Level 2 holds against a stuck one spin at their
         partners' speed whenever no plan asks otherwise, and a still spell for the current's
         estimate is one at those speeds; the drift changed, so it is measured again."""
-        if hold is None and self.flight.rest is None:
+        if hold == self._held:  # the same props held as before: the same drift at rest
             return
+        self._held = hold
         if hold is None:
             self.flight.hold_at(None)
             self.current.restart((0,) * 6)
