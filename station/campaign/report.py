@@ -89,7 +89,7 @@ def rerun_command(campaign: Campaign, row: Row) -> str:
     runs = campaign.runs
     drawn = dict(runs[index].values) if isinstance(index, int) and 0 <= index < len(runs) else {}
     for key in campaign.keys:
-        parts += ["--set", assignment(key, drawn.get(key, row[key]))]
+        parts += ["--set", assignment(key, drawn[key] if key in drawn else row[key])]
     return shlex.join(parts)
 
 

@@ -103,6 +103,12 @@ class Aim:
         drift: np.ndarray = self.drift if push is None else self.drift + here[:3, :3] @ push
         return drift
 
+    def resting_speed(self) -> float:
+        """How fast the vehicle drifts at rest, at most (m/s): the water's speed and a known
+        push's, whatever the attitude."""
+        push = 0.0 if self.push is None else float(np.linalg.norm(self.push))
+        return float(np.linalg.norm(self.drift)) + push
+
     def upstream(self, here: np.ndarray, goal: np.ndarray, duration: float) -> np.ndarray:
         """The relative target that lands on `goal` once the current has carried the vehicle
         through the lead, `duration` and the settling (vehicle seconds)."""

@@ -150,6 +150,7 @@ class Level1:
         self.maneuver_index = 0
         self.legs_done = 0  # in all maneuvers so far
         self.corrections = 0
+        self._said_not_holding = False  # Level 1 said once why it does not hold to measure
         self.correction_times: list[float] = []  # vehicle time each correction was decided
         self.stops: list[Level1Stop] = []
         # the last time Level 1 met its tolerance: vehicle time, mm and degrees off, or None
@@ -274,7 +275,7 @@ class Level1:
                 )
                 return
             if not attitude_only and await self._know_the_current(
-                self.correction_tf, "a correction"
+                self.correction_tf, "a correction", dp / 1000
             ):
                 here = await self.measure()  # it drifted while it held still
                 dp, da = errors(here, target)
@@ -399,19 +400,40 @@ class Level1:
     ) -> tuple[float, float]:
         return errors(self._landing(here, plan), target)
 
-    async def _know_the_current(self, duration: float, what: str) -> bool:
+    async def _know_the_current(
+        self, duration: float, what: str, size_m: float | None = None
+    ) -> bool:
         """Before an aimed flight (`what`) of about `duration`: while the water may carry
         the vehicle further than the tolerance over it beyond what the aim allows for (a
         current not measured yet, or within the tracking noise's reach of still water),
         hold still and measure it, up to MAX_CURRENT_HOLD_S. A flight aimed at water it
         did not know landed a current's whole drift off: 1 mm/s over a 48 s correction is
-        50 mm, and five such corrections in a row each missed by that. True if it held."""
+        50 mm, and five such corrections in a row each missed by that. Once the water is
+        measured, a correction of `size_m` is not held for when one step of the hold would
+        carry the vehicle further than the correction corrects: the longer correction the
+        hold then needs is less sure of the water than the one it was to make surer (in
+        20 mm/s, a 2 s hold carried the vehicle 40 mm from 4 mm off, the correction back
+        took 56 s, and its drift was known less well than the 12 s one's). True if it held."""
         allowance = self.settings.tolerance_mm / 1000
         held = 0.0
         while held < MAX_CURRENT_HOLD_S:
             unknown = self.aim.unknown_drift_m(duration)
             if unknown is not None and unknown <= allowance:
                 break
+            if unknown is not None and size_m is not None and held == 0.0:
+                carried = self.aim.resting_speed() * CURRENT_HOLD_STEP_S
+                if carried > max(size_m, allowance):
+                    if self._said_not_holding:
+                        break
+                    self._said_not_holding = True  # once: each correction after is the same
+                    self.pilot.say(
+                        f"Level 1: the current's drift over {what} is known to "
+                        f"{1000 * unknown:.1f} mm, against the {self.settings.tolerance_mm:g}"
+                        f" mm tolerance, but a hold of {CURRENT_HOLD_STEP_S:g} s would carry "
+                        f"the vehicle {1000 * carried:.1f} mm, more than the "
+                        f"{1000 * size_m:.1f} mm it corrects: not holding"
+                    )
+                    break
             if held == 0.0:
                 reach = "unknown" if unknown is None else f"known to {1000 * unknown:.1f} mm"
                 self.pilot.say(
