@@ -79,7 +79,9 @@ async def test_park_stuck_parks_flying_against_what_the_stuck_prop_leaves(tmp_pa
     resting = [r for r in after if r["cmd"][:4] == [0, 0, 0, 0]]
     assert resting and all(r["cmd"][5] == 4 for r in resting)
     assert summary["verdict"]["verdict"] == "feasible"
-    assert summary["verdict"]["push"]["sway"] == pytest.approx(0.008)
+    # made again with the water measured: still water (within its estimate's error), and
+    # the 8 mm/s of sway the stuck prop leaves
+    assert summary["verdict"]["push"]["sway"] == pytest.approx(0.008, abs=1e-4)
     assert summary["verdict"]["push"]["yaw"] == 0
     # the estimate is the water's alone: still water, though the vehicle drifted at rest
     assert summary["final"]["current_mm_s"] == [0.0, 0.0, 0.0]
@@ -98,3 +100,28 @@ async def test_a_prop_stuck_faster_than_the_props_left_reach_is_infeasible(tmp_p
         "left reach in sway (brackets of roll and heave)"
     )
     assert len(result["plans"]) == 1
+
+
+@pytest.mark.asyncio
+async def test_a_verdict_made_before_the_water_was_measured_is_made_again(tmp_path) -> None:
+    """Prop 4 sticks at 6 units before any still spell: the verdict at the switch counts
+    the 12 mm/s of surge its partner leaves, below the 17.5 mm/s the brackets of yaw and
+    sway reach, and no current. The first hold measures 17 mm/s more along surge: the
+    verdict, made again, is infeasible, and the run ends within 5 s of the switch."""
+
+    def edit(session):
+        return replace(
+            session,
+            faults=(Fault(5.33, 4, FaultKind.STUCK, 6),),
+            current_asked_mm_s=(17.0, 0.0, 0.0),
+        )
+
+    session = edit(load(SESSIONS / "park-stuck.toml"))
+    result = (await SessionRunner(session, None, tmp_path).run()).summary()  # lockstep
+    assert result["ended"] == "infeasible" and not result["passed"]
+    reason = result["verdict"]["reason"]
+    assert reason.startswith("with the water measured: the current's and the push's surge 29")
+    assert reason.endswith("the props left reach in surge (brackets of yaw and sway)")
+    (switch,) = result["switches"]
+    assert result["vehicle"]["vehicle_time_s"] <= switch["time_s"] + 5.0 + 1.0  # + disarming
+    assert len(result["plans"]) == 1  # nothing was flown after the switch

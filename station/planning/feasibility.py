@@ -185,7 +185,12 @@ def verdict(
     for k, rch in enumerate(reach):
         low = abs(push[k]) - SIGMAS * sigma[k]
         if low > rch.top:
-            source = "the current's" if k >= 3 and current_world is not None else "the push's"
+            water = k >= 3 and current_world is not None
+            pushed = known_push is not None and abs(float(known_push[k])) > 0
+            source = (
+                "the current's and the push's" if water and pushed
+                else "the current's" if water else "the push's"
+            )  # fmt: skip
             reason = (
                 f"{lead}{source} {rch.axis} {_amount(rch.axis, abs(push[k]))}"
                 + (f" (+- {_amount(rch.axis, sigma[k])})" if sigma[k] > NEGLIGIBLE_SIGMA else "")

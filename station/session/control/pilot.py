@@ -118,6 +118,7 @@ class LinkPilot:
         self.maneuver_target: np.ndarray | None = None
         self._cut: VehiclePlan | None = None  # what a watchdog trip left of the last flight
         self._held: HoldAgainst | None = None  # the props held against a stuck one, if any
+        self._water_judged = False  # the verdict since the last switch counted the water
         self._lateness_seen = 0  # stream lateness figures already in session.mcap
         # what the props were told and what STATUS said they did, for props_seen
         self.sent: tuple[list[float], list[tuple[int, ...]]] = ([], [])
@@ -191,9 +192,21 @@ class LinkPilot:
         return mean_pose(poses), sum(m.time_ms for m in poses) / 1000.0 / len(poses)
 
     async def hold_still(self, seconds: float) -> None:
-        """The props stay at zero (the stream's resting source) for `seconds` of vehicle
-        time while the POSEs feed the current's estimate."""
+        """The props stay at rest (the stream's resting source) for `seconds` of vehicle
+        time while the POSEs feed the current's estimate; then the verdict is made again
+        with the water measured, if it was not."""
         await self.link.clock.sleep(seconds)
+        self._judge_with_the_water()
+
+    def _judge_with_the_water(self) -> None:
+        """A verdict made before any still spell (at the start, or at a switch whose water
+        is measured afresh) counted no current: once one has measured it, the verdict is
+        made again, once a switch, and a run physics forbids ends here (Infeasible)."""
+        level2 = self.level2
+        if self._water_judged or self.current.estimate() is None:
+            return
+        self._water_judged = True
+        level2.judge_health(level2.planned_ok, "with the water measured", level2.hold)
 
     async def plan(self, ask: LegAsk) -> VehiclePlan:
         """A plan for the leg, in the worker process while the stream goes on; in lockstep it
@@ -349,6 +362,7 @@ class LinkPilot:
             self.faults.injected_before(t),
         )
         self._hold_against(self.level2.hold)
+        self._water_judged = self.current.estimate() is not None
         if self.level2.cycles:
             self.level1.flying_cycles()
 
