@@ -111,8 +111,9 @@ class Pilot(Protocol):
         ...
 
     async def hold_still(self, seconds: float) -> None:
-        """The props at zero for `seconds` of vehicle time: a still spell, over which the
-        water current is measured."""
+        """The props at rest (at zero, or a prop held against a stuck one at its speed)
+        for `seconds` of vehicle time: a still spell, over which the water current is
+        measured (and the feasibility verdict made again with it, if it was not)."""
         ...
 
     def target(self, target: np.ndarray, intermediate: bool) -> None:
