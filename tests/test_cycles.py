@@ -17,9 +17,9 @@ from station.planning.commands import command_range
 from station.planning.cycle_script import cycle_script, cycles_fly
 from station.planning.flow import exact_flow
 from station.planning.planner import plan
-from station.planning.refine import refine
+from station.planning.refine import Stalled, refine
 from station.session.control.aim import Aim
-from station.session.control.leg_planner import best_leg
+from station.session.control.leg_planner import best_leg, refined_enough
 from station.session.control.level1 import LegAsk, Level1
 from station.session.runner import SessionRunner
 from station.session.spec.config import Level1Settings, SessionError, load, loads
@@ -60,6 +60,18 @@ def test_a_target_that_asks_more_gets_more_cycles_at_up_to_the_verdicts_reach() 
     assert script.t_f == pytest.approx(20.0) and script.params["T"] == pytest.approx(10.0)
     assert 0.2 / script.t_f <= 0.0143
     assert command_range(script, YAW_PAIR_LOST).fits
+
+
+def test_a_newton_that_stalls_well_within_what_a_leg_needs_is_flown() -> None:
+    """Asked for an error below what float arithmetic gives, Newton stalls; the stall is a
+    plan when its error is within a quarter of the leg's good_enough, a refusal else."""
+    cycles = cycle_script(YAW_PAIR_LOST, SWAY_33_MM, 16.0, Calibration(), 0.3)
+    with pytest.raises(Stalled) as err:
+        refined_enough(cycles, good_enough=0.0, tol=1e-30)
+    stalled = err.value.refined
+    assert 0 < stalled.error < 1e-9
+    script = refined_enough(cycles, good_enough=4 * stalled.error, tol=1e-30)
+    assert np.abs(se3.gamma(exact_flow(script)) - SWAY_33_MM).max() < 1e-9
 
 
 def test_level2_fly_takes_declared_or_fastest(tmp_path) -> None:

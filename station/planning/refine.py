@@ -31,6 +31,15 @@ class Refined:
     history: list[float] = field(default_factory=list)
 
 
+class Stalled(PlanningError):
+    """Newton stopped short of its tolerance; `refined` is where it stopped, for a caller
+    to whom a small enough error will do."""
+
+    def __init__(self, message: str, refined: Refined) -> None:
+        super().__init__(message)
+        self.refined = refined
+
+
 def terminal_error(flow: ScriptFlow, amplitudes: Array, gamma_f: Array) -> float:
     return float(np.linalg.norm(flow.gamma_end(amplitudes) - gamma_f))
 
@@ -73,9 +82,10 @@ def newton(script: MotionScript, tol: float = TOLERANCE, max_steps: int = MAX_NE
         p, name=script.name if script.name.endswith("refined") else script.name + " (refined)"
     )
     if history[-1] >= tol:
-        raise PlanningError(
+        raise Stalled(
             f"{script.name}: Newton refinement stalled at terminal error {history[-1]:.3g} "
-            f"after {steps} steps (the target may be too far for one script; use waypoints)"
+            f"after {steps} steps (the target may be too far for one script; use waypoints)",
+            Refined(refined, steps, history[-1], history),
         )
     return Refined(refined, steps, history[-1], history)
 

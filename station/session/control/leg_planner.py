@@ -17,7 +17,7 @@ from ...planning.commands import stretch_to_fit
 from ...planning.cycle_script import cycle_script
 from ...planning.errors import PlanningError
 from ...planning.planner import SCRIPT_AUTHORITY, plan
-from ...planning.refine import refine
+from ...planning.refine import TOLERANCE, Stalled, refine
 from ...planning.script import MotionScript
 
 #: the paper's scripts by the authority they are written for
@@ -78,6 +78,25 @@ def best_leg(request: LegRequest) -> VehiclePlan:
     return min(plans, key=lambda vp: vp.predicted_error)
 
 
+#: of a leg's good_enough, the terminal error a stalled Newton may stop at and still fly:
+#: the 8-bit forecast then says how close the leg lands
+STALL_SHARE = 0.25
+
+
+def refined_enough(
+    script: MotionScript, good_enough: float, tol: float = TOLERANCE
+) -> MotionScript:
+    """The script refined on the exact flow (to `tol`); where Newton stalls at an error well
+    within what the leg needs (a correction of half a millimetre stalled at 5e-5 and stopped
+    the session: level2-robustness's run 73), where it stopped."""
+    try:
+        return refine(script, tol).script
+    except Stalled as err:
+        if err.refined.error <= STALL_SHARE * good_enough:
+            return err.refined.script
+        raise
+
+
 def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
     """One script of duration tf to the relative target gamma, fitted to 8 bits."""
     script, authority, refined = request.script, request.authority, request.refined
@@ -120,10 +139,10 @@ def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
         else:  # the paper's script for the leg, refined to what the push leaves of it
             pl = plan(script, tuple(gamma), tf, eps, m, ignore_limits=True)
             scr, auth = pl.script, pl.authority
-        scr = refine(replace(scr, gamma_f=goal, drift=tuple(drift))).script
+        scr = refined_enough(replace(scr, gamma_f=goal, drift=tuple(drift)), request.good_enough)
         fitted = stretch_to_fit(scr, auth)
         if fitted.t_f != scr.t_f:  # stretched: the push acts longer
-            fitted = refine(replace(fitted, name=scr.name)).script
+            fitted = refined_enough(replace(fitted, name=scr.name), request.good_enough)
         return fitted, auth
 
     def make(aim: np.ndarray) -> tuple[MotionScript, Authority]:
@@ -132,7 +151,8 @@ def plan_leg(request: LegRequest, tf: float, gamma: np.ndarray) -> VehiclePlan:
         if push is not None and not rotations_only:  # a push of translation alone leaves
             return _against_push(aim, push)  # the attitude as the controls take it
         if script == "cycles":  # asked only of an authority cycles fly (LegAsk.request)
-            scr = refine(cycle_script(authority, aim, tf, calibration, props.lag_s)).script
+            cycles = cycle_script(authority, aim, tf, calibration, props.lag_s)
+            scr = refined_enough(cycles, request.good_enough)
             return stretch_to_fit(scr, authority), authority
         if script == "general":
             pl = plan("general", tuple(aim), tf, eps, m, authority, stretch=True)
