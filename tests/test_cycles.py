@@ -111,7 +111,9 @@ async def test_the_yaw_pair_lost_in_10_mm_s_of_water_parks_flying_fastest(tmp_pa
 
 class _Water:
     """A current already measured, for the aim (what StillWaterCurrent gives after a still
-    spell): 13 mm/s across the vehicle."""
+    spell): 13 mm/s across the vehicle, and no known push."""
+
+    push = None
 
     def velocity(self) -> np.ndarray:
         return np.array([0.0, 0.013, 0.0])

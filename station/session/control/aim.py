@@ -34,9 +34,13 @@ class Aim:
         self.start_at = 0.0  # vehicle time the next flight is to start (0: at once)
         self.plan_s = MIN_LEAD_S  # vehicle seconds the last planning took
         self.samples = 1  # POSEs a measurement averages (Level 1's, as it last measured)
-        #: a known push, body frame (m/s): what a prop stuck spinning leaves (stuck.py),
-        #: which the plans' forecasts carry over each flight; None, nothing
-        self.push: np.ndarray | None = None
+
+    @property
+    def push(self) -> np.ndarray | None:
+        """The known push the current's estimate leaves out, body frame (m/s): what a prop
+        stuck spinning leaves (stuck.py), which the plans' forecasts carry over each flight;
+        None, nothing."""
+        return self.current.push
 
     @property
     def drift(self) -> np.ndarray:

@@ -98,18 +98,12 @@ class Flight:
         health is one the plan was not made for (Level2.answers); such a change ends the
         flight."""
         cmds, rate, n = plan.commands, self.streamer.rate_hz, len(plan.commands)
-        rest, resting = self.rest, self._resting
-        if rest is None:
+        held = cmds if self.rest is None else cmds + np.array(self.rest)
+        resting = self._resting
 
-            def source(t: float) -> tuple[float, ...]:
-                k = round((t - start) * rate)
-                return tuple(cmds[k].tolist()) if 0 <= k < n else ZERO
-        else:
-            held = cmds + np.array(rest)
-
-            def source(t: float) -> tuple[float, ...]:
-                k = round((t - start) * rate)
-                return tuple(held[k].tolist()) if 0 <= k < n else resting(t)
+        def source(t: float) -> tuple[float, ...]:
+            k = round((t - start) * rate)
+            return tuple(held[k].tolist()) if 0 <= k < n else resting(t)
 
         self.under_way = (start, plan.script.t_f)
         end = asyncio.ensure_future(self.clock.sleep_until(start + plan.script.t_f + self.settle_s))

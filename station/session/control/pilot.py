@@ -376,16 +376,13 @@ class LinkPilot:
         if hold is None:
             self.flight.hold_at(None)
             self.current.restart((0,) * 6)
-            self.aim.push = None
             return
         speeds = np.array(hold.speeds())
         if self.props.props is not None:  # each prop's own curve: the command for that speed
             specs = zip(self.props.props, speeds, strict=True)
             speeds = np.array([float(spec.command_for(v)) for spec, v in specs])
         self.flight.hold_at(tuple(float(v) for v in speeds))
-        push = np.array(hold.left[3:])
-        self.current.restart(hold.resting(), push)
-        self.aim.push = push
+        self.current.restart(hold.resting(), np.array(hold.left[3:]))
 
     # ----------------------------------------------------------------------- what it hears
     def progress(self) -> SessionProgress:
