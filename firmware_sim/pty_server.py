@@ -24,9 +24,12 @@ from .emulator import Emulator
 from .lockstep import Lockstep
 from .pty_reader import PtyReader, read_what_came
 
-DEFAULT_SPIN_S = 0.006  # above time scale 1
+# above time scale 1, and disarmed: the last 1 ms before a tick is polled. A park at time scale
+# 2 polled 3 ms a tick (30 %, 3.1 s of CPU for 98 s of vehicle time) with its ticks' p99 as
+# late as with 1 ms (1.3 s of CPU): 0.006 against 0.005 ms, on 2026-12-24
+DEFAULT_SPIN_S = 0.001
 SWITCH_INTERVAL_S = 0.0002
-MAX_SPIN_FRACTION = 0.3  # of the wall-clock tick, above time scale 1
+MAX_SPIN_FRACTION = 0.1  # of the wall-clock tick, above time scale 1
 LATE_TICK_S = 0.001  # a tick later than this is recorded with its time
 MAX_LATE_TICKS_KEPT = 100_000
 # wall seconds a HELLO may wait at an engaged vehicle with no grant after it before the

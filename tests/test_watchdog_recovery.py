@@ -55,10 +55,12 @@ def _after_the_script(script_s: float) -> Callable[[Path], None]:
 
     def wait(folder: Path) -> None:
         log = folder / "frames.bin"
-        first = None
+        first, seen = None, 0
         deadline = time.monotonic() + 120  # a bound on waiting, not a timing claim
         while time.monotonic() < deadline:
-            for frame in frame_log.read(log).frames:  # not a record still being written
+            frames = frame_log.read(log).frames  # not a record still being written
+            new, seen = frames[seen:], len(frames)
+            for frame in new:  # each frame looked at once, not at every poll
                 r = frame.record()
                 if r["dir"] != "tx" or r["msg"] != "MOTOR_CMD":
                     continue
