@@ -16,6 +16,10 @@ import pytest
 from firmware_sim.prop_profile import PropProfile, PropResponse
 from station.commands.main import main
 
+# one worker runs the module, so that its identification (the module's fixture) is flown
+# once and not on each worker a test lands on (pyproject's --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("identify")
+
 PROFILE = """
 delay = 0.2
 [prop.1]

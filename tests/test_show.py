@@ -13,6 +13,10 @@ from station.commands.main import main
 from station.runtime import frame_log
 from tests.session_helpers import run_session
 
+# one worker runs the module, so that its flight of large-maneuver (the module's fixture)
+# is flown once and not on each worker a test lands on (pyproject's --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("show")
+
 
 @pytest.fixture(scope="module")
 def park_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
