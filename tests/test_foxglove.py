@@ -213,10 +213,11 @@ def test_the_live_view_serves_poses_to_a_websocket_client_during_a_session(tmp_p
 
 
 def test_watch_serves_the_vehicle_live_too() -> None:
-    """10 s of wall time: a client that connects late on a loaded machine still meets it
-    (4 s of vehicle time once ended before a late client had its five POSEs)."""
+    """The address is said once the channels are made: a client that subscribes to
+    /pose/measured at once is served (said earlier, 1 run in 12 was answered "Unknown
+    channel ID": the server advertises a channel before it takes subscriptions to it)."""
     station = station_process(
-        "watch", "--seconds", "20", "--pose-ms", "100", "--time-scale", "2", "--foxglove", "0"
+        "watch", "--seconds", "4", "--pose-ms", "100", "--time-scale", "2", "--foxglove", "0"
     )
     poses = receive_poses(live_url(station), 5)
     assert station.stdout is not None

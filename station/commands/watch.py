@@ -99,6 +99,11 @@ async def watch(args: argparse.Namespace, port: str, live: LiveView | None = Non
     link = VehicleLink(port, args.baud, key=signing_key(args))
     await link.open()
     record = FoxgloveRecord(None, live.context) if live is not None else None
+    if live is not None:
+        # said once the channels are made: the Foxglove server advertises a channel before
+        # it takes subscriptions to it, and a client that subscribed to /pose/measured as
+        # soon as it was advertised was answered "Unknown channel ID" (1 run in 12)
+        print(f"Foxglove live view: connect to {live.url}", flush=True)
     if record is not None:
         link.add_wire_listener(record.wire)
     try:
@@ -142,7 +147,6 @@ def run(args: argparse.Namespace) -> int:
         except SessionError as err:
             print(f"scamp-station watch: {err}", file=sys.stderr)
             return EXIT_BAD_INPUT
-        print(f"Foxglove live view: connect to {live.url}", flush=True)
     try:
         if args.port is not None:
             asyncio.run(watch(args, args.port, live))

@@ -210,7 +210,6 @@ class HandSession:
                 except SessionError as err:
                     raise PilotError(str(err)) from None
                 station.callback(live.stop)
-                self.say(f"Foxglove live view: connect to {live.url}")
             self.folder.mkdir(parents=True, exist_ok=False)
             vehicle = AsyncExitStack()
             try:
@@ -287,6 +286,8 @@ class HandSession:
                     "protocol_version": p.PROTOCOL_VERSION,
                 },
             )
+        if live is not None:  # its channels made: a client that connects now finds them all
+            self.say(f"Foxglove live view: connect to {live.url}")
         pace = "lockstep" if link.engaged else f"real time x{info.time_scale}"
         self.say(
             f"vehicle {info.firmware_id!r} on {link.port}: tick {info.tick_hz} Hz, "
