@@ -187,7 +187,9 @@ def test_level1_says_when_its_measurements_are_within_the_noise(
         assert out == ""
 
 
-def _held_line(current: StillWaterCurrent, off_x_m: float, final_t: float) -> str:
+def _held_line(
+    current: StillWaterCurrent, off_x_m: float, final_t: float, referred_back_s: float = 0.0
+) -> str:
     """What Level 1 says of a final measurement `off_x_m` along x from the target at
     `final_t`, having met its 0.5 mm tolerance at t = 30 s with `current` as measured."""
     said: list[str] = []
@@ -205,7 +207,7 @@ def _held_line(current: StillWaterCurrent, off_x_m: float, final_t: float) -> st
     level1.met = (30.0, 0.3, 0.0)
     final = np.eye(4)
     final[:3, 3] = [off_x_m, 0.0, 0.0]
-    level1.held(final, np.eye(4), final_t)
+    level1.held(final, np.eye(4), final_t, referred_back_s)
     (line,) = said
     return line
 
@@ -216,6 +218,16 @@ def test_a_final_measurement_off_by_its_noise_is_not_said_to_have_drifted() -> N
     so with the figure (level2-gentle's run 6 said "it drifted")."""
     line = _held_line(_noisy_spells(np.zeros(3), 0.85e-3, 1), 0.0029, 30.1)
     assert "the tracking noise leaves a measurement about 1." in line, line
+    assert "drifted" not in line
+
+
+def test_a_final_measurement_referred_back_to_the_landing_says_so_and_its_noise() -> None:
+    """In 1 mm/s under 0.85 mm of noise, the final POSE taken 0.1 s after Level 1 met its
+    tolerance and referred back along the drift to that moment (the drift taken out) reads
+    2.9 mm off: the line says it was referred back, and that the rest is the noise."""
+    line = _held_line(_noisy_spells(np.array([1e-3, 0, 0]), 0.85e-3, 1), 0.0029, 30.0, 0.1)
+    assert "taken 0.10 s later with the props at zero and referred back" in line, line
+    assert "the tracking noise leaves a measurement about 1." in line
     assert "drifted" not in line
 
 

@@ -98,10 +98,10 @@ async def test_session_under_link_faults_counts_what_the_emulator_damaged(tmp_pa
 
 async def test_large_maneuver_lands_under_the_current_through_level_1(tmp_path) -> None:
     """1 m forward, 0.5 m sideways and 90 degrees of yaw in six legs under a 2 cm/s current:
-    the truth at the station's final POSE is 2.0 mm and under 0.03 degree from the target
-    (docs/station.md): Level 1 meets its 1 mm, then the water carries the vehicle 2 mm in
-    the tenth of a second it holds still for the final POSE. Held to those two, 3 mm, and
-    0.2 degree."""
+    Level 1 meets its 1 mm, and the final POSE, a tenth of a second later (the water has
+    carried the vehicle 2 mm), is referred back along the drift to that landing: the truth
+    there is 0.02 mm and under 0.03 degree from the target (docs/station.md). Held to 1 mm
+    and 0.2 degree."""
     result = await run_session("large-maneuver", tmp_path)
     records = truth(result)
     at = result["final"]["pose_time_s"]
@@ -111,8 +111,9 @@ async def test_large_maneuver_lands_under_the_current_through_level_1(tmp_path) 
     yaw = np.degrees(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
     error_mm = 1000 * float(np.linalg.norm(p - np.array([1.0, 0.5, 0.0])))
     print(f"\nlarge maneuver: {error_mm:.2f} mm, yaw {yaw:.3f} deg (truth at the final POSE)")
-    assert error_mm <= 3.0
+    assert error_mm <= 1.0
     assert abs(yaw - 90.0) <= 0.2
+    assert result["final"]["referred_back_s"] == pytest.approx(0.1)
     # Level 1 met its 1 mm, and the current carried the vehicle off while the props were
     # held at zero for the final measurement: every end outside the tolerance says why
     if result["final"]["position_error_mm"] > 1.0:
@@ -146,6 +147,34 @@ async def test_park_under_tracking_noise_parks_with_averaged_poses(tmp_path) -> 
     assert angle_deg(r) <= 0.1
     assert result["final"]["current_mm_s"] == [0.0, 0.0, 0.0]
     assert result["final"]["tracking_noise_mm"] == pytest.approx(0.5, rel=0.25)
+
+
+async def test_in_a_current_the_final_measurement_is_referred_back_to_the_landing(
+    tmp_path,
+) -> None:
+    """Park in 5 mm/s of water under 0.5 mm of tracking noise, Level 1 averaging as many
+    POSEs as the noise needs ("auto": 8 here): the final measurement takes 8 POSEs more,
+    their mean time 1.2 s after the landing's measurement, over which the water (4.5 mm/s as
+    flown, whole mm/s on each axis) carries the vehicle 5.4 mm, and is referred back along
+    the measured drift to when the landing was measured. The final pose is the landing's,
+    within Level 1's 0.5 mm and the measurement's own noise (docs/station.md: 0.48 mm, 0.37
+    by the truth at that moment); held to 1 mm both ways."""
+
+    def in_water(s):
+        level1 = replace(s.level1, pose_samples=None)  # "auto"
+        return replace(s, level1=level1, current_asked_mm_s=(4.33, 2.5, 0.0))  # 5 mm/s
+
+    result = await run_session("park", tmp_path, ("--pose-noise-mm", "0.5"), edit=in_water)
+    final = result["final"]
+    assert 0.7 <= final["referred_back_s"] <= 2.0, final
+    assert final["position_error_mm"] <= 1.0, final
+    at = final["pose_time_s"]
+    landing = min(truth(result), key=lambda r: abs(r["t"] - at))
+    # the target is 5 cm from the start as measured (a noisy POSE, the water moving it)
+    error_mm = 1000 * float(np.linalg.norm(np.array(landing["p"]) - final["target_m"]))
+    print(f"\npark in 5 mm/s, auto: {final['position_error_mm']:.3f} mm, truth {error_mm:.3f}")
+    assert error_mm <= 1.0
+    assert "referred back along the drift" in (Path(result["folder"]) / "summary.txt").read_text()
 
 
 async def test_park_with_a_yaw_failure_and_recovery_switches_back_and_parks(tmp_path) -> None:

@@ -321,10 +321,10 @@ class SessionRunner:
         """Every maneuver flown: props at zero, the final pose measured and judged."""
         self.phases.go(Phase.HOLDING, pilot.now())
         pilot.activity = "holding"
-        final, pose_t = await pilot.measure(pilot.level1.samples())
+        final, pose_t, back = await pilot.measure_landing(pilot.level1.samples())
         if pilot.maneuver_target is not None:
-            pilot.level1.held(final, pilot.maneuver_target, pose_t)
-        return FlightReport(ok=True, final=self._final(final, pose_t))
+            pilot.level1.held(final, pilot.maneuver_target, pose_t, back)
+        return FlightReport(ok=True, final=self._final(final, pose_t, back))
 
     async def _identify(self, link: VehicleLink) -> VehicleProfile:
         """`[vehicle] identify = true`: the experiments of `scamp-station identify` on the
@@ -520,7 +520,7 @@ class SessionRunner:
             self.record.event(t or 0.0, text, level)
 
     # ----------------------------------------------------------------------- ending
-    def _final(self, final: np.ndarray, pose_t: float) -> FinalPose:
+    def _final(self, final: np.ndarray, pose_t: float, referred_back_s: float) -> FinalPose:
         assert self.pilot is not None and self.start_pose is not None
         pilot = self.pilot
         target = pilot.maneuver_target if pilot.maneuver_target is not None else final
@@ -536,6 +536,7 @@ class SessionRunner:
             net_yaw_deg=float(np.degrees(net[2])),
             current_mm_s=pilot.aim.current_mm_s(),
             tracking_noise_mm=round(1000 * pilot.current.tracking_noise(), 4),
+            referred_back_s=round(referred_back_s, 3),
         )
 
     async def _finish(

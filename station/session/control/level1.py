@@ -482,10 +482,14 @@ class Level1:
             )
         )
 
-    def held(self, final: np.ndarray, target: np.ndarray, final_t: float) -> None:
-        """The session's final pose, measured after the hold: where it is outside the
-        tolerance Level 1 met, say why (the vehicle drifted while the props were held at
-        zero), so that every end outside the tolerance has its reason."""
+    def held(
+        self, final: np.ndarray, target: np.ndarray, final_t: float, referred_back_s: float = 0.0
+    ) -> None:
+        """The session's final pose, measured after the hold (`referred_back_s` seconds later,
+        referred back along the drift to the landing: LinkPilot.measure_landing): where it is
+        outside the tolerance Level 1 met, say why (the vehicle drifted while the props were
+        held at zero, or the measurement is as noisy as any), so that every end outside the
+        tolerance has its reason."""
         lv = self.settings
         if not lv.enabled or self.met is None:
             return
@@ -506,7 +510,14 @@ class Level1:
         )
         noise_mm = self.measurement_noise_mm()
         met = f"it met the tolerance at t={met_t:.2f} s ({met_dp:.2f} mm, {met_da:.3f} deg off); "
-        if noise_mm > drift * held_s:
+        if referred_back_s:
+            why = (
+                f"{met}the final measurement, taken {referred_back_s:.2f} s later with the "
+                f"{resting} and referred back along the drift with {carrier} (about "
+                f"{drift:.1f} mm/s) to the landing, is as noisy as any: the tracking noise "
+                f"leaves a measurement about {noise_mm:.2f} mm off"
+            )
+        elif noise_mm > drift * held_s:
             # a final measurement a tenth of a second later: its own noise, not a drift
             why = (
                 f"{met}the final measurement, {held_s:.2f} s later with the {resting}, is "

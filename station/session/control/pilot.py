@@ -191,6 +191,24 @@ class LinkPilot:
         poses = await self.link.next_poses(samples, timeout_s)
         return mean_pose(poses), sum(m.time_ms for m in poses) / 1000.0 / len(poses)
 
+    async def measure_landing(self, samples: int) -> tuple[np.ndarray, float, float]:
+        """The session's final pose: `samples` POSEs after the last flight and the
+        measurement of its landing. Where the vehicle drifts at rest (a current measured, a
+        prop stuck spinning), it does not stay where the flight left it: the measurement is
+        then referred back along that drift to when the landing was measured, so that the
+        final pose is the landing's, measured afresh (not the measurement the landing was
+        judged on, which Level 1 picked for being within its tolerance). Returns the pose,
+        its time, and how many vehicle seconds it was referred back (0: not referred)."""
+        here, mean_t = await self.measure(samples)
+        landing_t = self.aim.pose_t  # the last measurement, after the last flight
+        drift = self.aim.resting_drift(here)
+        back = mean_t - landing_t
+        if landing_t <= 0 or back <= 0 or not drift.any():
+            return here, mean_t, 0.0
+        referred = here.copy()
+        referred[:3, 3] -= drift * back
+        return referred, landing_t, back
+
     async def hold_still(self, seconds: float) -> None:
         """The props stay at rest (the stream's resting source) for `seconds` of vehicle
         time while the POSEs feed the current's estimate; then the verdict is made again

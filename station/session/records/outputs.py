@@ -76,6 +76,12 @@ def summary_lines(result: SessionResult) -> list[str]:
         lines.append(
             f"final pose error {final.position_error_mm:.3f} mm, "
             f"{final.attitude_error_deg:.4f} deg; net yaw {final.net_yaw_deg:.2f} deg"
+            + (
+                f" (at t={final.pose_time_s:.2f} s, the landing: measured "
+                f"{final.referred_back_s:.2f} s later and referred back along the drift)"
+                if final.referred_back_s
+                else ""
+            )
         )
     for c in result.checks:
         obs = "n/a" if c.observed is None else f"{c.observed:.4g}"

@@ -42,6 +42,9 @@ class FinalPose:
     net_yaw_deg: float
     current_mm_s: list[float]  # Level 1's estimate of the water current (world frame)
     tracking_noise_mm: float  # ... and of a POSE's scatter on each axis
+    # vehicle seconds the final measurement was referred back along the vehicle's drift at
+    # rest, to when the last flight's landing was measured (0: not referred)
+    referred_back_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
