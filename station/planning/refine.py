@@ -39,6 +39,12 @@ class Stalled(PlanningError):
         super().__init__(message)
         self.refined = refined
 
+    def __reduce__(self) -> tuple[type[Stalled], tuple[str, Refined]]:
+        # raised in the planning worker, it is pickled back to the station: by default an
+        # exception is rebuilt from its args alone, and this one's refined went missing, so
+        # the station took the worker for dead ("the planning worker process died")
+        return (Stalled, (str(self), self.refined))
+
 
 def terminal_error(flow: ScriptFlow, amplitudes: Array, gamma_f: Array) -> float:
     return float(np.linalg.norm(flow.gamma_end(amplitudes) - gamma_f))

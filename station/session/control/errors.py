@@ -17,3 +17,7 @@ class Infeasible(SessionAbort):
     def __init__(self, reason: str, verdict: JsonObject) -> None:
         super().__init__(reason)
         self.verdict = verdict
+
+    def __reduce__(self) -> tuple[type[Infeasible], tuple[str, JsonObject]]:
+        # whole across a process (a campaign's worker): by default only its args are kept
+        return (Infeasible, (str(self), self.verdict))
