@@ -31,7 +31,8 @@ class Ending(StrEnum):
 
 @dataclass(frozen=True, slots=True)
 class FinalPose:
-    """The last measured pose against the last maneuver's target."""
+    """The final pose against the last maneuver's target: the last measurement, or where
+    the vehicle drifts at rest, that measurement referred back to the landing's time."""
 
     position_error_mm: float
     attitude_error_deg: float
