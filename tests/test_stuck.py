@@ -13,8 +13,10 @@ from scipy.spatial.transform import Rotation
 
 from protocol import FaultKind
 from protocol.vehicle import Calibration
+from station.campaign.spec import load_campaign
 from station.session.control.stuck import HoldAgainst, hold_against, stuck_push
 from station.session.runner import SessionRunner
+from station.session.spec.bundled_files import bundled
 from station.session.spec.config import Fault, load
 from tests.session_helpers import SESSIONS, run_session, truth
 
@@ -125,3 +127,23 @@ async def test_a_verdict_made_before_the_water_was_measured_is_made_again(tmp_pa
     (switch,) = result["switches"]
     assert result["vehicle"]["vehicle_time_s"] <= switch["time_s"] + 5.0 + 1.0  # + disarming
     assert len(result["plans"]) == 1  # nothing was flown after the switch
+
+
+@pytest.mark.asyncio
+async def test_a_run_the_water_forbids_ends_within_5_s_of_its_switch(tmp_path) -> None:
+    """level2-robustness's run 7: props 3 and 4 stick at -3 units a second in, in 16.8 mm/s
+    of water. The props spin down, the stuck pair is told apart, and the hold that follows
+    measures water that with the pair's push is 21 mm/s of surge, against the 17.5 the
+    brackets of yaw and sway reach. The verdict is looked at each half second of the hold,
+    and ends the run 4.8 s after the switch; made at the hold's end, it came 5.3 s after,
+    past the issue's 5 s."""
+    robustness = load_campaign(bundled("campaigns")["level2-robustness"])
+    run = robustness.runs[7]
+    assert dict(run.values)["fault[1].kind"] == "STUCK"
+    session = load(robustness.base, overrides=run.values)
+    result = (await SessionRunner(session, None, tmp_path, seed=run.seed).run()).summary()
+    assert result["ended"] == "infeasible", result["error"]
+    assert "the current's and the push's surge 21" in result["verdict"]["reason"]
+    (switch,) = result["switches"]
+    finishing = next(p["t"] for p in result["phases"] if p["phase"] == "finishing")
+    assert finishing - switch["time_s"] <= 5.0, (finishing, switch)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import BrokenExecutor, Executor
 from dataclasses import replace
@@ -44,6 +45,9 @@ from .stuck import HoldAgainst
 
 MAX_WATCHDOG_REARMS = 3  # a fourth trip in one session stops it
 CURRENT_SETTLE_TAUS = 3.0  # lag time constants after the props read 0 before drift is measured
+# vehicle seconds between looks at the verdict while the vehicle holds still: a run physics
+# forbids ends as soon as the water shows it, not at the end of the hold
+HOLD_LOOK_S = 0.5
 
 
 class LinkPilot:
@@ -212,9 +216,26 @@ class LinkPilot:
     async def hold_still(self, seconds: float) -> None:
         """The props stay at rest (the stream's resting source) for `seconds` of vehicle
         time while the POSEs feed the current's estimate; then the verdict is made again
-        with the water measured, if it was not."""
-        await self.link.clock.sleep(seconds)
+        with the water measured, if it was not. Meanwhile, every HOLD_LOOK_S, a verdict the
+        water already forbids (beyond its uncertainty: the verdict's own margin) ends the
+        run there: a stuck prop in strong water ended 5.3 s after its switch, 0.3 s past
+        the issue's 5 s, at the end of a 2 s hold whose first half had said so."""
+        looks = max(1, math.ceil(seconds / HOLD_LOOK_S - 1e-9))
+        for _ in range(looks - 1):
+            await self.link.clock.sleep(seconds / looks)
+            self._end_if_the_water_forbids()
+        await self.link.clock.sleep(seconds / looks)
         self._judge_with_the_water()
+
+    def _end_if_the_water_forbids(self) -> None:
+        """Mid-hold: the verdict with the water as measured so far, made (said, and the run
+        ended: Infeasible) only where it forbids the run; a verdict that allows it waits
+        for the whole hold's estimate."""
+        level2 = self.level2
+        if self._water_judged or self.current.estimate() is None or level2.judge is None:
+            return
+        if not level2.judge(level2.planned_ok, "with the water measured", level2.hold).feasible:
+            self._judge_with_the_water()
 
     def _judge_with_the_water(self) -> None:
         """A verdict made before any still spell (at the start, or at a switch whose water
