@@ -98,14 +98,12 @@ def status_line(status: p.Status | None, pose: p.Pose | None, link: dict[str, ob
 async def watch(args: argparse.Namespace, port: str, live: LiveView | None = None) -> None:
     link = VehicleLink(port, args.baud, key=signing_key(args))
     await link.open()
-    record = FoxgloveRecord(None, live.context) if live is not None else None
     if live is not None:
+        link.add_wire_listener(FoxgloveRecord(None, live.context).wire)
         # said once the channels are made: the Foxglove server advertises a channel before
         # it takes subscriptions to it, and a client that subscribed to /pose/measured as
         # soon as it was advertised was answered "Unknown channel ID" (1 run in 12)
         print(f"Foxglove live view: connect to {live.url}", flush=True)
-    if record is not None:
-        link.add_wire_listener(record.wire)
     try:
         info = await link.handshake()
         print(vehicle_line(info, port), flush=True)

@@ -89,12 +89,18 @@ class Level2:
                 raise SessionAbort(f"{hold}: session stopped")
         return self.switches[-1]
 
-    def judge_health(self, ok: int, what: str, hold: HoldAgainst | None = None) -> None:
+    def judge_health(
+        self, ok: int, what: str, hold: HoldAgainst | None = None, keep: bool = True
+    ) -> None:
         """The feasibility verdict for health `ok` (before the flight, at a switch), kept;
-        raises Infeasible when physics forbids the rest of the run (said in one line)."""
+        raises Infeasible when physics forbids the rest of the run (said in one line). With
+        `keep` False, a look: a verdict that allows the run is not kept (one made later on
+        more of the water will be)."""
         if self.judge is None:
             return
         verdict = self.judge(ok, what, hold)
+        if verdict.feasible and not keep:
+            return
         self.verdict = verdict
         if not verdict.feasible:
             assert verdict.reason is not None

@@ -221,31 +221,23 @@ class LinkPilot:
         run there: a stuck prop in strong water ended 5.3 s after its switch, 0.3 s past
         the issue's 5 s, at the end of a 2 s hold whose first half had said so."""
         looks = max(1, math.ceil(seconds / HOLD_LOOK_S - 1e-9))
-        for _ in range(looks - 1):
+        for look in range(1, looks + 1):
             await self.link.clock.sleep(seconds / looks)
-            self._end_if_the_water_forbids()
-        await self.link.clock.sleep(seconds / looks)
-        self._judge_with_the_water()
+            self._judge_with_the_water(whole_hold=look == looks)
 
-    def _end_if_the_water_forbids(self) -> None:
-        """Mid-hold: the verdict with the water as measured so far, made (said, and the run
-        ended: Infeasible) only where it forbids the run; a verdict that allows it waits
-        for the whole hold's estimate."""
-        level2 = self.level2
-        if self._water_judged or self.current.estimate() is None or level2.judge is None:
-            return
-        if not level2.judge(level2.planned_ok, "with the water measured", level2.hold).feasible:
-            self._judge_with_the_water()
-
-    def _judge_with_the_water(self) -> None:
+    def _judge_with_the_water(self, whole_hold: bool) -> None:
         """A verdict made before any still spell (at the start, or at a switch whose water
         is measured afresh) counted no current: once one has measured it, the verdict is
-        made again, once a switch, and a run physics forbids ends here (Infeasible)."""
+        made again, once a switch, and a run physics forbids ends here (Infeasible). Before
+        the hold is whole, only a verdict that forbids the run is made: one that allows it
+        waits for the whole hold's estimate."""
         level2 = self.level2
         if self._water_judged or self.current.estimate() is None:
             return
-        self._water_judged = True
-        level2.judge_health(level2.planned_ok, "with the water measured", level2.hold)
+        self._water_judged = whole_hold
+        level2.judge_health(
+            level2.planned_ok, "with the water measured", level2.hold, keep=whole_hold
+        )
 
     async def plan(self, ask: LegAsk) -> VehiclePlan:
         """A plan for the leg, in the worker process while the stream goes on; in lockstep it
