@@ -231,16 +231,18 @@ async def test_park_on_the_body_passes_when_the_station_is_told_its_response(
     tmp_path: Path,
 ) -> None:
     """docs/station.md's table, park on the scamp body: planned on the paper's kinematics it
-    ends 23.1 mm and 7.6 degrees off (the body coasting after each flight reads as a current
-    Level 1 holds still to measure); planned for the body's response its leg is stretched
-    to fit the 8 bits (73 s for 16) and the session passes, 0.32 mm and 0.007 degree off."""
+    ends 47.6 mm and 11 degrees off (the body coasting after each flight reads as a current
+    Level 1 holds still to measure; where it ends turns on where Level 1 runs out, and it
+    was 23.1 mm when Level 1 measured each landing twice); planned for the body's response
+    its leg is stretched to fit the 8 bits (73 s for 16) and the session passes, 0.31 mm and
+    0.007 degree off."""
     from session_helpers import final_pose, run_session, truth
 
     kinematic = await run_session("park", tmp_path / "kinematic", edit=_park_on_the_body(None))
     told = await run_session("park", tmp_path / "told", edit=_park_on_the_body("scamp"))
     target = np.array([0.0, 0.05, 0.0])
     for summary, (low_mm, high_mm), (low_deg, high_deg), passed in (
-        (kinematic, (15, 35), (5, 10), False),
+        (kinematic, (30, 65), (8, 15), False),
         (told, (0.2, 0.5), (0.0, 0.05), True),
     ):
         position, attitude = final_pose(truth(summary))

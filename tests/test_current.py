@@ -1,6 +1,7 @@
 """Level 1's water current: measured from the vehicle's drift while its props are still,
 never from what a flight missed by."""
 
+import math
 import re
 from collections.abc import Callable
 
@@ -251,6 +252,51 @@ def test_a_landing_measured_by_several_poses_is_aimed_for_the_drift_to_their_mea
     aim.samples = 5
     five = aim.upstream(np.eye(4), goal, 20.0)
     assert five[3:] - one[3:] == pytest.approx(-CURRENT * 0.2, abs=1e-9)
+
+
+def _aim_on_the_grids() -> Aim:
+    """An aim in a measured current, on a command stream of 50 Hz and POSEs every 100 ms,
+    the last stamped 3.09 s: a pose measured at 3.04 s, its flight scheduled 1.5 s later
+    (1.5 times the first planning's allowance of 1 s)."""
+    est = StillWaterCurrent(settle_s=1.0)
+    _still_spell(est, 0.0, 3.0, np.zeros(3))
+    aim = Aim(est, 50.0, 100, 1.04, lambda t: math.ceil(t * 50 - 1e-9) / 50, 1.1)
+    aim.pose_t = 3.04
+    aim.pose_seen(3.09)
+    aim.schedule()
+    return aim
+
+
+def test_a_flight_is_aimed_for_the_drift_to_the_pose_that_will_measure_its_landing() -> None:
+    """The flight starts on the stream's first deadline after its scheduled start (4.54 s);
+    20 s and 1.04 s of settling later, the first POSE on the POSEs' grid is stamped 25.59 s,
+    and that POSE measures the landing: the aim counts the drift from 3.04 s to it, 22.55
+    s, not the average of half a stream and half a POSE period (22.6 s)."""
+    aim = _aim_on_the_grids()
+    assert aim.start_at == pytest.approx(4.54)
+    assert aim.landing_measured_from(4.54, 20.0) == pytest.approx(25.59)
+    assert aim.drift_span(20.0) == pytest.approx(22.55)
+    # a known push the plan's forecast carries itself over the props' delay, the flight
+    # and their settling (1.1 s more than the flight): the aim, the rest alone
+    assert aim.rest_span(20.0) == pytest.approx(22.55 - 20.0 - 1.1)
+    goal = np.eye(4)
+    goal[:3, 3] = [0.3, 0.0, 0.0]
+    aimed = aim.upstream(np.eye(4), goal, 20.0)
+    assert aimed[3] == pytest.approx(0.3 - aim.drift[0] * 22.55, abs=1e-9)
+
+
+def test_another_plan_that_would_run_past_the_start_moves_the_start_later() -> None:
+    """A flight aimed again (Level 1's re-aims), each plan taking 0.5 s: where one more
+    plan would end past the scheduled start, the start moves to 1.5 plans from now, and
+    what is aimed from then on counts the drift to the later start."""
+    aim = _aim_on_the_grids()
+    aim.planned(3.54, 0.5)
+    aim.replanning(3.54)
+    assert aim.start_at == pytest.approx(4.54)  # 3.54 + 0.75 is before it: as scheduled
+    aim.planned(4.04, 0.5)
+    aim.replanning(4.04)
+    assert aim.start_at == pytest.approx(4.79)
+    assert aim.drift_span(20.0) == pytest.approx(22.85)  # from 3.04 to the POSE at 25.89
 
 
 def test_with_a_prop_held_against_a_stuck_one_the_estimate_is_the_water_alone() -> None:

@@ -20,7 +20,7 @@ from station.planning.planner import plan
 from station.planning.refine import Stalled, refine
 from station.session.control.aim import Aim
 from station.session.control.leg_planner import best_leg, refined_enough
-from station.session.control.level1 import LegAsk, Level1
+from station.session.control.level1 import LegAsk, Level1, aimed_again
 from station.session.runner import SessionRunner
 from station.session.spec.config import Level1Settings, SessionError, load, loads
 from tests.session_helpers import SESSIONS
@@ -98,7 +98,9 @@ async def test_the_yaw_pair_lost_in_10_mm_s_of_water_parks_flying_fastest(tmp_pa
     ("too far for one script"); flying what the props left push, cycles of roll and heave
     park it within the session's 2 mm, its corrections asked for 12 s at most."""
     declared = await _in_the_current(tmp_path, "declared")
-    assert not declared["passed"] and "too far from the identity" in declared["error"]
+    (stop,) = declared["level1_stops"]  # Level 1 stops there; the final pose is measured
+    assert not declared["passed"] and "too far from the identity" in stop["why"]
+    assert declared["final"]["position_error_mm"] > 100
     fastest = await _in_the_current(tmp_path, "fastest")
     assert fastest["passed"], fastest["checks"]
     assert fastest["switches"][0]["new"] == "{A1, A2, A4, A6}"
@@ -144,7 +146,7 @@ class _Planner:
 async def test_a_flight_longer_than_its_own_aim_is_aimed_again_though_another_matches() -> None:
     """A correction asks for 12, 15, 18 and 9.6 s; the plan taken was aimed for 9.6 s and
     came back 12 s long (a cycle lengthened). That it matches the 12-s candidate does not
-    make it aimed for 12 s: it is aimed again, past its own length."""
+    make it aimed for 12 s: it is aimed again, for its own length, and stays 12 s long."""
     base = best_leg(
         LegAsk(((12.0, (0, 0, 0, 0, 0.001, 0)),), "general", None, None, True).request(
             Authority.parse("full"), PropModel(0.3, 0.1), 50.0, Calibration(), True
@@ -158,4 +160,18 @@ async def test_a_flight_longer_than_its_own_aim_is_aimed_again_though_another_ma
     await level1._aimed_plan(ask, np.eye(4), np.eye(4), attitude_only=False)
     assert len(pilot.asks) == 2  # aimed again once, then its length is its aim's
     ((again, _),) = pilot.asks[1].candidates
-    assert again == pytest.approx(12.0 + (12.0 - 9.6))
+    assert again == pytest.approx(12.0)
+
+
+def test_a_flight_whose_length_grows_with_its_aim_is_aimed_for_where_they_meet() -> None:
+    """The aims Level 1 tries for a flight that comes back longer than aimed: its own length
+    first; then, where the length grows with the aim (cycles added to carry the drift: here
+    half as fast, 0.5 aim + 8 s), the secant's fixed point (16 s, where the length is the
+    aim); where the length is a step of whole cycles (it did not grow), its own length, and
+    where that was tried, past it by as much as it grew."""
+    assert aimed_again([(9.6, 12.8)]) == pytest.approx(12.8)
+    assert aimed_again([(9.6, 12.8), (12.8, 14.4)]) == pytest.approx(16.0)
+    assert aimed_again([(24.0, 36.0), (36.0, 36.0)]) == pytest.approx(36.0)
+    assert aimed_again([(24.0, 36.0), (30.0, 36.0)]) == pytest.approx(36.0)
+    assert aimed_again([(48.0, 60.0), (36.0, 48.0)]) == pytest.approx(60.0)
+    assert aimed_again([(12.0, 24.0), (24.0, 60.0)]) == pytest.approx(60.0)  # faster than aimed

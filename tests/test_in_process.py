@@ -32,14 +32,17 @@ SAME = [
 # kernels) does not move them; the truth log, full floats, is held between the two paths of
 # one run instead. Pinned at a170192, before issue 25's typed records and health events;
 # large-maneuver again when Level 1 came to hold still to measure the current before an
-# aimed leg (its first leg now starts 3 s later, the water measured).
+# aimed leg (its first leg now starts 3 s later, the water measured). Every one but
+# tank-experiment (Level 1 off) again when Level 1 came to correct from the last leg's
+# landing as measured, not from a second measurement a POSE later (5 commands fewer), and
+# the aim to count the drift to the landing's POSE exactly (large-maneuver, park-stuck).
 PINNED_COMMANDS = {
     "tank-experiment": ("8aead4d14d9bce23", 3032),
-    "park": ("0b62df192c55f9eb", 937),
-    "park-yaw-failure": ("e6b152973b228eba", 4837),
-    "park-yaw-recovery": ("90e82a4466dadf08", 2632),
-    "large-maneuver": ("71cc79132f7d3d8c", 7337),
-    "park-stuck": ("448663eec352c88f", 1542),  # pinned when it was bundled
+    "park": ("072307741fb65d17", 932),
+    "park-yaw-failure": ("2ab811b39d045fb3", 4832),
+    "park-yaw-recovery": ("6454b59a1552ba85", 2627),
+    "large-maneuver": ("f5511fd4bddec0b1", 6957),
+    "park-stuck": ("04540876d33550a5", 1537),  # pinned when it was bundled
 }
 
 

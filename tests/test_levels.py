@@ -16,6 +16,7 @@ from station.planning import se3
 from station.planning.actuators import PropModel, VehiclePlan
 from station.planning.authority import Authority
 from station.planning.poses import errors
+from station.planning.refine import Refined, Stalled
 from station.session.control.aim import Aim
 from station.session.control.current import StillWaterCurrent
 from station.session.control.errors import SessionAbort
@@ -85,22 +86,23 @@ def test_level1_measures_the_current_before_it_aims_a_correction_at_it() -> None
 
 
 def test_a_correction_stretched_past_its_aim_is_aimed_again_for_its_own_length() -> None:
-    """The same park in a current, another seed: after the hold the vehicle is 23 mm off
-    along surge, which Example (a) reaches by brackets alone; the correction, aimed upstream
-    for 9.6 to 18 s, comes back stretched to 237 s, over which the current carries the
-    vehicle 237 mm past its aim. Aimed again for its own length, it lands within the 2 mm
-    (before, Level 1 stopped 24 mm off: no correction predicted to land closer)."""
-    level1, pilot, moved = _park_in_a_noisy_current(seed=2)
+    """The same park in a current, another seed: after the hold the vehicle is off along
+    surge, which Example (a) reaches by brackets alone; the correction, aimed upstream for
+    9.6 to 18 s, comes back stretched past 200 s, over which the current carries the
+    vehicle as many mm past its aim. Aimed again for its own length, it lands within the
+    2 mm (not aimed again, Level 1 stopped 24 mm off: no correction predicted to land
+    closer)."""
+    level1, pilot, moved = _park_in_a_noisy_current(seed=4)
     assert max(pilot.durations) > 10 * level1.settings.correction_tf, pilot.durations
     assert np.linalg.norm(moved - [0, 0.05, 0]) < 2e-3, (moved, pilot.said)
     assert level1.stops == [], pilot.said
 
 
-@pytest.mark.parametrize("seed", [1, 3])
+@pytest.mark.parametrize("seed", [0, 3])
 def test_level1_averages_as_many_poses_as_the_tracking_noise_needs(seed: int) -> None:
     """Park to 0.5 mm under 0.5 mm of tracking noise a POSE: one POSE a measurement is
     about 0.9 mm off, and Level 1 chases the noise until it runs out of corrections (these
-    seeds: 0.83 and 1.54 mm off, truth). With pose_samples "auto" it takes,
+    seeds: 1.56 and 1.42 mm off, truth). With pose_samples "auto" it takes,
     once a still spell has shown the noise, as many POSEs as leave a measurement off by half
     the tolerance, says so, and meets its tolerance."""
 
@@ -328,3 +330,62 @@ def test_level2_refuses_a_failed_pair_that_spins_apart() -> None:
         asyncio.run(_switch(level2, tank))
     assert str(err.value).startswith("prop 5 is stuck at 20 units, prop 6 is stuck at 10 units")
     assert level2.hold is None
+
+
+class _StallingPilot(TankPilot):
+    """A pilot whose planner's Newton stalls on the flights `stalls` names by number (1:
+    the first plan asked for), as the planner says it: Stalled, with where it stopped."""
+
+    def __init__(self, tank: Tank, stalls: set[int]) -> None:
+        self.current = StillWaterCurrent(1.0)
+        super().__init__(tank, Authority.parse("a"), PROPS, self.current)
+        self.stalls = stalls
+        self.asked = 0
+
+    async def plan(self, ask):  # type: ignore[no-untyped-def]
+        self.asked += 1
+        plan = await super().plan(ask)
+        if self.asked in self.stalls:
+            refined = Refined(plan.script, 1, 1.56e-3)
+            raise Stalled("cycles: Newton refinement stalled at terminal error 0.00156", refined)
+        return plan
+
+
+def _level1_on(pilot: TankPilot, settings: Level1Settings) -> Level1:
+    return Level1(settings, Aim(pilot.current, 50.0, 100, PROPS.settle_s + 0.04), pilot)
+
+
+def test_a_leg_newton_cannot_plan_is_flown_as_two_and_the_vehicle_parks() -> None:
+    """Newton stalls on the maneuver's one leg: the session is not stopped ("planning
+    failed"), the rest of the maneuver is flown as one more leg from where the vehicle is,
+    as the planner's own advice says (waypoints), and Level 1 parks it."""
+    tank = Tank()
+    start = tank.true_position()
+    pilot = _StallingPilot(tank, stalls={1})
+    level1 = _level1_on(pilot, Level1Settings(tolerance_mm=0.5, tolerance_deg=0.1))
+    asyncio.run(level1.maneuver(PARK, 1))
+    assert any("the rest of the maneuver is flown as 2 legs" in t for t in pilot.said)
+    assert pilot.flights[:2] == ["leg", "leg"] and level1.legs_done == 2
+    assert 1000 * np.linalg.norm(tank.true_position() - start - [0, 0.05, 0]) < 0.5
+
+
+def test_a_correction_newton_cannot_plan_stops_level1_not_the_session() -> None:
+    """Every correction stalls: Level 1 stops where the vehicle is and says why, in
+    numbers; the session goes on to measure its final pose (a run within its checks still
+    passes)."""
+    tank = Tank()
+    pilot = _StallingPilot(tank, stalls=set(range(2, 100)))
+    settings = Level1Settings(tolerance_mm=1e-6, tolerance_deg=0.1, max_corrections=3)
+    level1 = _level1_on(pilot, settings)
+    asyncio.run(level1.maneuver(PARK, 1))  # no SessionAbort
+    (stop,) = level1.stops
+    assert "the correction could not be planned (cycles: Newton refinement stalled at " in stop.why
+    assert pilot.flights == ["leg"]
+
+
+def test_a_leg_that_stalls_every_time_stops_the_session_after_three_splits() -> None:
+    pilot = _StallingPilot(Tank(), stalls=set(range(1, 100)))
+    level1 = _level1_on(pilot, Level1Settings(tolerance_mm=0.5, tolerance_deg=0.1))
+    with pytest.raises(SessionAbort, match="planning failed: cycles: Newton refinement stalled"):
+        asyncio.run(level1.maneuver(PARK, 1))
+    assert pilot.asked == 4 and pilot.flights == []

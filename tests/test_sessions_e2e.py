@@ -157,7 +157,7 @@ async def test_in_a_current_the_final_measurement_is_referred_back_to_the_landin
     their mean time 1.2 s after the landing's measurement, over which the water (4.5 mm/s as
     flown, whole mm/s on each axis) carries the vehicle 5.4 mm, and is referred back along
     the measured drift to when the landing was measured. The final pose is the landing's,
-    within Level 1's 0.5 mm and the measurement's own noise (docs/station.md: 0.48 mm, 0.37
+    within Level 1's 0.5 mm and the measurement's own noise (docs/station.md: 0.42 mm, 0.33
     by the truth at that moment); held to 1 mm both ways."""
 
     def in_water(s):

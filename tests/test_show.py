@@ -75,7 +75,7 @@ def test_show_reads_a_folder_a_crash_cut_off(park_folder, tmp_path, capsys):
     for name in ("frames.bin", "telemetry.csv", "session.mcap"):
         data = (folder / name).read_bytes()
         cut = len(data) * 2 // 3
-        while data[cut - 1 : cut] == b"\n":  # mid-line, as a crash cuts it
+        while data[cut - 1 : cut] in (b"\n", b"\r"):  # mid-line, as a crash cuts it
             cut += 1
         (folder / name).write_bytes(data[:cut])
     assert main(["show", str(folder)]) == 0
@@ -163,8 +163,10 @@ def test_session_png_marks_each_correction_and_switch(park_folder) -> None:
     from station.session.records.plots import Marks, marks_from, session_drawing
 
     folder = SessionFolder.read(park_folder)
-    marks = marks_from(folder.summary, folder.name, folder.telemetry)
-    assert marks.corrections == folder.summary["correction_times"] and marks.corrections
+    # large-maneuver lands its last leg within Level 1's tolerance: one correction added
+    summary = {**folder.summary, "correction_times": [120.5]}
+    marks = marks_from(summary, folder.name, folder.telemetry)
+    assert marks.corrections == [120.5]
     two = Marks([10.0, 12.0], corrections=marks.corrections)
     fig = session_drawing(folder.telemetry, two)
     assert [ax.get_ylabel() for ax in fig.axes[:3]] == [

@@ -90,6 +90,21 @@ async def test_park_stuck_parks_flying_against_what_the_stuck_prop_leaves(tmp_pa
 
 
 @pytest.mark.asyncio
+async def test_a_push_of_16_mm_s_is_landed_on_without_a_correction(tmp_path) -> None:
+    """park-stuck with prop 5 stuck at 8 units: 16 mm/s of sway, 91 % of the bracket's
+    reach. The plan carries the push over its own forecast (the props' delay, the flight,
+    their settling) and the aim the rest, to the POSE that measures the landing: the leg
+    lands within Level 1's 0.5 mm, and no correction is flown (counted twice, the push
+    over the props' delay put every correction 0.95 mm upstream, out of corrections)."""
+    session = load(SESSIONS / "park-stuck.toml", [("fault[1].value", 8)])
+    summary = (await SessionRunner(session, None, tmp_path).run()).summary()  # lockstep
+    assert summary["passed"] and summary["corrections"] == 0, summary["level1_stops"]
+    (final,) = [r for r in truth(summary) if abs(r["t"] - summary["final"]["pose_time_s"]) < 1e-9]
+    assert np.linalg.norm(np.array(final["p"]) - [0, 0.05, 0]) * 1000 <= 0.1
+    assert summary["final"]["position_error_mm"] <= 0.1
+
+
+@pytest.mark.asyncio
 async def test_a_prop_stuck_faster_than_the_props_left_reach_is_infeasible(tmp_path) -> None:
     """Stuck at 20 units, prop 5 and prop 6 held against it leave 40 mm/s of sway: more than
     the 17.5 mm/s the props left reach through the bracket of roll and heave."""

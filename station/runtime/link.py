@@ -378,11 +378,16 @@ class VehicleLink:
             if entry in self._waiters:
                 self._waiters.remove(entry)
 
-    async def next_poses(self, count: int, timeout_s: float) -> list[p.Pose]:
-        """The next `count` POSEs stamped from now on (the vehicle must be sending POSE),
-        each within `timeout_s` of vehicle time; the HEARTBEAT that asks for each keeps the
-        watchdog fed meanwhile."""
+    async def next_poses(
+        self, count: int, timeout_s: float, stamped_from: float | None = None
+    ) -> list[p.Pose]:
+        """The next `count` POSEs stamped from now on (the vehicle must be sending POSE), or
+        from vehicle time `stamped_from` (of those still to come in), each within
+        `timeout_s` of vehicle time; the HEARTBEAT that asks for each keeps the watchdog
+        fed meanwhile."""
         after = self.clock.now() - 1e-3 if self.clock.synced else -1.0
+        if stamped_from is not None and self.clock.synced:
+            after = stamped_from
         poses: list[p.Pose] = []
         for _ in range(count):
 

@@ -4,6 +4,9 @@ from to the pose that measures its landing."""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+
 import numpy as np
 
 from ...planning.poses import relative_gamma
@@ -15,8 +18,13 @@ PLAN_BUDGET_FACTOR = 1.5  # times what the last planning took
 
 class Aim:
     """`current`: the estimate of the water current. `flight_settle_s`: what a flight waits
-    after its last command; `stream_hz` and `pose_ms`: the rates that decide, on average,
-    when a flight's first command goes out and when the next POSE measures its landing."""
+    after its last command; `stream_hz` and `pose_ms`: the rates that decide when a
+    flight's first command goes out and when the next POSE measures its landing: on
+    average, or exactly where `next_deadline` (the command stream's grid) is given and a
+    POSE has been seen (the POSEs' own grid, from the last one's stamp).
+    `forecast_extra_s`: how much longer than the flight a plan's forecast runs (the props'
+    delay before it and their settling after it: PropModel.predicted_gamma), which is the
+    span over which a plan carries a known push itself."""
 
     def __init__(
         self,
@@ -24,15 +32,21 @@ class Aim:
         stream_hz: float,
         pose_ms: int,
         flight_settle_s: float,
+        next_deadline: Callable[[float], float] | None = None,
+        forecast_extra_s: float | None = None,
     ) -> None:
         self.current = current
         self.stream_hz = stream_hz
         self.pose_ms = pose_ms
         self.flight_settle_s = flight_settle_s
+        self.next_deadline = next_deadline
+        self.forecast_extra_s = flight_settle_s if forecast_extra_s is None else forecast_extra_s
+        self.pose_stamp_t: float | None = None  # vehicle time stamped on the last POSE seen
         self.pose_t = 0.0  # vehicle time of the last measured pose
         self.planned_from_t = 0.0  # ... of the pose the plan being made started from
         self.start_at = 0.0  # vehicle time the next flight is to start (0: at once)
         self.plan_s = MIN_LEAD_S  # vehicle seconds the last planning took
+        self.one_plan_s = MIN_LEAD_S / PLAN_BUDGET_FACTOR  # ... one plan of it alone
         self.samples = 1  # POSEs a measurement averages (Level 1's, as it last measured)
 
     @property
@@ -61,21 +75,58 @@ class Aim:
         carried = self.drift.any() or self.push is not None
         self.start_at = self.pose_t + budget if carried else 0.0
 
-    def planned(self, now: float) -> None:
-        """A plan is in hand at vehicle time `now`: the next lead is set by how long it took."""
+    def planned(self, now: float, took: float) -> None:
+        """A plan is in hand at vehicle time `now`, `took` vehicle seconds after it was asked
+        for: the next lead is set by how long the planning since the measured pose took."""
         self.plan_s = now - self.planned_from_t
+        self.one_plan_s = took
+
+    def replanning(self, now: float) -> None:
+        """Another plan is asked for at vehicle time `now` (a flight aimed again, Level 1's
+        _aimed_plan): where one more plan would run past the scheduled start, the start
+        moves later by what one plan takes, and what is aimed from now on is aimed for it.
+        Left where it was, the flight started late by as much and the drift until then went
+        unaimed: four plans of 0.5 s for a leg scheduled 1 s ahead started it 3.3 s late,
+        31 mm off in 9.5 mm/s."""
+        if self.start_at <= 0:
+            return
+        self.start_at = max(self.start_at, now + PLAN_BUDGET_FACTOR * self.one_plan_s)
 
     def lead(self) -> float:
         """Vehicle seconds from the measured pose to the scheduled start of the flight."""
         return max(0.0, self.start_at - self.planned_from_t)
 
+    def pose_seen(self, stamp_t: float) -> None:
+        """A POSE stamped at vehicle time `stamp_t` came in: the POSEs' grid runs through it."""
+        self.pose_stamp_t = stamp_t
+
+    def first_pose_from(self, t: float) -> float | None:
+        """The stamp of the first POSE at or after vehicle time t, on the grid of pose_ms
+        through the last one seen (None: none seen)."""
+        if self.pose_stamp_t is None:
+            return None
+        period = self.pose_ms / 1000
+        return self.pose_stamp_t + math.ceil((t - self.pose_stamp_t) / period - 1e-6) * period
+
+    def landing_measured_from(self, start: float, duration: float) -> float | None:
+        """Where a flight started at the deadline `start` and `duration` long is measured:
+        the stamp of the first POSE after its settling (None: no POSE seen yet). Level 1
+        measures the landing from there (Level1.measure), so that the POSEs the aim counted
+        on are the ones that measure it, whenever the station's loop gets to it."""
+        return self.first_pose_from(start + duration + self.flight_settle_s - 1e-3)
+
     def drift_span(self, duration: float) -> float:
         """Vehicle seconds the water carries the vehicle from the measured pose to the pose
-        that measures the landing: the lead, half a stream period on average to the flight's
-        first deadline, the flight, its settling, and half a POSE period to the next POSE,
-        then (samples - 1) / 2 more to the mean time of the POSEs the landing averages. (The
-        measured pose is the mean of its POSEs too, and the lead counts from their mean
-        time.)"""
+        that measures the landing. Exactly: from the measured pose's time (the mean of its
+        POSEs) to the flight's first deadline, the flight, its settling, to the first POSE
+        after it on the POSEs' grid, then (samples - 1) / 2 periods more to the mean time of
+        the POSEs the landing averages. On average, where the grids are not known: the
+        lead, half a stream period, the flight, its settling, and half a POSE period, plus
+        (samples - 1) / 2. At 16 mm/s the POSE's phase alone (100 ms) moved a landing by up
+        to 0.8 mm against the average, and Level 1 stopped 0.83 to 0.95 mm off its 0.5."""
+        exact = self._exact_landing_t(duration)
+        if exact is not None:
+            return exact - self.planned_from_t
         return (
             self.lead()
             + 0.5 / self.stream_hz
@@ -84,20 +135,34 @@ class Aim:
             + 0.5 * self.samples * self.pose_ms / 1000
         )
 
-    def rest_span(self) -> float:
-        """The part of drift_span the vehicle spends at rest outside the flight and its
-        settling (which the plan's own forecast covers): the lead, half a stream period, and
-        the half POSE periods."""
-        return self.lead() + 0.5 / self.stream_hz + 0.5 * self.samples * self.pose_ms / 1000
+    def _exact_landing_t(self, duration: float) -> float | None:
+        """The mean stamp of the POSEs that measure the landing of a flight of `duration`
+        started at the scheduled start, or None where the grids are not known (or the
+        flight starts at once, with nothing carrying the vehicle to aim for)."""
+        if self.next_deadline is None or self.start_at <= 0:
+            return None
+        first = self.landing_measured_from(self.next_deadline(self.start_at), duration)
+        if first is None:
+            return None
+        return first + 0.5 * (self.samples - 1) * self.pose_ms / 1000
 
-    def pushed(self, here: np.ndarray) -> np.ndarray:
+    def rest_span(self, duration: float) -> float:
+        """The part of drift_span outside the plan's own forecast (which carries a known
+        push itself): from the measured pose to the flight's first deadline, and from the
+        forecast's end (the props' delay, the flight and their settling after that
+        deadline) to the landing's measurement. Counted as the flight and its settling
+        alone, the push over the props' delay was carried twice: 0.06 s of it, and every
+        correction landed 0.95 mm upstream of 16 mm/s."""
+        return self.drift_span(duration) - duration - self.forecast_extra_s
+
+    def pushed(self, here: np.ndarray, duration: float) -> np.ndarray:
         """How far the known push carries the vehicle while it rests at the attitude of
-        `here` (world, m): the plan's forecast has it over the flight, not before or
-        after."""
+        `here` around a flight of `duration` (world, m): the plan's forecast has it over the
+        flight, not before or after."""
         push = self.push
         if push is None:
             return np.zeros(3)
-        moved: np.ndarray = (here[:3, :3] @ push) * self.rest_span()
+        moved: np.ndarray = (here[:3, :3] @ push) * self.rest_span(duration)
         return moved
 
     def resting_drift(self, here: np.ndarray) -> np.ndarray:
@@ -117,7 +182,7 @@ class Aim:
         """The relative target that lands on `goal` once the current has carried the vehicle
         through the lead, `duration` and the settling (vehicle seconds)."""
         shifted = goal.copy()
-        shifted[:3, 3] -= self.drift * self.drift_span(duration) + self.pushed(here)
+        shifted[:3, 3] -= self.drift * self.drift_span(duration) + self.pushed(here, duration)
         return relative_gamma(here, shifted)
 
     def unknown_drift_m(self, duration: float) -> float | None:
@@ -136,5 +201,5 @@ class Aim:
         """Where a flight whose props move the vehicle by `moved` (a pose relative to `here`)
         lands once the current has carried it too."""
         out: np.ndarray = here @ moved
-        out[:3, 3] += self.drift * self.drift_span(duration) + self.pushed(here)
+        out[:3, 3] += self.drift * self.drift_span(duration) + self.pushed(here, duration)
         return out

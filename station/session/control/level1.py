@@ -20,6 +20,7 @@ from ...planning.cycle_script import cycles_fly
 from ...planning.errors import TooFarForOneScript
 from ...planning.planner import leg_target
 from ...planning.poses import errors, relative_gamma, target_matrix
+from ...planning.refine import Stalled
 from ..spec.config import MAX_POSE_SAMPLES, Level1Settings, Maneuver
 from ..spec.result import Level1Stop
 from .aim import Aim
@@ -39,8 +40,10 @@ CORRECTION_DURATIONS = (1.0, 1.25, 1.5, 0.8)
 # the current to be known well enough to aim it (in steps of CURRENT_HOLD_STEP_S)
 MAX_CURRENT_HOLD_S = 10.0
 CURRENT_HOLD_STEP_S = 2.0
+# times a leg Newton cannot plan is split, the rest of its maneuver one more leg each time
+MAX_LEG_SPLITS = 3
 # times a flight stretched past every duration it was aimed for is aimed again
-MAX_REAIMS = 3
+MAX_REAIMS = 4
 # corrections in a row, each landing as far from its predicted landing as it was from the
 # target, after which Level 1 stops: its corrections are making it no better
 DIVERGED_CORRECTIONS = 2
@@ -136,6 +139,28 @@ def _floats(values: np.ndarray) -> tuple[float, ...]:
     return tuple(float(v) for v in values)
 
 
+def aimed_again(lengths: list[tuple[float, float]]) -> float:
+    """Where to aim a flight next, from the (aimed for, came back) lengths of its plans so
+    far: the length at which the plan would come back as long as it was aimed for. With
+    one plan, its own length (bracket cycles come in whole cycles: aimed for 31.9 s, one
+    came back 36 s long and landed 39 mm short). With two, the secant through the last
+    two: where the length grows with the aim (cycles added to carry the drift), slower
+    than the aim, its fixed point; where it does not so grow (a step of whole cycles), its
+    own length again, or, tried already, past it by as much as it grew (or short of it by
+    as much as it shrank)."""
+    aimed, came = lengths[-1]
+    if len(lengths) >= 2:
+        aimed_before, came_before = lengths[-2]
+        if abs(aimed - aimed_before) > 1e-9:
+            slope = (came - came_before) / (aimed - aimed_before)
+            fixed = (came - slope * aimed) / (1.0 - slope) if slope < 0.9 else 0.0
+            if slope > 0.0 and fixed > 0.0:
+                return fixed
+    if any(abs(came - a) <= 0.05 * a for a, _ in lengths):
+        return came + (came - aimed)
+    return came
+
+
 class Level1:
     """Flies maneuvers through `pilot`. `paper_form`: the session flies the paper's scripts,
     so re-plans use the paper's script for the authority where there is one."""
@@ -177,7 +202,7 @@ class Level1:
         else:
             target = here @ se3.from_gamma(np.asarray(m.gamma))
         self.pilot.target(target, intermediate=False)
-        legs_left, first = m.legs, True
+        legs_left, first, splits = m.legs, True, 0
         while legs_left > 0:
             script = m.script if first and m.gamma is not None and m.legs == 1 else "general"
             tf = m.tf / m.legs
@@ -204,10 +229,26 @@ class Level1:
                 m.refine,
                 paper_form=self.paper_form and m.target is None,
             )
-            if aimed:  # stretched past its aim, it is aimed again for its own length
-                plan, _ = await self._aimed_plan(ask, here, goal, self.pilot.attitude_only())
-            else:
-                plan = await self._plan(ask)
+            try:
+                if aimed:  # stretched past its aim, it is aimed again (_aimed_plan)
+                    plan, _ = await self._aimed_plan(ask, here, goal, self.pilot.attitude_only())
+                else:
+                    plan = await self._planned(ask)
+            except Stalled as err:
+                # Newton's own advice, waypoints: the rest in one more leg, from where the
+                # vehicle is now (level2-robustness's run 73 stopped here, a leg after its
+                # switch stalled at 0.00156 after one step)
+                if splits == MAX_LEG_SPLITS:
+                    raise SessionAbort(f"planning failed: {err}") from err
+                splits, legs_left, first = splits + 1, legs_left + 1, False
+                self.pilot.say(
+                    f"Level 1: the leg could not be planned ({err}): the rest of the "
+                    f"maneuver is flown as {legs_left} legs"
+                )
+                here = await self.measure()
+                continue
+            except TooFarForOneScript as err:
+                raise SessionAbort(f"planning failed: {err}") from err
             flown = await self._fly(plan, "leg")
             first = False
             here = await self.measure()
@@ -215,31 +256,29 @@ class Level1:
                 legs_left -= 1
                 self.legs_done += 1
             # cut short (Level 2, the watchdog): the same leg again from the measured pose
-        await self.correct(target)
-
-    async def _plan(self, ask: LegAsk) -> VehiclePlan:
-        try:
-            return await self._planned(ask)
-        except TooFarForOneScript as err:
-            raise SessionAbort(f"planning failed: {err}") from err
+        await self.correct(target, here)
 
     async def _planned(self, ask: LegAsk) -> VehiclePlan:
+        asked = self.pilot.now()
         plan = await self.pilot.plan(ask)
-        self.aim.planned(self.pilot.now())
+        now = self.pilot.now()
+        self.aim.planned(now, now - asked)
         return plan
 
     async def _fly(self, plan: VehiclePlan, what: str) -> bool:
         return await self.pilot.fly(plan, what, self.aim.start_at)
 
-    async def correct(self, target: np.ndarray) -> None:
-        """Measure, re-plan from there, until within tolerance; stopping short of it, say
-        why (in `stops`). An authority of rotations only corrects the attitude alone: it
-        cannot move the vehicle, so the position tolerance is not its to meet."""
+    async def correct(self, target: np.ndarray, here: np.ndarray) -> None:
+        """From `here`, the last leg's landing as measured, re-plan and measure until within
+        tolerance; stopping short of it, say why (in `stops`). (Measured again instead, in a
+        current, the vehicle had drifted a POSE period off the landing: 1.6 mm at 16 mm/s,
+        and a leg that landed 0.02 mm off took a correction.) An authority of rotations only
+        corrects the attitude alone: it cannot move the vehicle, so the position tolerance
+        is not its to meet."""
         lv = self.settings
         if not lv.enabled:
             return
         attitude_only = self.pilot.attitude_only()
-        here = await self.measure()
         if not attitude_only:
             self.warn_of_tracking_noise()
         history: list[float] = []  # the error before each correction: mm (degrees, attitude)
@@ -305,9 +344,22 @@ class Level1:
                 good_enough=GOOD_ENOUGH_SHARE * good_enough,
                 paper_form=self.paper_form,
             )
-            plan, (predicted_mm, predicted_deg) = await self._aimed_plan(
-                ask, here, target, attitude_only
-            )
+            try:
+                plan, (predicted_mm, predicted_deg) = await self._aimed_plan(
+                    ask, here, target, attitude_only
+                )
+            except (TooFarForOneScript, Stalled) as err:
+                # where it is, the run may still be within its checks: a session stopped
+                # here measured no final pose (level2-robustness's runs 77 and 79: Newton
+                # stalled at 5.5e-5 and 3.8e-5 after one step, 1.0 and 0.4 mm off)
+                self._stopped_short(
+                    f"the correction could not be planned ({err}): staying here",
+                    history,
+                    dp,
+                    da,
+                    attitude_only,
+                )
+                return
             no_closer = (
                 predicted_deg >= da
                 if attitude_only
@@ -365,11 +417,16 @@ class Level1:
         degrees off `target`). Aimed upstream for each duration asked, it may come back
         stretched far past them all (a lost direction reached by brackets, slower than
         asked, or 8 bits too few for it), and then lands the drift over the rest short: it
-        is aimed again for its own length, up to MAX_REAIMS times, and the plan predicted to
-        land closest is kept. (Rotations only cannot aim against the water: nothing to aim
-        again.)"""
-        plan = await self._plan(ask)
-        best = plan, self._landing_errors(here, target, plan)
+        is aimed again, up to MAX_REAIMS times, and the plan predicted to land closest is
+        kept, each judged for the start the last one was aimed for (another plan may move
+        the start later: Aim.replanning). What is sought is an aim the plan's length
+        matches: aimed_again says where to aim next. (Rotations only cannot aim against
+        the water: nothing to aim again.) A flight that cannot be planned at all
+        raises what the planner said (TooFarForOneScript, Stalled), for the caller to
+        answer: a leg is split, a correction stops Level 1."""
+        plan = await self._planned(ask)
+        plans = [plan]
+        lengths: list[tuple[float, float]] = []  # (aimed for, came back) of each plan
         for _ in range(0 if attitude_only else MAX_REAIMS):
             # the duration the plan taken was aimed for (of the several a correction asks;
             # a cut script flown on, the pilot's own, counts as the first)
@@ -377,20 +434,19 @@ class Level1:
             t_f = plan.script.t_f
             if not self.aim.drift.any() or abs(t_f - aimed_for) <= 0.05 * aimed_for:
                 break
-            # a flight whose length grows with what it is aimed at (bracket cycles added
-            # to carry the drift) is aimed past its own length by as much as it grew
-            again = t_f if t_f <= aimed_for else t_f + (t_f - aimed_for)
+            lengths.append((aimed_for, t_f))
+            again = aimed_again(lengths)
+            self.aim.replanning(self.pilot.now())
             ask = replace(
                 ask, candidates=((again, _floats(self.aim.upstream(here, target, again))),)
             )
             try:
                 plan = await self._planned(ask)
-            except TooFarForOneScript:
-                break  # aimed for its own length it asks more than one script gives
-            landed = self._landing_errors(here, target, plan)
-            if landed[0] < best[1][0]:
-                best = plan, landed
-        return best
+            except (TooFarForOneScript, Stalled):
+                break  # aimed again it asks more than one script gives: the plans so far
+            plans.append(plan)
+        judged = [(p, self._landing_errors(here, target, p)) for p in plans]
+        return min(judged, key=lambda pair: pair[1][0])
 
     def _landing(self, here: np.ndarray, plan: VehiclePlan) -> np.ndarray:
         """Where the plan, flown from `here`, is predicted to land (the current included)."""
@@ -422,7 +478,9 @@ class Level1:
             if unknown is not None and unknown <= allowance:
                 break
             if unknown is not None and size_m is not None and held == 0.0:
-                carried = self.aim.resting_speed() * CURRENT_HOLD_STEP_S
+                # a step of the hold and the measurement after it, which it adds
+                step_s = CURRENT_HOLD_STEP_S + self.samples() * self.aim.pose_ms / 1000
+                carried = self.aim.resting_speed() * step_s
                 if carried > max(size_m, allowance):
                     if self._said_not_holding:
                         break
@@ -430,8 +488,9 @@ class Level1:
                     self.pilot.say(
                         f"Level 1: the current's drift over {what} is known to "
                         f"{1000 * unknown:.1f} mm, against the {self.settings.tolerance_mm:g}"
-                        f" mm tolerance, but a hold of {CURRENT_HOLD_STEP_S:g} s would carry "
-                        f"the vehicle {1000 * carried:.1f} mm, more than the "
+                        f" mm tolerance, but a hold of {CURRENT_HOLD_STEP_S:g} s and the "
+                        f"measurement after it ({step_s:.1f} s) would carry the vehicle "
+                        f"{1000 * carried:.1f} mm, more than the "
                         f"{1000 * size_m:.1f} mm it corrects: not holding"
                     )
                     break

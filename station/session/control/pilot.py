@@ -22,6 +22,7 @@ from ...planning.errors import PlanningError, TooFarForOneScript
 from ...planning.feasibility import Verdict, verdict
 from ...planning.poses import mean_pose, pose_matrix
 from ...planning.prop_specs import VehicleProfile
+from ...planning.refine import Stalled
 from ...runtime.link import VehicleLink
 from ...runtime.streamer import CommandStreamer
 from ..records.folder_writes import FolderWrites
@@ -106,7 +107,17 @@ class LinkPilot:
         self.current = StillWaterCurrent(
             self.props.delay_s + CURRENT_SETTLE_TAUS * self.props.lag_s
         )
-        self.aim = Aim(self.current, session.stream_hz, session.pose_ms, flight_settle_s)
+        self.aim = Aim(
+            self.current,
+            session.stream_hz,
+            session.pose_ms,
+            flight_settle_s,
+            streamer.next_deadline,
+            self.props.delay_s + self.props.settle_s,
+        )
+        # the stamp of the POSE that measures the landing of the flight just flown whole,
+        # as the aim counted on it (None: the next measurement is of the next POSEs)
+        self._landing_from: float | None = None
         paper_form = any(
             m.script not in ("general", "yaw", "experiment") for m in session.maneuvers
         )
@@ -190,9 +201,15 @@ class LinkPilot:
         """The first POSE stamped after now or, with `samples` above 1 (a noisy tracking
         system: Level 1's pose_samples), the mean of that many in a row, taken as measured
         at their mean time (exact for a vehicle at rest, or drifting at a steady speed with
-        the current)."""
+        the current). The first measurement after a flight flown whole starts at the POSE
+        the aim counted on for its landing (Aim.landing_measured_from), give or take half
+        a POSE period, not at whichever comes first after the loop got to it."""
         timeout_s = 5 * self.session.pose_ms / 1000 + 1
-        poses = await self.link.next_poses(samples, timeout_s)
+        landing_from, self._landing_from = self._landing_from, None
+        stamped_from = None
+        if landing_from is not None:
+            stamped_from = landing_from - 0.5 * self.session.pose_ms / 1000
+        poses = await self.link.next_poses(samples, timeout_s, stamped_from)
         return mean_pose(poses), sum(m.time_ms for m in poses) / 1000.0 / len(poses)
 
     async def measure_landing(self, samples: int) -> tuple[np.ndarray, float, float]:
@@ -265,7 +282,7 @@ class LinkPilot:
         try:
             work = asyncio.get_running_loop().run_in_executor(self.pool, best_leg, request)
             vp = await self.link.clock.compute(work)
-        except TooFarForOneScript:
+        except (TooFarForOneScript, Stalled):
             raise  # Level 1's to decide: a flight aimed again may ask too much
         except PlanningError as err:
             raise SessionAbort(f"planning failed: {err}") from err
@@ -324,6 +341,7 @@ class LinkPilot:
             when=start,
         )
         self.current.commanding(start, start + plan.script.t_f)
+        self._landing_from = None
         try:
             outcome = await self.flight.fly(plan, start, self.level2.answers)
         except FlightStopped:
@@ -342,6 +360,7 @@ class LinkPilot:
         if isinstance(outcome, HealthChanged):
             await self._switch(outcome.change)
             return False
+        self._landing_from = self.aim.landing_measured_from(start, plan.script.t_f)
         return True
 
     # ----------------------------------------------------------------------- answers
@@ -451,6 +470,7 @@ class LinkPilot:
                 self.record.link(vt, counters, lateness[self._lateness_seen :])
                 self._lateness_seen = len(lateness)
         elif isinstance(msg, p.Pose):
+            self.aim.pose_seen(msg.time_ms / 1000.0)
             attitude = pose_matrix(msg)[:3, :3] if self.current.push is not None else None
             self.current.pose(msg.time_ms / 1000.0, np.array(msg.position_m), attitude)
             progress = self.progress()
