@@ -110,8 +110,8 @@ class Aim:
 
     def landing_measured_from(self, start: float, duration: float) -> float | None:
         """Where a flight started at the deadline `start` and `duration` long is measured:
-        the stamp of the first POSE after its settling (None: no POSE seen yet). Level 1
-        measures the landing from there (Level1.measure), so that the POSEs the aim counted
+        the stamp of the first POSE after its settling (None: no POSE seen yet). The pilot
+        measures the landing from there (LinkPilot.measure), so that the POSEs the aim counted
         on are the ones that measure it, whenever the station's loop gets to it."""
         return self.first_pose_from(start + duration + self.flight_settle_s - 1e-3)
 

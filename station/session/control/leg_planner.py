@@ -81,7 +81,7 @@ def best_leg(request: LegRequest) -> VehiclePlan:
 #: of a leg's good_enough, the terminal error a stalled Newton may stop at and still fly:
 #: the 8-bit forecast then says how close the leg lands. Within good_enough a stall is as
 #: good as convergence for what the leg needs (a correction to 0.5 mm stalled at 5.5e-5,
-#: an eleventh of its tolerance, and ended level2-robustness's run 77 under a share of 0.25)
+#: a ninth of its tolerance, and ended level2-robustness's run 77 under a share of 0.25)
 STALL_SHARE = 1.0
 
 
