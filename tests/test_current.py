@@ -260,9 +260,16 @@ def _aim_on_the_grids() -> Aim:
     (1.5 times the first planning's allowance of 1 s)."""
     est = StillWaterCurrent(settle_s=1.0)
     _still_spell(est, 0.0, 3.0, np.zeros(3))
-    aim = Aim(est, 50.0, 100, 1.04, lambda t: math.ceil(t * 50 - 1e-9) / 50, 1.1)
+    aim = Aim(
+        est,
+        50.0,
+        100,
+        1.04,
+        next_deadline=lambda t: math.ceil(t * 50 - 1e-9) / 50,
+        forecast_extra_s=1.1,
+        last_pose_t=lambda: 3.09,
+    )
     aim.pose_t = 3.04
-    aim.pose_seen(3.09)
     aim.schedule()
     return aim
 

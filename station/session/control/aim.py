@@ -20,8 +20,9 @@ class Aim:
     """`current`: the estimate of the water current. `flight_settle_s`: what a flight waits
     after its last command; `stream_hz` and `pose_ms`: the rates that decide when a
     flight's first command goes out and when the next POSE measures its landing: on
-    average, or exactly where `next_deadline` (the command stream's grid) is given and a
-    POSE has been seen (the POSEs' own grid, from the last one's stamp).
+    average, or exactly where `next_deadline` (the command stream's grid) and
+    `last_pose_t` (the stamp of the last POSE in, None before one: the POSEs' own grid runs
+    through it) are given.
     `forecast_extra_s`: how much longer than the flight a plan's forecast runs (the props'
     delay before it and their settling after it: PropModel.predicted_gamma), which is the
     span over which a plan carries a known push itself."""
@@ -34,6 +35,7 @@ class Aim:
         flight_settle_s: float,
         next_deadline: Callable[[float], float] | None = None,
         forecast_extra_s: float | None = None,
+        last_pose_t: Callable[[], float | None] | None = None,
     ) -> None:
         self.current = current
         self.stream_hz = stream_hz
@@ -41,7 +43,7 @@ class Aim:
         self.flight_settle_s = flight_settle_s
         self.next_deadline = next_deadline
         self.forecast_extra_s = flight_settle_s if forecast_extra_s is None else forecast_extra_s
-        self.pose_stamp_t: float | None = None  # vehicle time stamped on the last POSE seen
+        self.last_pose_t = last_pose_t
         self.pose_t = 0.0  # vehicle time of the last measured pose
         self.planned_from_t = 0.0  # ... of the pose the plan being made started from
         self.start_at = 0.0  # vehicle time the next flight is to start (0: at once)
@@ -96,17 +98,14 @@ class Aim:
         """Vehicle seconds from the measured pose to the scheduled start of the flight."""
         return max(0.0, self.start_at - self.planned_from_t)
 
-    def pose_seen(self, stamp_t: float) -> None:
-        """A POSE stamped at vehicle time `stamp_t` came in: the POSEs' grid runs through it."""
-        self.pose_stamp_t = stamp_t
-
     def first_pose_from(self, t: float) -> float | None:
         """The stamp of the first POSE at or after vehicle time t, on the grid of pose_ms
-        through the last one seen (None: none seen)."""
-        if self.pose_stamp_t is None:
+        through the last one in (None: none yet, or no last_pose_t given)."""
+        last = self.last_pose_t() if self.last_pose_t is not None else None
+        if last is None:
             return None
         period = self.pose_ms / 1000
-        return self.pose_stamp_t + math.ceil((t - self.pose_stamp_t) / period - 1e-6) * period
+        return last + math.ceil((t - last) / period - 1e-6) * period
 
     def landing_measured_from(self, start: float, duration: float) -> float | None:
         """Where a flight started at the deadline `start` and `duration` long is measured:

@@ -114,6 +114,7 @@ class LinkPilot:
             flight_settle_s,
             streamer.next_deadline,
             self.props.delay_s + self.props.settle_s,
+            lambda: None if link.pose is None else link.pose.time_ms / 1000.0,
         )
         # the stamp of the POSE that measures the landing of the flight just flown whole,
         # as the aim counted on it (None: the next measurement is of the next POSEs)
@@ -470,7 +471,6 @@ class LinkPilot:
                 self.record.link(vt, counters, lateness[self._lateness_seen :])
                 self._lateness_seen = len(lateness)
         elif isinstance(msg, p.Pose):
-            self.aim.pose_seen(msg.time_ms / 1000.0)
             attitude = pose_matrix(msg)[:3, :3] if self.current.push is not None else None
             self.current.pose(msg.time_ms / 1000.0, np.array(msg.position_m), attitude)
             progress = self.progress()
